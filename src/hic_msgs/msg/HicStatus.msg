@@ -1,0 +1,33 @@
+# One control cycle of the hic controller: what it commanded and why.
+# Vectors in joint space follow joint_names; task-space vectors follow the task
+# (planar: [x, y]; position: [x, y, z]; pose: [x, y, z, rx, ry, rz] with the
+# rotation error as the SO(3) log [rad]). All in SI units.
+
+std_msgs/Header header          # stamp = the JointState the cycle used
+
+string mode                     # "hic" or "impedance"
+string task                     # "planar", "position" or "pose"
+string[] joint_names
+
+float64[] tau                   # commanded joint torque [N·m] (after limits)
+float64[] tau_effector          # end-effector impedance part, eq. (4) [N·m]
+float64[] tau_comp              # compensation part, eq. (5) or full h [N·m]
+float64[] tau_add_star          # joint impedance demand tau*_add, eq. (13) [N·m]
+float64[] tau_add               # projected sub-task torque Gamma tau*_add, eq. (11) [N·m]
+
+float64[] ee_error              # dX = X - X_d [m, rad]
+float64[] ee_error_rate         # dX_dot [m/s, rad/s]
+float64[] f_ext                 # external wrench used by the law, task space [N, N·m]
+
+float64 nullspace_leak          # ||Jbar^T tau_add|| [N·m-equivalent]; 0 by construction
+float64 lambda_condition        # condition number of the task-space inertia Lambda
+float64 manipulability          # sqrt(det(J J^T))
+float64 compute_time_us         # wall time of the law for this cycle [us]
+
+# Fault flags (any true: the effort was zeroed, held, or clipped; see fault_message)
+bool input_stale                # joint states or wrench older than the timeout
+bool input_rejected             # last input message malformed (NaN, missing names, lengths)
+bool singular                   # J near singular: regularised inverse used
+bool torque_saturated           # at least one joint clipped to effort_limits
+bool runaway_stopped            # runaway detected: controller in safe stop
+string fault_message            # human-readable reason of the first active fault, "" if none

@@ -1,0 +1,1 @@
+"""hic: Hierarchical Impedance Control."""
