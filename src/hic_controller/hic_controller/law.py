@@ -1,0 +1,333 @@
+"""Hierarchical Impedance Control and conventional impedance control — the pure law.
+
+Plant: M θ̈ + h = τ + Jᵀ F_ext. Target: Me dẌ + Be dẊ + Ke dX = F_ext, dX = X − X_d.
+
+Conventional impedance control (paper eqs. 3–5, Hogan 1987)::
+
+    Λ = (J M⁻¹ Jᵀ)⁻¹,   J̄ = M⁻¹ Jᵀ Λ
+    τ_effector = Jᵀ [ Λ { Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇ } − (I − Λ Me⁻¹) F_ext ]
+    τ_comp     = Jᵀ J̄ᵀ h          (``compensation="task"``, the paper)  or  h  (``"full"``)
+    τ          = τ_effector + τ_comp
+
+HIC (eqs. 6, 11–13) adds τ_add = Γ τ*_add with J̄ᵀ τ_add = 0::
+
+    Γ        = I − W⁻² J̄ (J̄ᵀ W⁻² J̄)⁺ J̄ᵀ
+    τ*_add   = − Mj (θ̈ − θ̈_d) − Bj dθ̇ − Kj dθ,   dθ = θ − θ_d
+
+θ̈ in the Mj term (``accel_source``): ``"model"`` (default) solves the algebraic loop exactly,
+θ̈ = M⁻¹(τ − h + Jᵀ F_ext) with τ on both sides, a linear m×m system::
+
+    (I + Γ Mj M⁻¹) τ = τ_effector + τ_comp + Γ( Mj M⁻¹ (h − Jᵀ F_ext) + Mj θ̈_d − Bj dθ̇ − Kj dθ )
+
+``"measured"`` uses the θ̈ handed in (e.g. differentiated joint velocities); ``"none"`` drops
+the Mj term. The paper does not say which it used; ``model`` reproduces its claims.
+
+Singularities: Λ⁻¹ = J M⁻¹ Jᵀ is inverted through its eigen-decomposition with every eigenvalue
+clamped to at least ``singular_threshold`` × the largest; below that the result says
+``singular`` and Λ stays bounded (a damped inverse in the degenerate directions). The same
+clamp turns (J̄ᵀ W⁻² J̄)⁻¹ into a pseudo-inverse, so Γ stays a projector with J̄ᵀ Γ = 0.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import GainError, InputError
+from .model import RobotModel, Task
+
+__all__ = [
+    "Mode", "Compensation", "AccelSource", "HicGains", "HicOptions", "Reference", "HicResult",
+    "HicLaw", "as_gain_matrix", "projector",
+]
+
+
+class Mode(str, enum.Enum):
+    HIC = "hic"
+    IMPEDANCE = "impedance"
+
+
+class Compensation(str, enum.Enum):
+    TASK = "task"  # τ_comp = Jᵀ J̄ᵀ h (the paper's eq. 5)
+    FULL = "full"  # τ_comp = h
+
+
+class AccelSource(str, enum.Enum):
+    MODEL = "model"
+    MEASURED = "measured"
+    NONE = "none"
+
+
+def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> np.ndarray:
+    """A gain as an n×n matrix from a diagonal (n values), a full matrix (n×n, or n² row-major).
+
+    Raises :class:`GainError` naming the gain unless it is finite, symmetric and positive
+    definite (``definite``) or positive semi-definite.
+    """
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GainError(name, f"not numeric ({exc})") from None
+    if a.ndim == 0:
+        raise GainError(name, f"expected {n} diagonal values or an {n}x{n} matrix, got a scalar")
+    if a.ndim == 1 and a.size == n:
+        a = np.diag(a)
+    elif a.ndim == 1 and a.size == n * n:
+        a = a.reshape(n, n)
+    elif a.shape != (n, n):
+        raise GainError(name, f"expected {n} diagonal values or {n * n} row-major entries, got {a.size}")
+    if not np.isfinite(a).all():
+        raise GainError(name, "contains NaN or inf")
+    if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
+        raise GainError(name, "not symmetric")
+    a = 0.5 * (a + a.T)
+    w = np.linalg.eigvalsh(a)
+    if definite and w.min() <= 0.0:
+        raise GainError(name, f"not positive definite (smallest eigenvalue {w.min():.3g})")
+    if not definite and w.min() < -1e-12 * max(1.0, abs(w.max())):
+        raise GainError(name, f"not positive semi-definite (smallest eigenvalue {w.min():.3g})")
+    return a
+
+
+@dataclass(frozen=True)
+class HicGains:
+    """Impedance gains. Task space (l×l): Me [kg], Be [N·s/m], Ke [N/m] (rotation rows: N·m/rad...).
+
+    Joint space (m×m): Mj [kg·m²], Bj [N·m·s/rad], Kj [N·m/rad]; W the dimensionless weighting of
+    the least-squares projection. Me and W must be positive definite; the others positive
+    semi-definite (a zero stiffness is a legitimate choice).
+    """
+
+    Me: np.ndarray
+    Be: np.ndarray
+    Ke: np.ndarray
+    Mj: np.ndarray
+    Bj: np.ndarray
+    Kj: np.ndarray
+    W: np.ndarray
+
+    @classmethod
+    def from_values(cls, dim: int, nv: int, *, Me, Be, Ke, Mj, Bj, Kj, W) -> "HicGains":
+        """Validated gains from diagonals or full matrices (see :func:`as_gain_matrix`)."""
+        return cls(
+            Me=as_gain_matrix("ee_inertia", Me, dim, True),
+            Be=as_gain_matrix("ee_damping", Be, dim, False),
+            Ke=as_gain_matrix("ee_stiffness", Ke, dim, False),
+            Mj=as_gain_matrix("joint_inertia", Mj, nv, False),
+            Bj=as_gain_matrix("joint_damping", Bj, nv, False),
+            Kj=as_gain_matrix("joint_stiffness", Kj, nv, False),
+            W=as_gain_matrix("nullspace_weights", W, nv, True),
+        )
+
+    @classmethod
+    def paper(cls) -> "HicGains":
+        """Section 4 of the paper: planar 4-link arm."""
+        return cls.from_values(2, 4, Me=[1, 1], Be=[20, 20], Ke=[100, 100], Mj=[0.1, 0.01, 0.1, 0.01],
+                               Bj=[20, 2, 20, 2], Kj=[1000, 100, 1000, 100], W=[50, 1, 50, 1])
+
+
+@dataclass(frozen=True)
+class HicOptions:
+    """Options of the law; defaults marked (paper) are what the paper uses."""
+
+    mode: Mode = Mode.HIC
+    compensation: Compensation = Compensation.TASK  # (paper)
+    accel_source: AccelSource = AccelSource.MODEL
+    singular_threshold: float = 1e-6  # eigenvalue ratio of Λ⁻¹ below which J is singular
+    effort_limits: np.ndarray | None = None  # |τ_i| ≤ limit_i [N·m]; None: no limit
+    max_joint_velocity: float = 50.0  # runaway when any |θ̇_i| exceeds it [rad/s]
+    max_task_error: float = 2.0  # runaway when ‖dX‖ exceeds it [m, rad]
+
+    def __post_init__(self) -> None:
+        for name in ("mode", "compensation", "accel_source"):
+            enum_type = {"mode": Mode, "compensation": Compensation, "accel_source": AccelSource}[name]
+            try:
+                object.__setattr__(self, name, enum_type(getattr(self, name)))
+            except ValueError:
+                allowed = [e.value for e in enum_type]
+                raise GainError(name, f"'{getattr(self, name)}' is not one of {allowed}") from None
+        if not (0.0 < self.singular_threshold < 1.0):
+            raise GainError("singular_threshold", "must be in (0, 1)")
+        for name in ("max_joint_velocity", "max_task_error"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise GainError(name, "must be a positive finite number")
+        if self.effort_limits is not None:
+            lim = np.asarray(self.effort_limits, dtype=float)
+            if not (np.isfinite(lim).all() and (lim > 0).all()):
+                raise GainError("effort_limits", "must be positive and finite")
+            object.__setattr__(self, "effort_limits", lim)
+
+
+@dataclass
+class Reference:
+    """Desired motion: X_d(t) with Ẋ_d, Ẍ_d (task space) and θ_d(t) with θ̇_d, θ̈_d (joints).
+
+    For the ``pose`` task ``x_d`` is the position [m] and ``R_d`` the orientation; rates are
+    [v; ω] in the world frame.
+    """
+
+    x_d: np.ndarray
+    q_d: np.ndarray
+    R_d: np.ndarray | None = None
+    xd_dot: np.ndarray | None = None
+    xd_ddot: np.ndarray | None = None
+    qd_dot: np.ndarray | None = None
+    qd_ddot: np.ndarray | None = None
+
+    @classmethod
+    def hold(cls, robot: RobotModel, q: np.ndarray) -> "Reference":
+        """Hold the pose and posture at q: X_d = X(q), θ_d = q, all rates zero."""
+        p, R = robot.frame_pose(q)
+        x = p[:2].copy() if robot.task is Task.PLANAR else p
+        return cls(x_d=x, q_d=np.array(q, dtype=float), R_d=R)
+
+
+class HicResult(NamedTuple):
+    """One control cycle. Torques [N·m] over the joints; task vectors over the task rows."""
+
+    tau: np.ndarray  # commanded torque (after effort limits)
+    tau_effector: np.ndarray
+    tau_comp: np.ndarray
+    tau_add_star: np.ndarray  # τ*_add (zeros in impedance mode)
+    tau_add: np.ndarray  # Γ τ*_add (zeros in impedance mode)
+    dX: np.ndarray
+    dX_dot: np.ndarray
+    f_ext: np.ndarray
+    qdd: np.ndarray  # θ̈ the model predicts for tau [rad/s²]
+    nullspace_leak: float  # ‖J̄ᵀ τ_add‖
+    lambda_condition: float  # cond(Λ) (unclamped)
+    manipulability: float  # sqrt(det(J Jᵀ))
+    singular: bool
+    saturated: bool
+    runaway: bool
+    runaway_reason: str
+    compute_time_us: float
+
+
+def projector(Jbar: np.ndarray, W2inv: np.ndarray, threshold: float = 1e-12) -> np.ndarray:
+    """Γ = I − W⁻² J̄ (J̄ᵀ W⁻² J̄)⁺ J̄ᵀ, the minimiser map of ‖W(τ* − τ)‖ s.t. J̄ᵀ τ = 0."""
+    A = W2inv @ Jbar
+    S = Jbar.T @ A
+    w, V = np.linalg.eigh(S)
+    keep = w > threshold * max(w.max(), 1e-300)
+    Spinv = (V[:, keep] / w[keep]) @ V[:, keep].T
+    return np.eye(Jbar.shape[0]) - A @ Spinv @ Jbar.T
+
+
+class HicLaw:
+    """The control law bound to a robot, gains and options; ``compute`` is one cycle."""
+
+    def __init__(self, robot: RobotModel, gains: HicGains, options: HicOptions | None = None) -> None:
+        self.robot = robot
+        self.options = options or HicOptions()
+        self.set_gains(gains)
+        lim = self.options.effort_limits
+        if lim is not None and lim.shape != (robot.nv,):
+            raise GainError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
+        self._I_l = np.eye(robot.dim)
+        self._I_m = np.eye(robot.nv)
+        self._z_l = np.zeros(robot.dim)
+        self._z_m = np.zeros(robot.nv)
+
+    def set_gains(self, gains: HicGains) -> None:
+        """Replace the gains (already validated by :class:`HicGains`); checks the sizes."""
+        l, m = self.robot.dim, self.robot.nv
+        for name, mat, n in (("ee_inertia", gains.Me, l), ("ee_damping", gains.Be, l), ("ee_stiffness", gains.Ke, l),
+                             ("joint_inertia", gains.Mj, m), ("joint_damping", gains.Bj, m),
+                             ("joint_stiffness", gains.Kj, m), ("nullspace_weights", gains.W, m)):
+            if mat.shape != (n, n):
+                raise GainError(name, f"expected {n}x{n} for robot '{self.robot.name}' task "
+                                      f"'{self.robot.task.value}', got {mat.shape[0]}x{mat.shape[1]}")
+        self.gains = gains
+        self._Me_inv = np.linalg.inv(gains.Me)
+        Winv = np.linalg.inv(gains.W)
+        self._W2inv = Winv @ Winv.T
+
+    def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
+                qdd_measured: np.ndarray | None = None) -> HicResult:
+        """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m]."""
+        t0 = time.perf_counter()
+        robot, g, opt = self.robot, self.gains, self.options
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        f = np.asarray(f_ext, dtype=float)
+        robot.check_state(q, v)
+        if f.shape != (robot.dim,) or not np.isfinite(f).all():
+            raise InputError(f"f_ext must be {robot.dim} finite values, got {f}")
+
+        kin = robot.compute(q, v)
+        J, h, M = kin.J, kin.h, kin.M
+        pin.computeMinverse(robot.model, robot.data, q)
+        Minv = robot.data.Minv
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        MinvJT = Minv @ J.T
+        w, V = np.linalg.eigh(J @ MinvJT)  # Λ⁻¹
+        wmax = w[-1]
+        floor = opt.singular_threshold * wmax
+        singular = bool(w[0] < floor) or wmax <= 0.0
+        lam_cond = float(wmax / w[0]) if w[0] > 0 else float("inf")
+        Lam = (V / np.maximum(w, max(floor, 1e-300))) @ V.T
+        Jbar = MinvJT @ Lam
+
+        dX = robot.task_error(kin, ref.x_d, ref.R_d)
+        dX_dot = J @ v if ref.xd_dot is None else J @ v - ref.xd_dot
+        xdd = self._z_l if ref.xd_ddot is None else ref.xd_ddot
+        a_cmd = xdd - self._Me_inv @ (g.Be @ dX_dot + g.Ke @ dX) - kin.dJdq
+        tau_e = J.T @ (Lam @ a_cmd - (f - Lam @ (self._Me_inv @ f)))
+        tau_c = J.T @ (Jbar.T @ h) if opt.compensation is Compensation.TASK else h.copy()
+        JTf = J.T @ f
+
+        if opt.mode is Mode.HIC:
+            Gamma = projector(Jbar, self._W2inv)
+            dq = q - ref.q_d
+            dqd = v if ref.qd_dot is None else v - ref.qd_dot
+            qdd_d = self._z_m if ref.qd_ddot is None else ref.qd_ddot
+            base = -(g.Bj @ dqd) - g.Kj @ dq
+            if opt.accel_source is AccelSource.MODEL:
+                MjMinv = g.Mj @ Minv
+                lhs = self._I_m + Gamma @ MjMinv
+                rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + g.Mj @ qdd_d + base)
+                tau_loop = np.linalg.solve(lhs, rhs)
+                qdd_loop = Minv @ (tau_loop - h + JTf)
+                tau_star = base - g.Mj @ (qdd_loop - qdd_d)
+            elif opt.accel_source is AccelSource.MEASURED:
+                qm = self._z_m if qdd_measured is None else np.asarray(qdd_measured, dtype=float)
+                tau_star = base - g.Mj @ (qm - qdd_d)
+            else:
+                tau_star = base
+            tau_add = Gamma @ tau_star
+        else:
+            tau_star = self._z_m.copy()
+            tau_add = self._z_m.copy()
+
+        tau = tau_e + tau_c + tau_add
+        saturated = False
+        if opt.effort_limits is not None:
+            clipped = np.clip(tau, -opt.effort_limits, opt.effort_limits)
+            saturated = bool((clipped != tau).any())
+            tau = clipped
+        leak = float(np.linalg.norm(Jbar.T @ tau_add))
+        qdd = Minv @ (tau - h + JTf)
+
+        runaway_reason = ""
+        vmax = float(np.max(np.abs(v)))
+        if vmax > opt.max_joint_velocity:
+            runaway_reason = f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
+        elif float(np.linalg.norm(dX)) > opt.max_task_error:
+            runaway_reason = (f"end-effector error {np.linalg.norm(dX):.3g} exceeds max_task_error "
+                              f"{opt.max_task_error:.3g}")
+        elif not np.isfinite(tau).all():
+            runaway_reason = "non-finite torque"
+        if runaway_reason:
+            tau = self._z_m.copy()
+        manip = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        return HicResult(tau=tau, tau_effector=tau_e, tau_comp=tau_c, tau_add_star=tau_star, tau_add=tau_add,
+                         dX=dX, dX_dot=dX_dot, f_ext=f, qdd=qdd, nullspace_leak=leak, lambda_condition=lam_cond,
+                         manipulability=manip, singular=singular, saturated=saturated,
+                         runaway=bool(runaway_reason), runaway_reason=runaway_reason,
+                         compute_time_us=(time.perf_counter() - t0) * 1e6)
