@@ -31,6 +31,7 @@ clamp turns (J̄ᵀ W⁻² J̄)⁻¹ into a pseudo-inverse, so Γ stays a projec
 from __future__ import annotations
 
 import enum
+import math
 import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -201,7 +202,7 @@ class HicResult(NamedTuple):
     qdd: np.ndarray  # θ̈ the model predicts for tau [rad/s²]
     nullspace_leak: float  # ‖J̄ᵀ τ_add‖
     lambda_condition: float  # cond(Λ) (unclamped)
-    manipulability: float  # sqrt(det(J Jᵀ))
+    manipulability: float  # sqrt(det(J M⁻¹ Jᵀ)), inertia-weighted manipulability
     singular: bool
     saturated: bool
     runaway: bool
@@ -212,11 +213,7 @@ class HicResult(NamedTuple):
 def projector(Jbar: np.ndarray, W2inv: np.ndarray, threshold: float = 1e-12) -> np.ndarray:
     """Γ = I − W⁻² J̄ (J̄ᵀ W⁻² J̄)⁺ J̄ᵀ, the minimiser map of ‖W(τ* − τ)‖ s.t. J̄ᵀ τ = 0."""
     A = W2inv @ Jbar
-    S = Jbar.T @ A
-    w, V = np.linalg.eigh(S)
-    keep = w > threshold * max(w.max(), 1e-300)
-    Spinv = (V[:, keep] / w[keep]) @ V[:, keep].T
-    return np.eye(Jbar.shape[0]) - A @ Spinv @ Jbar.T
+    return np.eye(Jbar.shape[0]) - A @ _pinv_sym(Jbar.T @ A, threshold) @ Jbar.T
 
 
 class HicLaw:
@@ -245,89 +242,132 @@ class HicLaw:
                                       f"'{self.robot.task.value}', got {mat.shape[0]}x{mat.shape[1]}")
         self.gains = gains
         self._Me_inv = np.linalg.inv(gains.Me)
+        self._MeBe = self._Me_inv @ gains.Be
+        self._MeKe = self._Me_inv @ gains.Ke
         Winv = np.linalg.inv(gains.W)
         self._W2inv = Winv @ Winv.T
 
     def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
                 qdd_measured: np.ndarray | None = None) -> HicResult:
-        """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m]."""
+        """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m].
+
+        Written for few numpy calls (each costs ~1–3 µs at these sizes). With B = J M⁻¹:
+        Λ⁻¹ = B Jᵀ and, since J̄ᵀ = Λ B, Γ = I − W⁻² Bᵀ (B W⁻² Bᵀ)⁻¹ B needs no Λ.
+        τ_effector + τ_comp = Jᵀ(Λ(a + Me⁻¹F + B h) − F), a = Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇.
+        """
         t0 = time.perf_counter()
         robot, g, opt = self.robot, self.gains, self.options
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         f = np.asarray(f_ext, dtype=float)
         robot.check_state(q, v)
-        if f.shape != (robot.dim,) or not np.isfinite(f).all():
+        if f.shape != (robot.dim,) or not math.isfinite(f.sum()):
             raise InputError(f"f_ext must be {robot.dim} finite values, got {f}")
 
         kin = robot.compute(q, v)
-        J, h, M = kin.J, kin.h, kin.M
-        pin.computeMinverse(robot.model, robot.data, q)
-        Minv = robot.data.Minv
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        MinvJT = Minv @ J.T
-        w, V = np.linalg.eigh(J @ MinvJT)  # Λ⁻¹
+        J, h, Minv = kin.J, kin.h, kin.Minv
+        JT = J.T
+        B = J @ Minv
+        w, V = _eigh(B @ JT)  # Λ⁻¹ = J M⁻¹ Jᵀ
         wmax = w[-1]
         floor = opt.singular_threshold * wmax
-        singular = bool(w[0] < floor) or wmax <= 0.0
-        lam_cond = float(wmax / w[0]) if w[0] > 0 else float("inf")
-        Lam = (V / np.maximum(w, max(floor, 1e-300))) @ V.T
-        Jbar = MinvJT @ Lam
+        singular = bool(w[0] < floor) or not wmax > 0.0
+        lam_cond = float(wmax / w[0]) if w[0] > 0 else math.inf
+        Lam = (V / np.maximum(w, floor if floor > 0 else 1e-300)) @ V.T
 
         dX = robot.task_error(kin, ref.x_d, ref.R_d)
         dX_dot = J @ v if ref.xd_dot is None else J @ v - ref.xd_dot
-        xdd = self._z_l if ref.xd_ddot is None else ref.xd_ddot
-        a_cmd = xdd - self._Me_inv @ (g.Be @ dX_dot + g.Ke @ dX) - kin.dJdq
-        tau_e = J.T @ (Lam @ a_cmd - (f - Lam @ (self._Me_inv @ f)))
-        tau_c = J.T @ (Jbar.T @ h) if opt.compensation is Compensation.TASK else h.copy()
-        JTf = J.T @ f
+        a_cmd = -(self._MeBe @ dX_dot) - self._MeKe @ dX - kin.dJdq
+        if ref.xd_ddot is not None:
+            a_cmd = a_cmd + ref.xd_ddot
+        Bh = B @ h
+        tau_e = JT @ (Lam @ (a_cmd + self._Me_inv @ f) - f)
+        tau_c = JT @ (Lam @ Bh) if opt.compensation is Compensation.TASK else h
+        JTf = JT @ f
 
         if opt.mode is Mode.HIC:
-            Gamma = projector(Jbar, self._W2inv)
+            BW = B @ self._W2inv
+            if singular:
+                Cinv = _pinv_sym(BW @ B.T)
+            else:
+                Cinv = _inv(BW @ B.T)
+            Gamma = self._I_m - BW.T @ (Cinv @ B)
             dq = q - ref.q_d
             dqd = v if ref.qd_dot is None else v - ref.qd_dot
-            qdd_d = self._z_m if ref.qd_ddot is None else ref.qd_ddot
             base = -(g.Bj @ dqd) - g.Kj @ dq
+            if ref.qd_ddot is not None:
+                base = base + g.Mj @ ref.qd_ddot
             if opt.accel_source is AccelSource.MODEL:
                 MjMinv = g.Mj @ Minv
-                lhs = self._I_m + Gamma @ MjMinv
-                rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + g.Mj @ qdd_d + base)
-                tau_loop = np.linalg.solve(lhs, rhs)
-                qdd_loop = Minv @ (tau_loop - h + JTf)
-                tau_star = base - g.Mj @ (qdd_loop - qdd_d)
+                rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + base)
+                tau_loop = _solve(self._I_m + Gamma @ MjMinv, rhs)
+                tau_star = base - g.Mj @ (Minv @ (tau_loop - h + JTf))
             elif opt.accel_source is AccelSource.MEASURED:
                 qm = self._z_m if qdd_measured is None else np.asarray(qdd_measured, dtype=float)
-                tau_star = base - g.Mj @ (qm - qdd_d)
+                tau_star = base - g.Mj @ qm
             else:
                 tau_star = base
             tau_add = Gamma @ tau_star
+            leak = math.sqrt(float(_sq(Lam @ (B @ tau_add))))  # ‖J̄ᵀ τ_add‖, J̄ᵀ = Λ B
+            tau = tau_e + tau_c + tau_add
         else:
-            tau_star = self._z_m.copy()
-            tau_add = self._z_m.copy()
+            tau_star = self._z_m
+            tau_add = self._z_m
+            leak = 0.0
+            tau = tau_e + tau_c
 
-        tau = tau_e + tau_c + tau_add
         saturated = False
         if opt.effort_limits is not None:
             clipped = np.clip(tau, -opt.effort_limits, opt.effort_limits)
             saturated = bool((clipped != tau).any())
             tau = clipped
-        leak = float(np.linalg.norm(Jbar.T @ tau_add))
         qdd = Minv @ (tau - h + JTf)
 
         runaway_reason = ""
-        vmax = float(np.max(np.abs(v)))
-        if vmax > opt.max_joint_velocity:
-            runaway_reason = f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
-        elif float(np.linalg.norm(dX)) > opt.max_task_error:
-            runaway_reason = (f"end-effector error {np.linalg.norm(dX):.3g} exceeds max_task_error "
-                              f"{opt.max_task_error:.3g}")
-        elif not np.isfinite(tau).all():
+        if not math.isfinite(float(tau.sum())):
             runaway_reason = "non-finite torque"
+        else:
+            vmax = float(np.abs(v).max())
+            if vmax > opt.max_joint_velocity:
+                runaway_reason = (f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity "
+                                  f"{opt.max_joint_velocity:.3g}")
+            else:
+                err = math.sqrt(float(_sq(dX)))
+                if err > opt.max_task_error:
+                    runaway_reason = f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
         if runaway_reason:
             tau = self._z_m.copy()
-        manip = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        manip = math.sqrt(max(float(np.prod(w)), 0.0))
         return HicResult(tau=tau, tau_effector=tau_e, tau_comp=tau_c, tau_add_star=tau_star, tau_add=tau_add,
                          dX=dX, dX_dot=dX_dot, f_ext=f, qdd=qdd, nullspace_leak=leak, lambda_condition=lam_cond,
                          manipulability=manip, singular=singular, saturated=saturated,
                          runaway=bool(runaway_reason), runaway_reason=runaway_reason,
                          compute_time_us=(time.perf_counter() - t0) * 1e6)
+
+
+# -------------------------------------------------------------------------- linear algebra
+# numpy.linalg's public wrappers cost ~10 µs per call at these sizes, mostly Python-side checks
+# and an errstate context; the gufuncs underneath cost ~3 µs. numpy is pinned (requirements.lock),
+# and the public API stands in if the private module ever moves. Singular inputs give NaN there
+# instead of raising: every caller checks its result for finiteness.
+try:
+    from numpy.linalg import _umath_linalg as _ul
+
+    _eigh = _ul.eigh_lo
+    _inv = _ul.inv
+    _solve = _ul.solve1
+except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
+    _eigh = np.linalg.eigh
+    _inv = np.linalg.inv
+    _solve = np.linalg.solve
+
+
+def _sq(x: np.ndarray) -> float:
+    return x @ x
+
+
+def _pinv_sym(S: np.ndarray, threshold: float = 1e-12) -> np.ndarray:
+    """Pseudo-inverse of a symmetric PSD matrix by eigenvalue truncation."""
+    w, V = _eigh(S)
+    keep = w > threshold * max(float(w[-1]), 1e-300)
+    return (V[:, keep] / w[keep]) @ V[:, keep].T

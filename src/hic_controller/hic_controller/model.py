@@ -54,9 +54,16 @@ class Kinematics:
     x: np.ndarray  # task coordinates X: position rows (planar: x, y) [m]
     J: np.ndarray  # task Jacobian (l, m)
     dJdq: np.ndarray  # J̇θ̇, classical acceleration bias (l,) [m/s², rad/s²]
-    M: np.ndarray  # joint-space inertia (m, m) [kg·m²]
+    M_upper: np.ndarray  # joint-space inertia, upper triangle only (Pinocchio's CRBA) [kg·m²]
+    Minv: np.ndarray  # M⁻¹, full and symmetric (sparse Cholesky of M) [1/(kg·m²)]
     h: np.ndarray  # Coriolis, centrifugal and gravity torque h(θ, θ̇) (m,) [N·m]
     J6: np.ndarray  # full 6-row frame Jacobian (6, m), world-aligned
+
+    @functools.cached_property
+    def M(self) -> np.ndarray:
+        """The full symmetric joint-space inertia (m, m) [kg·m²]."""
+        U = self.M_upper
+        return np.triu(U) + np.triu(U, 1).T
 
 
 class RobotModel:
@@ -103,21 +110,27 @@ class RobotModel:
             raise InputError("state contains NaN or inf")
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
-        """Kinematics and dynamics at (q [rad], v [rad/s])."""
+        """Kinematics and dynamics at (q [rad], v [rad/s]).
+
+        Pinocchio: second-order forward kinematics at θ̈ = 0 (placements, and the frame's
+        classical acceleration J̇θ̇), joint Jacobians from those placements, RNEA at θ̈ = 0 for h,
+        CRBA for M and its sparse Cholesky factorisation for M⁻¹.
+        """
         model, data, fid = self.model, self.data, self.frame_id
-        pin.computeAllTerms(model, data, q, v)  # M (upper), nle, joint Jacobians, placements
-        # J̇θ̇: second-order kinematics with zero acceleration reuses the placements.
         pin.forwardKinematics(model, data, q, v, self._zero)
+        pin.computeJointJacobians(model, data)
         oMf = pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
-        M = data.M
-        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.nonLinearEffects(model, data, q, v).copy()
+        M_upper = pin.crba(model, data, q).copy()
+        pin.cholesky.decompose(model, data)
+        Minv = pin.cholesky.computeMinv(model, data).copy()
         position = oMf.translation.copy()
         rows = self._rows
-        x = position[:2].copy() if self.task is Task.PLANAR else position.copy()
-        return Kinematics(position=position, rotation=oMf.rotation.copy(), x=x, J=J6[rows].copy(),
-                          dJdq=acc[rows].copy(), M=M, h=data.nle.copy(), J6=J6)
+        x = position[:2].copy() if self.task is Task.PLANAR else position
+        return Kinematics(position=position, rotation=oMf.rotation.copy(), x=x, J=J6[rows],
+                          dJdq=acc[rows], M_upper=M_upper, Minv=Minv, h=h, J6=J6)
 
     def task_error(self, kin: Kinematics, x_d: np.ndarray, R_d: np.ndarray | None) -> np.ndarray:
         """dX = X − X_d; for ``pose`` the orientation part is log₃(R R_dᵀ) [rad]."""

@@ -21,7 +21,7 @@ float64[] f_ext                 # external wrench used by the law, task space [N
 
 float64 nullspace_leak          # ||Jbar^T tau_add|| [N·m-equivalent]; 0 by construction
 float64 lambda_condition        # condition number of the task-space inertia Lambda
-float64 manipulability          # sqrt(det(J J^T))
+float64 manipulability          # sqrt(det(J M^-1 J^T)), inertia-weighted
 float64 compute_time_us         # wall time of the law for this cycle [us]
 
 # Fault flags (any true: the effort was zeroed, held, or clipped; see fault_message)

@@ -1,0 +1,90 @@
+"""hic benchmarks. Speed is reported as ratios measured in the same run (absolute times are noisy)."""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+
+def _median_us(fn, n: int) -> float:
+    for _ in range(50):
+        fn()
+    samples = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples) * 1e6
+
+
+def bench_law(n: int = 3000) -> None:
+    import pinocchio as pin
+
+    from hic_controller.law import HicGains, HicLaw, HicOptions, Reference
+    from hic_controller.model import load_robot
+    from hic_controller.reference import naive_torque
+    from hic_sim.disturbance import Disturbance
+    from hic_sim.offline import run_closed_loop
+
+    print("== law: one control cycle (median of %d) ==" % n)
+    print(f"{'robot':8} {'hic [us]':>9} {'pin floor [us]':>15} {'naive [us]':>11} {'hic/floor':>10} {'naive/hic':>10}")
+    for name in ("planar4", "panda"):
+        robot = load_robot(name)
+        dim, nv = robot.dim, robot.nv
+        if name == "planar4":
+            gains = HicGains.paper()
+        else:
+            gains = HicGains.from_values(dim, nv, Me=[1.0] * dim, Be=[40.0] * dim, Ke=[400.0] * dim, Mj=[0.05] * nv,
+                                         Bj=[5.0] * nv, Kj=[50.0] * nv, W=[1.0] * nv)
+        opts = HicOptions(compensation="task" if name == "planar4" else "full")
+        law = HicLaw(robot, gains, opts)
+        rng = np.random.default_rng(0)
+        q = robot.default_q + rng.uniform(-0.3, 0.3, nv)
+        v = rng.uniform(-0.5, 0.5, nv)
+        f = rng.normal(size=dim)
+        ref = Reference.hold(robot, robot.default_q)
+        model, data, fid, zero = robot.model, robot.model.createData(), robot.frame_id, np.zeros(nv)
+
+        def floor():
+            pin.computeAllTerms(model, data, q, v)
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            pin.forwardKinematics(model, data, q, v, zero)
+            pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+        other = load_robot(name)
+        t_hic = _median_us(lambda: law.compute(q, v, f, ref), n)
+        t_floor = _median_us(floor, n)
+        t_naive = _median_us(lambda: naive_torque(other, gains, opts, q, v, f, ref), n)
+        print(f"{name:8} {t_hic:9.1f} {t_floor:15.1f} {t_naive:11.1f} {t_hic / t_floor:10.2f} {t_naive / t_hic:10.2f}")
+    d = Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1)
+    q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
+    law = HicLaw(load_robot("planar4"), HicGains.paper())
+    t0 = time.perf_counter()
+    r = run_closed_loop(law, load_robot("planar4"), q0, 2.0, 1e-3, d)
+    el = time.perf_counter() - t0
+    print(f"offline closed loop (planar4, HIC + RK4): {len(r.t) / el:.0f} steps/s "
+          f"({len(r.t) / el / 1000:.2f}x real time at 1 kHz)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("sections", nargs="*", default=["law", "dds", "recorder"])
+    args = parser.parse_args()
+    table = {"law": bench_law}
+    try:
+        from bench_ros import bench_dds, bench_recorder  # noqa: F401
+        table.update(dds=bench_dds, recorder=bench_recorder)
+    except ImportError:
+        pass
+    for s in args.sections:
+        if s not in table:
+            print(f"== {s}: not available ==")
+            continue
+        table[s]()
+
+
+if __name__ == "__main__":
+    main()
