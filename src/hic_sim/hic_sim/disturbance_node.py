@@ -1,2 +1,102 @@
-def main() -> None:
-    pass
+"""The ``hic_disturbance`` node: publishes ``/external_wrench`` (world frame) on sim time.
+
+It answers every ``/clock`` tick with the wrench F(t) for that tick's time (so a lockstep
+simulator applies F(t_k) over step k); without sim time it publishes at ``rate`` on the wall
+clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import rclpy
+import rclpy.executors
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from hic_controller.errors import HicError
+from hic_controller.params import Param, check_value, declare
+
+from .disturbance import PROFILES, Disturbance
+
+SCHEMA: tuple[Param, ...] = (
+    Param("profile", "string", "step", "", "Shape of F(t)", choices=PROFILES),
+    Param("force", "double[]", [0.0, 0.0, 0.0], "N", "Force amplitude, world frame [fx, fy, fz]"),
+    Param("torque", "double[]", [0.0, 0.0, 0.0], "N·m", "Torque amplitude, world frame [nx, ny, nz]"),
+    Param("start_time", "double", 0.0, "s", "When the profile starts (sim time)", min=0.0, max=1e9),
+    Param("duration", "double", 0.0, "s", "Length of a pulse or ramp (sine: 0 = for ever)", min=0.0, max=1e9),
+    Param("frequency", "double", 1.0, "Hz", "Sine frequency", min=0.0, max=1e4),
+    Param("impulse_width", "double", 0.001, "s", "Width of an impulse (one sim step)", min=1e-6, max=10.0),
+    Param("frame_id", "string", "world", "", "header.frame_id of the published wrench"),
+    Param("rate", "double", 1000.0, "Hz", "Publishing rate without sim time (wall clock)", min=0.1, max=1e5),
+)
+
+
+def _disturbance(values: dict[str, Any]) -> Disturbance:
+    for p in SCHEMA:
+        reason = check_value(p, values[p.name])
+        if reason:
+            raise HicError(reason)
+    return Disturbance(values["profile"], tuple(values["force"]), tuple(values["torque"]), values["start_time"],
+                       values["duration"], values["frequency"], values["impulse_width"])
+
+
+class HicDisturbanceNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("hic_disturbance", **kwargs)
+        self.values = declare(self, SCHEMA)
+        self.profile = _disturbance(self.values)  # HicError on a bad initial value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub = self.create_publisher(WrenchStamped, "/external_wrench", qos)
+        self.count = 0
+        if self.get_parameter("use_sim_time").value:
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, qos)
+        else:
+            self.create_timer(1.0 / self.values["rate"], lambda: self.publish_at(self.get_clock().now().to_msg()))
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        candidate = dict(self.values)
+        for prm in params:
+            if prm.name in candidate:
+                candidate[prm.name] = list(prm.value) if isinstance(prm.value, (list, tuple)) else prm.value
+        try:
+            profile = _disturbance(candidate)
+        except (HicError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.values, self.profile = candidate, profile
+        return SetParametersResult(successful=True)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self.publish_at(msg.clock)
+
+    def publish_at(self, stamp) -> None:
+        t = stamp.sec + stamp.nanosec * 1e-9
+        w = self.profile(t)
+        m = WrenchStamped()
+        m.header.stamp = stamp
+        m.header.frame_id = self.values["frame_id"]
+        (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
+         m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) = (float(x) for x in w)
+        self.pub.publish(m)
+        self.count += 1
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    try:
+        node = HicDisturbanceNode()
+    except HicError as exc:
+        print(f"hic_disturbance: {exc}", flush=True)
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,2 +1,279 @@
-def main() -> None:
-    pass
+"""The ``hic_sim`` node: Pinocchio forward dynamics, owner of /clock.
+
+Publishes ``/clock``, ``/joint_states`` and the measured end-effector wrench
+``/ft_sensor/wrench``; applies ``/effort_controller/commands`` (joint order = the JointState's
+names) and ``/external_wrench`` (world frame, at the end-effector).
+
+Clock modes:
+- ``lockstep``: step k → k+1 only once the command answering state k has arrived, so a run is
+  the same whatever the CPU load. With a disturbance publisher present, the sim also waits for
+  the wrench stamped t_k before it publishes state k (the disturbance answers each /clock tick),
+  so F applied over [t_k, t_k+1) is F(t_k).
+- ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and wrench.
+
+A runaway (joint speed above ``max_joint_velocity`` or a non-finite state) stops the
+simulation with a clear message and exit code 3; reaching ``duration`` ends it with code 0.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hic_controller.errors import HicError
+from hic_controller.model import ROBOTS, load_robot
+from hic_controller.params import Param, check_value, declare
+
+from .dynamics import INTEGRATORS, SimState, step
+
+SCHEMA: tuple[Param, ...] = (
+    Param("robot", "string", "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
+    Param("ee_frame", "string", "", "", "Frame the external wrench acts at ('' = robot default)", read_only=True),
+    Param("initial_positions", "double[]", [], "rad", "theta(0) ([] = the robot's default posture)", read_only=True),
+    Param("dt", "double", 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
+    Param("integrator", "string", "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
+    Param("substeps", "int", 1, "", "Integrator substeps per dt", min=1, max=1000),
+    Param("clock_mode", "string", "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
+          choices=("lockstep", "realtime"), read_only=True),
+    Param("duration", "double", 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0, max=1e9),
+    Param("wait_for_wrench", "string", "auto", "", "lockstep: wait for /external_wrench stamped t_k "
+          "(auto = when it has a publisher)", choices=("auto", "always", "never")),
+    Param("wrench_noise", "double", 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0, max=1e3),
+    Param("noise_seed", "int", 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
+    Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
+    Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
+          min=0.01, max=60.0),
+)
+
+
+class HicSimNode(Node):
+    """Simulator node (see module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("hic_sim", **kwargs)
+        self.values = declare(self, SCHEMA)
+        for p in SCHEMA:
+            reason = check_value(p, self.values[p.name])
+            if reason:
+                raise HicError(reason)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        v = self.values
+        self.robot = load_robot(v["robot"], v["ee_frame"] or None)
+        q0 = np.array(v["initial_positions"]) if v["initial_positions"] else self.robot.default_q
+        if q0.shape != (self.robot.nv,):
+            raise HicError(f"initial_positions: expected {self.robot.nv} values, got {q0.size}")
+        self.state = SimState(0.0, q0.astype(float), np.zeros(self.robot.nv))
+        self.k = 0
+        self.tau = np.zeros(self.robot.nv)
+        self.tau_applied = np.zeros(self.robot.nv)
+        self.wrench = np.zeros(6)
+        self.wrench_stamp = -1.0
+        self.rng = np.random.default_rng(v["noise_seed"])
+        self.lockstep = v["clock_mode"] == "lockstep"
+        self.awaiting = False  # lockstep: a command for state k is awaited
+        self.awaiting_wrench = False
+        self.sent_wall = 0.0
+        self.started = False
+        self.finished: int | None = None  # exit code once the run ended
+        self.commands_rejected = False
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._logged: set[str] = set()
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
+        self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
+        self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
+        self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
+        if self.lockstep:
+            self.create_timer(0.01, self._lockstep_tick, clock=self._wall)
+        else:
+            self.create_timer(v["dt"], self._realtime_tick, clock=self._wall)
+        self.get_logger().info(f"robot {v['robot']} ({self.robot.nv} joints), dt {v['dt']} s, "
+                               f"{v['clock_mode']}, {v['integrator']}")
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        by_name = {p.name: p for p in SCHEMA}
+        for prm in params:
+            if prm.name in by_name:
+                reason = check_value(by_name[prm.name], prm.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        for prm in params:
+            if prm.name in by_name:
+                self.values[prm.name] = prm.value
+        return SetParametersResult(successful=True)
+
+    def _log_once(self, key: str, text: str, error: bool = False) -> None:
+        if key not in self._logged:
+            self._logged.add(key)
+            (self.get_logger().error if error else self.get_logger().warning)(text)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        tau = np.asarray(msg.data, dtype=float)
+        if tau.shape != (self.robot.nv,) or not np.isfinite(tau).all():
+            self._log_once("bad command", f"command rejected: expected {self.robot.nv} finite efforts "
+                                          f"in /joint_states order, got {list(msg.data)}")
+            return
+        self.tau = tau
+        if self.lockstep and self.awaiting:
+            self.awaiting = False
+            self._advance()
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        w = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        if not np.isfinite(w).all():
+            self._log_once("bad wrench", "external wrench rejected: NaN or inf")
+            return
+        self.wrench = w
+        self.wrench_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.lockstep and self.awaiting_wrench and self.wrench_stamp >= self.state.t - 1e-10:
+            self.awaiting_wrench = False
+            self._publish_state()
+
+    # ------------------------------------------------------------------ lockstep
+    def _wants_wrench(self) -> bool:
+        mode = self.values["wait_for_wrench"]
+        return mode == "always" or (mode == "auto" and self.count_publishers("/external_wrench") > 0)
+
+    def _lockstep_tick(self) -> None:
+        if self.finished is not None:
+            return
+        now = self._now_wall()
+        if not self.started:
+            # wait until a controller is there to answer (sub on /joint_states, pub on commands)
+            if self.count_subscribers("/joint_states") > 0 and self.count_publishers("/effort_controller/commands") > 0:
+                self.started = True
+                self._begin_step()
+            return
+        if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values["resend_after"]:
+            self._log_once("resend", f"lockstep: nothing received {self.values['resend_after']} s after state "
+                                     f"{self.k} (t = {self.state.t:.4f} s); re-sending it (logged once)")
+            if self.awaiting_wrench:
+                self._publish_clock()
+            else:
+                self._publish_state()
+
+    def _begin_step(self) -> None:
+        """Publish /clock for t_k, then the state (at once, or when the wrench for t_k is in)."""
+        self._publish_clock()
+        if self._wants_wrench() and self.wrench_stamp < self.state.t - 1e-10:
+            self.awaiting_wrench = True
+            self.sent_wall = self._now_wall()
+        else:
+            self._publish_state()
+
+    def _advance(self) -> None:
+        self._integrate()
+        if self.finished is None:
+            self._begin_step()
+
+    # ------------------------------------------------------------------ realtime
+    def _realtime_tick(self) -> None:
+        if self.finished is not None:
+            return
+        if self.k > 0:
+            self._integrate()
+            if self.finished is not None:
+                return
+        self._publish_clock()
+        self._publish_state()
+
+    # ------------------------------------------------------------------ the step
+    def _integrate(self) -> None:
+        v = self.values
+        self.tau_applied = self.tau.copy()
+        try:
+            nxt = step(self.robot, self.state, self.tau_applied, self.wrench, v["dt"], v["integrator"], v["substeps"])
+        except HicError as exc:
+            self._stop(3, f"step failed: {exc}")
+            return
+        vmax = float(np.abs(nxt.v).max()) if np.isfinite(nxt.v).all() else float("inf")
+        if not (np.isfinite(nxt.q).all() and vmax <= v["max_joint_velocity"]):
+            self._stop(3, f"runaway at t = {nxt.t:.4f} s: joint speed {vmax:.3g} rad/s exceeds "
+                          f"max_joint_velocity {v['max_joint_velocity']} (or the state is not finite); "
+                          "simulation stopped")
+            return
+        self.state = nxt
+        self.k += 1
+        self.state = SimState(self.k * v["dt"], nxt.q, nxt.v)  # no drift from summing dt
+        if v["duration"] > 0 and self.state.t >= v["duration"] - 1e-9:
+            self._publish_clock()
+            self._publish_state()
+            self._stop(0, f"reached duration {v['duration']} s after {self.k} steps")
+
+    def _stop(self, code: int, text: str) -> None:
+        self.finished = code
+        (self.get_logger().info if code == 0 else self.get_logger().error)(text)
+
+    # ------------------------------------------------------------------ outputs
+    def _stamp(self) -> Time:
+        ns = int(round(self.state.t * 1e9))
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+    def _publish_clock(self) -> None:
+        self.clock_pub.publish(ClockMsg(clock=self._stamp()))
+
+    def _publish_state(self) -> None:
+        stamp = self._stamp()
+        w = WrenchStamped()
+        w.header.stamp = stamp
+        w.header.frame_id = "world"
+        meas = self.wrench.copy()
+        if self.values["wrench_noise"] > 0:
+            meas = meas + self.rng.normal(0.0, self.values["wrench_noise"], 6)
+        (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
+         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = (float(x) for x in meas)
+        self.ft_pub.publish(w)
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(self.robot.joint_names)
+        js.position = self.state.q.tolist()
+        js.velocity = self.state.v.tolist()
+        js.effort = self.tau_applied.tolist()
+        self.js_pub.publish(js)
+        if self.lockstep:
+            self.awaiting = True
+            self.sent_wall = self._now_wall()
+
+    def _now_wall(self) -> float:
+        return self._wall.now().nanoseconds * 1e-9
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    try:
+        node = HicSimNode()
+    except HicError as exc:
+        print(f"hic_sim: {exc}", flush=True)
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
+    code = 0
+    try:
+        while rclpy.ok() and node.finished is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        code = node.finished or 0
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    raise SystemExit(code)

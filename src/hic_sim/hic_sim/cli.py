@@ -1,0 +1,339 @@
+"""``scripts/hic``: the user's commands (run, param, record, replay, check, plot, demo)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import yaml
+
+NODES = {  # node name -> (package, executable)
+    "hic_sim": ("hic_sim", "hic_sim"),
+    "hic_controller": ("hic_controller", "hic_controller"),
+    "hic_disturbance": ("hic_sim", "hic_disturbance"),
+    "hic_recorder": ("hic_sim", "hic_recorder"),
+}
+
+
+def install_prefix() -> pathlib.Path:
+    env = os.environ.get("HIC_INSTALL")
+    if env:
+        return pathlib.Path(env)
+    from ament_index_python.packages import get_package_prefix
+
+    return pathlib.Path(get_package_prefix("hic_sim"))
+
+
+def executable(node: str) -> pathlib.Path:
+    pkg, exe = NODES[node]
+    return install_prefix() / "lib" / pkg / exe
+
+
+# ---------------------------------------------------------------------------- run
+@dataclass
+class Proc:
+    name: str
+    popen: subprocess.Popen
+    log: pathlib.Path
+    ended: bool = False
+
+
+@dataclass
+class RunSummary:
+    sim_time: float = 0.0
+    cycles: int = 0
+    max_leak: float = 0.0
+    max_error: float = 0.0
+    final_error: list = field(default_factory=list)
+    faults: set = field(default_factory=set)
+    q0: list | None = None
+    max_motion: list | None = None
+
+
+def parse_overrides(items: list[str]) -> dict[str, list[str]]:
+    """``NODE.PARAM:=VALUE`` items -> {node: ["PARAM:=VALUE", ...]}."""
+    out: dict[str, list[str]] = {}
+    for item in items:
+        if ":=" not in item or "." not in item.split(":=", 1)[0]:
+            raise SystemExit(f"hic run: -p takes NODE.PARAM:=VALUE, got '{item}'")
+        lhs, value = item.split(":=", 1)
+        node, param = lhs.split(".", 1)
+        if node not in NODES:
+            raise SystemExit(f"hic run: unknown node '{node}' in '{item}' (nodes: {', '.join(NODES)})")
+        out.setdefault(node, []).append(f"{param}:={value}")
+    return out
+
+
+def start_nodes(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
+                extra_nodes: tuple[str, ...] = ()) -> list[Proc]:
+    cfg = yaml.safe_load(config.read_text()) or {}
+    names = [n for n in NODES if n in cfg or n in overrides or n in extra_nodes]
+    if "hic_sim" not in names:
+        raise SystemExit(f"hic run: {config} configures no hic_sim node")
+    logdir.mkdir(parents=True, exist_ok=True)
+    procs = []
+    for name in names:
+        args = [str(executable(name)), "--ros-args", "--params-file", str(config)]
+        for ov in overrides.get(name, []):
+            args += ["-p", ov]
+        log = logdir / f"{name}.log"
+        popen = subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+        procs.append(Proc(name, popen, log))
+    return procs
+
+
+def stop_all(procs: list[Proc], timeout: float = 5.0) -> None:
+    """SIGINT every live process, wait, then SIGKILL what is left: nothing stays behind."""
+    for p in procs:
+        if p.popen.poll() is None:
+            try:
+                p.popen.send_signal(signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.popen.kill()
+            p.popen.wait()
+
+
+def _tail(path: pathlib.Path, n: int = 8) -> str:
+    try:
+        return "\n".join("    " + line for line in path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return ""
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    config = pathlib.Path(args.config).resolve()
+    if not config.is_file():
+        print(f"hic run: no such config file: {config}", file=sys.stderr)
+        return 2
+    overrides = parse_overrides(args.param or [])
+    if args.duration is not None:
+        overrides.setdefault("hic_sim", []).append(f"duration:={args.duration}")
+    extra: tuple[str, ...] = ()
+    if args.bag:
+        overrides.setdefault("hic_recorder", []).append(f"output:={pathlib.Path(args.bag).resolve()}")
+        extra = ("hic_recorder",)
+    logdir = pathlib.Path(args.logdir or (pathlib.Path.cwd() / "log" / "run" / time.strftime("%Y%m%d-%H%M%S")))
+    code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
+    print_summary(summary, code)
+    return code
+
+
+def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
+               extra_nodes: tuple[str, ...] = (), progress: bool = True,
+               timeout: float | None = None) -> tuple[int, RunSummary]:
+    """Start the nodes, watch them until the simulator ends; end every process. Returns (code, summary)."""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from hic_msgs.msg import HicStatus
+
+    summary = RunSummary()
+    procs = start_nodes(config, overrides, logdir, extra_nodes)
+    sim = next(p for p in procs if p.name == "hic_sim")
+    rclpy.init()
+    node = Node("hic_run_monitor")
+
+    def on_status(m: HicStatus) -> None:
+        summary.cycles += 1
+        summary.max_leak = max(summary.max_leak, m.nullspace_leak)
+        if m.ee_error:
+            err = sum(x * x for x in m.ee_error) ** 0.5
+            summary.max_error = max(summary.max_error, err)
+            summary.final_error = list(m.ee_error)
+        for flag in ("input_stale", "input_rejected", "singular", "torque_saturated", "runaway_stopped"):
+            if getattr(m, flag):
+                summary.faults.add(flag)
+
+    def on_js(m: JointState) -> None:
+        summary.sim_time = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        if summary.q0 is None:
+            summary.q0 = list(m.position)
+            summary.max_motion = [0.0] * len(m.position)
+        elif len(m.position) == len(summary.q0):
+            summary.max_motion = [max(a, abs(b - c)) for a, b, c in zip(summary.max_motion, m.position, summary.q0)]
+
+    node.create_subscription(HicStatus, "/hic_controller/status", on_status, 100)
+    node.create_subscription(JointState, "/joint_states", on_js, 100)
+    code = 0
+    last_print = 0.0
+    started = time.monotonic()
+    interrupted = False
+    try:
+        while True:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            dead = [p for p in procs if p is not sim and p.popen.poll() is not None]
+            if dead:
+                p = dead[0]
+                print(f"\nhic run: node '{p.name}' died (exit code {p.popen.returncode}); stopping the others. "
+                      f"Its log ({p.log}):\n{_tail(p.log)}", file=sys.stderr)
+                code = 1
+                break
+            if sim.popen.poll() is not None:
+                rc = sim.popen.returncode
+                if rc != 0:
+                    print(f"\nhic run: node 'hic_sim' ended with exit code {rc}. Its log ({sim.log}):\n"
+                          f"{_tail(sim.log)}", file=sys.stderr)
+                    code = 1
+                break
+            if timeout is not None and time.monotonic() - started > timeout:
+                print(f"\nhic run: timed out after {timeout} s", file=sys.stderr)
+                code = 1
+                break
+            if progress and time.monotonic() - last_print > 0.5:
+                last_print = time.monotonic()
+                print(f"\r  sim time {summary.sim_time:7.3f} s   cycles {summary.cycles:6d}", end="", flush=True)
+    except KeyboardInterrupt:
+        interrupted = True
+        code = 130
+    finally:
+        # drain what is still in flight from the simulator's last step
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end and not interrupted:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop_all(procs)
+        if progress:
+            print()
+    summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
+    return code, summary
+
+
+def print_summary(s: RunSummary, code: int) -> None:
+    print("== hic run summary ==")
+    print(f"  sim time reached      {s.sim_time:.3f} s   ({s.cycles} controller cycles seen)")
+    if s.final_error:
+        print(f"  end-effector error    final {[round(x * 1e3, 3) for x in s.final_error]} mm, "
+              f"largest |dX| {s.max_error * 1e3:.3f} mm")
+    if s.max_motion:
+        print(f"  largest joint motion  {[round(x, 4) for x in s.max_motion]} rad")
+    print(f"  largest |Jbar^T tau_add| {s.max_leak:.3g} N·m")
+    print(f"  faults seen           {', '.join(sorted(s.faults)) or 'none'}")
+    print(f"  result                {'ok' if code == 0 else f'FAILED (exit {code})'}")
+
+
+# ---------------------------------------------------------------------------- param
+def _parse_value(text: str):
+    value = yaml.safe_load(text)
+    return value
+
+
+def cmd_param(args: argparse.Namespace) -> int:
+    import rclpy
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter, parameter_value_to_python
+
+    target = args.node.lstrip("/")
+    rclpy.init()
+    node = Node("hic_param_client")
+    try:
+        def call(srv_type, name, request):
+            client = node.create_client(srv_type, f"/{target}/{name}")
+            if not client.wait_for_service(timeout_sec=args.timeout):
+                raise SystemExit(f"hic param: node '/{target}' is not running (no /{target}/{name} service)")
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
+            if future.result() is None:
+                raise SystemExit(f"hic param: /{target}/{name} did not answer")
+            return future.result()
+
+        if args.action == "list":
+            res = call(ListParameters, "list_parameters", ListParameters.Request())
+            names = sorted(res.result.names)
+            desc = call(DescribeParameters, "describe_parameters", DescribeParameters.Request(names=names))
+            for d in desc.descriptors:
+                print(f"  {d.name}: {d.description}" if d.description else f"  {d.name}")
+            return 0
+        if not args.name:
+            raise SystemExit("hic param: get/set need a parameter name")
+        if args.action == "get":
+            res = call(GetParameters, "get_parameters", GetParameters.Request(names=[args.name]))
+            if not res.values or res.values[0].type == ParameterType.PARAMETER_NOT_SET:
+                print(f"hic param: node '/{target}' has no parameter '{args.name}'", file=sys.stderr)
+                return 1
+            print(parameter_value_to_python(res.values[0]))
+            return 0
+        if args.value is None:
+            raise SystemExit("hic param: set needs a value")
+        desc = call(DescribeParameters, "describe_parameters", DescribeParameters.Request(names=[args.name]))
+        if not desc.descriptors:
+            print(f"hic param: node '/{target}' has no parameter '{args.name}'", file=sys.stderr)
+            return 1
+        ptype = desc.descriptors[0].type
+        value = _parse_value(args.value)
+        try:
+            if ptype == ParameterType.PARAMETER_DOUBLE:
+                value = float(value)
+            elif ptype == ParameterType.PARAMETER_DOUBLE_ARRAY:
+                value = [float(x) for x in (value if isinstance(value, list) else [value])]
+            elif ptype == ParameterType.PARAMETER_INTEGER:
+                value = int(value)
+            elif ptype == ParameterType.PARAMETER_STRING:
+                value = str(value)
+        except (TypeError, ValueError):
+            print(f"hic param: '{args.value}' does not fit parameter '{args.name}'", file=sys.stderr)
+            return 1
+        msg: ParameterMsg = Parameter(args.name, value=value).to_parameter_msg()
+        res = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[msg]))
+        r = res.results[0]
+        if not r.successful:
+            print(f"hic param: '{args.name}' refused by /{target}: {r.reason}", file=sys.stderr)
+            return 1
+        print(f"Set parameter successful: {args.name} = {value}")
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+# ---------------------------------------------------------------------------- main
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hic", description="hic: Hierarchical Impedance Control on ROS 2")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="start the nodes of CONFIG as separate processes and run")
+    p.add_argument("config")
+    p.add_argument("--duration", type=float, help="sim time to run [s] (overrides hic_sim.duration)")
+    p.add_argument("-p", "--param", action="append", metavar="NODE.PARAM:=VALUE")
+    p.add_argument("--bag", help="record the run into this bag folder")
+    p.add_argument("--logdir", help="where the nodes' logs go (default log/run/<time>)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("param", help="list/get/set a running node's parameters")
+    p.add_argument("action", choices=("list", "get", "set"))
+    p.add_argument("node")
+    p.add_argument("name", nargs="?")
+    p.add_argument("value", nargs="?")
+    p.add_argument("--timeout", type=float, default=10.0)
+    p.set_defaults(func=cmd_param)
+
+    try:
+        from . import bagtools
+
+        bagtools.add_commands(sub)
+    except ImportError:
+        pass
+
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
