@@ -89,7 +89,8 @@ class FaultLog:
         self._active: dict[str, str] = {}
 
     def set(self, name: str, active: bool, reason: str = "") -> None:
-        if active and name not in self._active:
+        if active and self._active.get(name) != reason:  # new, or a different reason
+            self._active.pop(name, None)
             self._active[name] = reason
             self._logger.warning(f"{name}: {reason}")
         elif not active and name in self._active:
@@ -97,7 +98,8 @@ class FaultLog:
             self._logger.info(f"{name}: cleared")
 
     def reason(self) -> str:
-        return next(iter(self._active.values()), "")
+        """The reason of the most recent active fault ('' when none)."""
+        return next(reversed(self._active.values()), "")
 
 
 class HicControllerNode(Node):
@@ -131,7 +133,7 @@ class HicControllerNode(Node):
         self._index: tuple[tuple[str, ...], np.ndarray] | None = None
         self._prev_v: tuple[float, np.ndarray] | None = None
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", qos)
         self.status_pub = self.create_publisher(HicStatus, "~/status", qos)
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos)

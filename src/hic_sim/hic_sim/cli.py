@@ -141,6 +141,10 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
+    # the simulator starts once the controller, this monitor and any recorder listen
+    listeners = 2 + sum(1 for n in extra_nodes if n == "hic_recorder")
+    overrides = {k: list(v) for k, v in overrides.items()}
+    overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     procs = start_nodes(config, overrides, logdir, extra_nodes)
     sim = next(p for p in procs if p.name == "hic_sim")
     rclpy.init()

@@ -50,7 +50,7 @@ class HicDisturbanceNode(Node):
         self.values = declare(self, SCHEMA)
         self.profile = _disturbance(self.values)  # HicError on a bad initial value
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.pub = self.create_publisher(WrenchStamped, "/external_wrench", qos)
         self.count = 0
         if self.get_parameter("use_sim_time").value:

@@ -54,6 +54,8 @@ SCHEMA: tuple[Param, ...] = (
     Param("wrench_noise", "double", 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0, max=1e3),
     Param("noise_seed", "int", 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
     Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
+    Param("start_subscribers", "int", 1, "", "lockstep: start once /joint_states has this many subscribers "
+          "(the controller, plus any recorder that must see step 0)", min=0, max=100),
     Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
           min=0.01, max=60.0),
 )
@@ -92,7 +94,7 @@ class HicSimNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._logged: set[str] = set()
 
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
@@ -160,7 +162,8 @@ class HicSimNode(Node):
         now = self._now_wall()
         if not self.started:
             # wait until a controller is there to answer (sub on /joint_states, pub on commands)
-            if self.count_subscribers("/joint_states") > 0 and self.count_publishers("/effort_controller/commands") > 0:
+            if (self.count_subscribers("/joint_states") >= self.values["start_subscribers"]
+                    and self.count_publishers("/effort_controller/commands") > 0):
                 self.started = True
                 self._begin_step()
             return

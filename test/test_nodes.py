@@ -1,0 +1,310 @@
+"""The ROS system over real DDS: processes started as `ros2 run` would, nodes in executors."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import PYTHON, ROOT, wait_for
+
+CONFIG = ROOT / "config" / "paper_4link.yaml"
+INSTALL = ROOT / "install" / "lib"
+PAPER_Q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
+
+
+def exe(pkg: str, name: str) -> str:
+    return str(INSTALL / pkg / name)
+
+
+def node_cmd(pkg: str, name: str, config: pathlib.Path, *params: str) -> list[str]:
+    cmd = [exe(pkg, name), "--ros-args", "--params-file", str(config)]
+    for p in params:
+        cmd += ["-p", p]
+    return cmd
+
+
+def hic_cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([PYTHON, "-m", "hic_sim.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+class Listener:
+    """A test node that keeps every message of some topics."""
+
+    def __init__(self, context, topics: dict[str, type], depth: int = 10000) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        self.node = Node("test_listener", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.got: dict[str, list] = {t: [] for t in topics}
+        qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, mtype in topics.items():
+            self.node.create_subscription(mtype, topic, lambda m, t=topic: self.got[t].append(m), qos)
+
+    def spin(self) -> None:
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def wait(self, pred, timeout: float = 30.0, what: str = "messages"):
+        return wait_for(pred, timeout=timeout, spin=self.spin, what=what)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _listener(context, depth: int):
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from hic_msgs.msg import HicStatus
+
+    return Listener(context, {"/joint_states": JointState, "/hic_controller/status": HicStatus,
+                              "/effort_controller/commands": Float64MultiArray}, depth)
+
+
+@pytest.fixture
+def listener(rclpy_context):
+    """Keeps every message (a deep queue: it may lag behind the simulator)."""
+    lis = _listener(rclpy_context, 10000)
+    yield lis
+    lis.close()
+
+
+@pytest.fixture
+def latest(rclpy_context):
+    """Sees the newest message of each topic (queue depth 1: never lags)."""
+    lis = _listener(rclpy_context, 1)
+    yield lis
+    lis.close()
+
+
+def stamp(m) -> float:
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+@pytest.mark.parametrize("mode", ["hic", "impedance"])
+def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, mode):
+    from hic_controller.law import HicGains, HicLaw, HicOptions
+    from hic_controller.model import load_robot
+    from hic_sim.disturbance import Disturbance
+    from hic_sim.offline import run_closed_loop
+
+    duration = 0.4
+    spawn(node_cmd("hic_controller", "hic_controller", CONFIG, f"mode:={mode}"))
+    spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG))
+    sim = spawn(node_cmd("hic_sim", "hic_sim", CONFIG, f"duration:={duration}", "start_subscribers:=2"))
+    n = int(round(duration / 1e-3)) + 1
+    listener.wait(lambda: sim.poll() is not None, timeout=120, what="the simulator to finish")
+    assert sim.returncode == 0, sim.stdout.read()
+    listener.wait(lambda: len(listener.got["/joint_states"]) >= n, timeout=10, what=f"{n} joint states")
+
+    law = HicLaw(load_robot("planar4"), HicGains.paper(), HicOptions(mode=mode))
+    off = run_closed_loop(law, load_robot("planar4"), PAPER_Q0, duration, 1e-3,
+                          Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1))
+    states = {round(stamp(m) * 1e3): m for m in listener.got["/joint_states"]}
+    assert sorted(states) == list(range(n))  # every step, once
+    for k, m in states.items():
+        assert list(m.name) == ["joint1", "joint2", "joint3", "joint4"]
+        np.testing.assert_allclose(m.position, off.q[k], rtol=0, atol=1e-12, err_msg=f"step {k}")
+        np.testing.assert_allclose(m.velocity, off.v[k], rtol=0, atol=1e-10, err_msg=f"step {k}")
+    # the disturbance really acted: the end-effector moved toward F/K
+    assert np.abs(off.dX[-1]).min() > 0.05
+
+
+def test_live_stiffness_change_moves_steady_state_and_bad_values_are_refused(spawn, latest, tmp_path):
+    listener = latest
+    spawn(node_cmd("hic_controller", "hic_controller", CONFIG))
+    spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG))
+    spawn(node_cmd("hic_sim", "hic_sim", CONFIG, "duration:=0.0"))
+    status = listener.got["/hic_controller/status"]
+
+    def err_at_least(t):
+        return lambda: status and stamp(status[-1]) >= t
+
+    listener.wait(err_at_least(1.5), timeout=120, what="sim time 1.5 s")
+    np.testing.assert_allclose(status[-1].ee_error, [-0.15, 0.15], atol=2e-3)  # F / K = 15 / 100
+
+    # invalid values: refused with the reason, the old value kept
+    for bad, reason in (("[100.0]", "ee_stiffness"), ("[.nan, 100.0]", "NaN"), ("[100, 5, 7, 100]", "symmetric")):
+        r = hic_cli("param", "set", "hic_controller", "ee_stiffness", bad)
+        assert r.returncode != 0 and reason in r.stderr, (bad, r.stdout, r.stderr)
+    r = hic_cli("param", "set", "hic_controller", "ee_inertia", "[1, 2, 2, 1]")
+    assert r.returncode != 0 and "positive definite" in r.stderr, r.stderr
+    r = hic_cli("param", "set", "hic_controller", "mode", "bogus")
+    assert r.returncode != 0 and "mode" in r.stderr
+    r = hic_cli("param", "get", "hic_controller", "ee_stiffness")
+    assert r.returncode == 0 and "[100.0, 100.0]" in r.stdout, r.stdout
+
+    r = hic_cli("param", "set", "hic_controller", "ee_stiffness", "[200, 200]")
+    assert r.returncode == 0, r.stderr
+    settle = time.monotonic() + 0.3  # refresh: the newest state after the change
+    listener.wait(lambda: time.monotonic() > settle, what="fresh messages")
+    t_set = stamp(listener.got["/joint_states"][-1])
+    listener.wait(err_at_least(t_set + 1.5), timeout=120, what="1.5 s of sim time after the change")
+    np.testing.assert_allclose(status[-1].ee_error, [-0.075, 0.075], atol=2e-3)  # F / K_new
+    r = hic_cli("param", "list", "hic_controller")
+    assert r.returncode == 0 and "ee_stiffness" in r.stdout and "N/m" in r.stdout
+
+
+@pytest.fixture
+def controller(rclpy_context):
+    """An in-process hic_controller (wall time) and a test node to drive it, in one executor."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from hic_controller.controller_node import HicControllerNode
+    from hic_msgs.msg import HicStatus
+
+    ctl = HicControllerNode(context=rclpy_context,
+                            parameter_overrides=[Parameter("input_timeout", value=0.3)])
+    drv = Node("test_driver", context=rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(ctl)
+    ex.add_node(drv)
+    got = {"effort": [], "status": []}
+    drv.create_subscription(Float64MultiArray, "/effort_controller/commands", lambda m: got["effort"].append(m), 100)
+    drv.create_subscription(HicStatus, "/hic_controller/status", lambda m: got["status"].append(m), 100)
+    pub = drv.create_publisher(JointState, "/joint_states", 10)
+
+    class Rig:
+        pass
+
+    rig = Rig()
+    rig.ctl, rig.got, rig.pub, rig.ex = ctl, got, pub, ex
+    rig.spin = lambda: ex.spin_once(timeout_sec=0.02)
+
+    def send(names, pos, vel):
+        m = JointState(name=list(names), position=list(pos), velocity=list(vel))
+        m.header.stamp = drv.get_clock().now().to_msg()
+        n_before = len(got["status"])
+        pub.publish(m)
+        wait_for(lambda: len(got["status"]) > n_before, timeout=10, spin=rig.spin, what="a status")
+        return got["status"][-1]
+
+    rig.send = send
+    wait_for(lambda: pub.get_subscription_count() > 0, spin=rig.spin, what="controller subscription")
+    yield rig
+    ex.shutdown()
+    ctl.destroy_node()
+    drv.destroy_node()
+
+
+NAMES = ["joint1", "joint2", "joint3", "joint4"]
+
+
+def test_joint_states_mapped_by_name_and_malformed_rejected(controller):
+    q = PAPER_Q0 + 0.05
+    v = np.array([0.1, -0.2, 0.3, -0.4])
+    st = controller.send(NAMES, q, v)
+    assert not st.input_rejected
+    tau_ok = np.array(controller.got["effort"][-1].data)
+    # the same state with the names in another order (and an extra joint) gives the same efforts
+    order = [3, 1, 0, 2]
+    st = controller.send([NAMES[i] for i in order] + ["gripper"], list(q[order]) + [0.0], list(v[order]) + [0.0])
+    assert not st.input_rejected
+    np.testing.assert_allclose(controller.got["effort"][-1].data, tau_ok, rtol=1e-9, atol=1e-9)
+
+    n_eff = len(controller.got["effort"])
+    for names, pos, vel, why in (
+        (NAMES[:3], q[:3], v[:3], "lacks joints"),
+        (NAMES, [q[0], float("nan"), q[2], q[3]], v, "NaN"),
+        (NAMES, q[:3], v, "positions"),
+        (NAMES, q, [], "velocities"),
+    ):
+        st = controller.send(names, pos, vel)
+        assert st.input_rejected and why in st.fault_message, (why, st.fault_message)
+    assert len(controller.got["effort"]) == n_eff  # nothing (and no NaN) was published for them
+    assert all(np.isfinite(m.data).all() for m in controller.got["effort"])
+    st = controller.send(NAMES, q, v)
+    assert not st.input_rejected
+
+
+def test_stale_input_zeroes_efforts(controller):
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))  # the reference: hold this
+    controller.send(NAMES, PAPER_Q0 + 0.05, np.zeros(4))
+    assert np.abs(controller.got["effort"][-1].data).max() > 1.0  # a real effort first
+    wait_for(lambda: controller.got["status"][-1].input_stale, timeout=10, spin=controller.spin,
+             what="the stale flag")
+    assert not np.any(controller.got["effort"][-1].data)
+    assert "input_timeout" in controller.got["status"][-1].fault_message
+
+
+def test_runaway_latches_safe_stop(controller):
+    st = controller.send(NAMES, PAPER_Q0, np.full(4, 80.0))
+    assert st.runaway_stopped
+    assert not np.any(controller.got["effort"][-1].data)
+    st = controller.send(NAMES, PAPER_Q0, np.zeros(4))  # stays stopped
+    assert st.runaway_stopped and not np.any(controller.got["effort"][-1].data)
+
+
+def test_sim_rejects_bad_command_and_stops_on_runaway(spawn, listener, tmp_path):
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    cfg = tmp_path / "sim.yaml"
+    cfg.write_text(yaml.safe_dump({"hic_sim": {"ros__parameters": {
+        "robot": "planar4", "clock_mode": "lockstep", "max_joint_velocity": 5.0}}}))
+    sim = spawn(node_cmd("hic_sim", "hic_sim", cfg))
+    pub = listener.node.create_publisher(Float64MultiArray, "/effort_controller/commands", 10)
+    listener.wait(lambda: listener.got["/joint_states"], timeout=30, what="state 0")
+    pub.publish(Float64MultiArray(data=[1.0, float("nan"), 0.0, 0.0]))  # rejected, the sim keeps waiting
+    pub.publish(Float64MultiArray(data=[1.0, 2.0]))
+    t_end = time.monotonic() + 0.5
+    listener.wait(lambda: time.monotonic() > t_end, what="a while")
+    assert len(listener.got["/joint_states"]) == 1 and sim.poll() is None
+    # a huge torque: the joints speed past max_joint_velocity and the sim stops with a message
+    def push():
+        pub.publish(Float64MultiArray(data=[500.0, 0.0, 0.0, 0.0]))
+        return sim.poll() is not None
+    listener.wait(push, timeout=60, what="the runaway stop")
+    out = sim.stdout.read()
+    assert sim.returncode == 3 and "runaway" in out and "max_joint_velocity" in out, out
+    assert "command rejected" in out and out.count("command rejected") == 1
+
+
+def test_hic_run_names_a_killed_node_and_leaves_nothing(tmp_path):
+    cfg = tmp_path / "run_kill.yaml"
+    shutil.copy(CONFIG, cfg)
+    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "1000", "--quiet",
+                            "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+
+    def children():
+        out = subprocess.run(["pgrep", "-f", str(cfg)], capture_output=True, text=True).stdout.split()
+        return [int(p) for p in out if int(p) != run.pid]
+
+    def controller_pid():
+        for pid in children():
+            try:
+                cmd = pathlib.Path(f"/proc/{pid}/cmdline").read_text()
+            except OSError:
+                continue
+            if "lib/hic_controller/hic_controller" in cmd:
+                return pid
+        return None
+
+    try:
+        pid = wait_for(controller_pid, timeout=30, what="the controller process")
+        log = tmp_path / "logs" / "hic_sim.log"
+        wait_for(lambda: log.exists() and "lockstep" in log.read_text(), timeout=30, what="the sim to start")
+        os.kill(pid, signal.SIGKILL)
+        out, err = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode != 0
+    assert "hic_controller" in err and "died" in err, err
+    wait_for(lambda: not children(), timeout=10, what="every child process to end")
