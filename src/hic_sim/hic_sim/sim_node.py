@@ -56,6 +56,8 @@ SCHEMA: tuple[Param, ...] = (
     Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
     Param("start_subscribers", "int", 1, "", "lockstep: start once /joint_states has this many subscribers "
           "(the controller, plus any recorder that must see step 0)", min=0, max=100),
+    Param("start_delay", "double", 0.0, "s", "lockstep: extra wall time to wait once the subscribers are there "
+          "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
     Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
           min=0.01, max=60.0),
 )
@@ -89,6 +91,7 @@ class HicSimNode(Node):
         self.awaiting_wrench = False
         self.sent_wall = 0.0
         self.started = False
+        self._ready_wall: float | None = None
         self.finished: int | None = None  # exit code once the run ended
         self.commands_rejected = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -164,8 +167,11 @@ class HicSimNode(Node):
             # wait until a controller is there to answer (sub on /joint_states, pub on commands)
             if (self.count_subscribers("/joint_states") >= self.values["start_subscribers"]
                     and self.count_publishers("/effort_controller/commands") > 0):
-                self.started = True
-                self._begin_step()
+                if self._ready_wall is None:
+                    self._ready_wall = now
+                if now - self._ready_wall >= self.values["start_delay"]:
+                    self.started = True
+                    self._begin_step()
             return
         if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values["resend_after"]:
             self._log_once("resend", f"lockstep: nothing received {self.values['resend_after']} s after state "

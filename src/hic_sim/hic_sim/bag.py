@@ -1,0 +1,218 @@
+"""rosbag2-compatible MCAP bags, written with the ``mcap`` library (no rosbag2 on PyPI).
+
+A bag is a folder: ``metadata.yaml`` (rosbag2 version 9) beside ``<name>_0.mcap`` with profile
+``ros2``; one schema per type (encoding ``ros2msg``: the .msg text followed, for every nested
+type, by a line of 80 ``=``, ``MSG: pkg/Type`` and its text — what rosbag2 writes), ``cdr``
+messages, channel metadata ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01, from
+``share/<pkg>/msg/<Type>.json``). Chunked and zstd-compressed.
+
+Crash safety: the writer flushes the file each time a chunk completes, so every completed chunk
+is on disk (an unbuffered file does not work with ``mcap``'s writer: it wrote nothing);
+``metadata.yaml`` is rewritten at the same moments. After a SIGKILL the
+messages of every completed chunk read back with a non-seeking reader (``read_messages``
+here does that), and ``mcap recover`` rebuilds the summary.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import re
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import yaml
+
+__all__ = ["message_definition", "type_hash", "BagWriter", "read_messages", "DEFAULT_QOS"]
+
+PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+              "int64", "uint64", "string", "wstring"}
+
+
+def _share(pkg: str) -> pathlib.Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return pathlib.Path(get_package_share_directory(pkg))
+
+
+def _msg_text(pkg: str, name: str) -> str:
+    return (_share(pkg) / "msg" / f"{name}.msg").read_text()
+
+
+def _deps(pkg: str, text: str) -> list[tuple[str, str]]:
+    """The non-primitive field types of a .msg text, as (package, Type)."""
+    out = []
+    for raw in text.splitlines():
+        parts = raw.split("#", 1)[0].split()
+        if len(parts) < 2 or "=" in parts[1] or (len(parts) > 2 and parts[2].startswith("=")):
+            continue  # blank, comment or constant
+        base = re.sub(r"\[.*\]$", "", parts[0])
+        base = re.sub(r"<=\d+", "", base)
+        if base in PRIMITIVES:
+            continue
+        if base == "Header":
+            out.append(("std_msgs", "Header"))
+        elif "/" in base:
+            out.append((base.split("/")[0], base.split("/")[-1]))
+        else:
+            out.append((pkg, base))
+    return out
+
+
+def message_definition(type_name: str) -> str:
+    """The ros2msg schema text of ``pkg/msg/Type`` with every nested definition appended."""
+    pkg, _, name = type_name.split("/")
+    main = _msg_text(pkg, name)
+    seen: list[tuple[str, str]] = []
+    stack = _deps(pkg, main)
+    while stack:
+        dep = stack.pop(0)
+        if dep in seen:
+            continue
+        seen.append(dep)
+        stack.extend(_deps(dep[0], _msg_text(*dep)))
+    parts = [main.rstrip("\n")]
+    for p, n in seen:
+        parts.append("=" * 80 + f"\nMSG: {p}/{n}\n" + _msg_text(p, n).rstrip("\n"))
+    return "\n".join(parts) + "\n"
+
+
+def type_hash(type_name: str) -> str:
+    """RIHS01 hash of ``pkg/msg/Type`` from its type description file."""
+    pkg, _, name = type_name.split("/")
+    data = json.loads((_share(pkg) / "msg" / f"{name}.json").read_text())
+    for entry in data.get("type_hashes", []):
+        if entry.get("type_name") == type_name:
+            return entry["hash_string"]
+    raise KeyError(f"no type hash for {type_name}")
+
+
+_INF = {"sec": 9223372036, "nsec": 854775807}
+DEFAULT_QOS = [{"history": 1, "depth": 1000, "reliability": 1, "durability": 2, "deadline": _INF, "lifespan": _INF,
+                "liveliness": 1, "liveliness_lease_duration": _INF, "avoid_ros_namespace_conventions": False}]
+
+
+@dataclass
+class _Topic:
+    name: str
+    type: str
+    channel_id: int
+    qos: list
+    count: int = 0
+
+
+@dataclass
+class BagWriter:
+    """Write a rosbag2 (version 9) MCAP bag folder; ``close()`` finalises it."""
+
+    folder: pathlib.Path
+    chunk_size: int = 256 * 1024
+    compression: str = "zstd"
+    topics: dict[str, _Topic] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.folder = pathlib.Path(self.folder)
+        if self.folder.exists() and any(self.folder.iterdir()):
+            raise FileExistsError(f"bag folder {self.folder} exists and is not empty")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.file_name = f"{self.folder.name}_0.mcap"
+        self._stream = open(self.folder / self.file_name, "wb")
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[self.compression]
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=comp)
+        self._writer.start(profile="ros2", library="hic")
+        self._schemas: dict[str, int] = {}
+        self._first: int | None = None
+        self._last: int = 0
+        self._written_bytes = 0
+        self._closed = False
+        self.write_metadata()
+
+    def add_topic(self, name: str, type_name: str, qos: list | None = None) -> None:
+        if name in self.topics:
+            return
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
+        qos = qos or DEFAULT_QOS
+        cid = self._writer.register_channel(
+            topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
+            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False), "topic_type_hash": type_hash(type_name)})
+        self.topics[name] = _Topic(name, type_name, cid, qos)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        t = self.topics[topic]
+        self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 sequence=t.count)
+        t.count += 1
+        if self._first is None:
+            self._first = log_time_ns
+        self._last = max(self._last, log_time_ns)
+        pos = self._stream.tell()
+        if pos != self._written_bytes:  # a chunk was completed: put it on disk, keep metadata current
+            self._written_bytes = pos
+            self._stream.flush()
+            self.write_metadata()
+
+    def write_metadata(self) -> None:
+        start = self._first or 0
+        duration = max(self._last - start, 0)
+        total = sum(t.count for t in self.topics.values())
+        info = {"rosbag2_bagfile_information": {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": total,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                    "offered_qos_profiles": t.qos, "type_description_hash": type_hash(t.type)},
+                 "message_count": t.count} for t in self.topics.values()],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.file_name],
+            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": total}],
+            "custom_data": {},
+            "ros_distro": "jazzy",
+        }}
+        tmp = self.folder / "metadata.yaml.tmp"
+        tmp.write_text(yaml.safe_dump(info, sort_keys=False))
+        tmp.replace(self.folder / "metadata.yaml")
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.finish()
+        self._stream.close()
+        self.write_metadata()
+
+
+def read_messages(bag: pathlib.Path, topics: list[str] | None = None) -> Iterator[tuple[str, str, int, object]]:
+    """(topic, type, log_time_ns, decoded message) of a bag folder or .mcap file, in file order.
+
+    Reads without the summary (a non-seeking pass), so the prefix of a crashed recording reads
+    too: it stops at the first incomplete record.
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = pathlib.Path(bag)
+    path = bag if bag.suffix == ".mcap" else next(iter(sorted(bag.glob("*.mcap"))))
+    with open(path, "rb") as f:
+        reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        it = reader.iter_decoded_messages(topics=topics)
+        while True:
+            try:
+                schema, channel, message, decoded = next(it)
+            except StopIteration:
+                return
+            except (McapError, EOFError, ValueError, Exception) as exc:  # noqa: BLE001 - truncated file
+                if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                    raise
+                return
+            yield channel.topic, schema.name, message.log_time, decoded
