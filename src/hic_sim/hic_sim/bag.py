@@ -194,25 +194,37 @@ class BagWriter:
 def read_messages(bag: pathlib.Path, topics: list[str] | None = None) -> Iterator[tuple[str, str, int, object]]:
     """(topic, type, log_time_ns, decoded message) of a bag folder or .mcap file, in file order.
 
-    Reads without the summary (a non-seeking pass), so the prefix of a crashed recording reads
-    too: it stops at the first incomplete record.
+    A single streaming pass over the records (CRCs validated), no summary needed: the prefix of
+    a crashed recording reads too, up to the last complete chunk.
     """
     from mcap.exceptions import McapError
-    from mcap.reader import NonSeekingReader
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory
 
     bag = pathlib.Path(bag)
     path = bag if bag.suffix == ".mcap" else next(iter(sorted(bag.glob("*.mcap"))))
+    factory = DecoderFactory()
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    decoders: dict[int, object] = {}
     with open(path, "rb") as f:
-        reader = NonSeekingReader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        it = reader.iter_decoded_messages(topics=topics)
+        records = StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records
         while True:
             try:
-                schema, channel, message, decoded = next(it)
+                rec = next(records)
             except StopIteration:
                 return
-            except (McapError, EOFError, ValueError, Exception) as exc:  # noqa: BLE001 - truncated file
-                if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                    raise
+            except (McapError, EOFError, ValueError):  # a truncated tail: stop at the last whole record
                 return
-            yield channel.topic, schema.name, message.log_time, decoded
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Message):
+                ch = channels[rec.channel_id]
+                if topics is not None and ch.topic not in topics:
+                    continue
+                if rec.channel_id not in decoders:
+                    decoders[rec.channel_id] = factory.decoder_for(ch.message_encoding, schemas[ch.schema_id])
+                yield ch.topic, schemas[ch.schema_id].name, rec.log_time, decoders[rec.channel_id](rec.data)

@@ -146,7 +146,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     if "hic_recorder" in extra_nodes:
-        overrides["hic_sim"].insert(0, "start_delay:=1.5")
+        overrides["hic_sim"].insert(0, "start_delay:=0.5")
     procs = start_nodes(config, overrides, logdir, extra_nodes)
     sim = next(p for p in procs if p.name == "hic_sim")
     rclpy.init()

@@ -8,6 +8,7 @@ footer, metadata.yaml); after a SIGKILL every completed chunk is readable (see h
 from __future__ import annotations
 
 import signal
+import time
 from typing import Any
 
 import rclpy
@@ -38,6 +39,10 @@ def get_message(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+# A lockstep hic_sim starts once /joint_states has its subscribers; the recorder subscribes to it
+# last, when every other recorded topic has a matched publisher, so step 0 of every topic is kept.
+GATE_TOPIC = "/joint_states"
+
 SCHEMA: tuple[Param, ...] = (
     Param("output", "string", "", "", "Bag folder to create (must not exist or be empty)", read_only=True),
     Param("topics", "string[]", list(HIC_TOPICS), "", "Topics to record ([] = the hic topics); others are "
@@ -58,21 +63,27 @@ class HicRecorderNode(Node):
         # KEEP_ALL + reliable: samples wait in the reader's history however far Python lags
         self.qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         self.subscribed: set[str] = set()
+        self.subs: dict[str, Any] = {}
+        self.started = time.monotonic()
         self._subscribe_known()
-        self.create_timer(0.5, self._subscribe_known)  # topics typed by discovery come later
+        self.create_timer(0.1, self._subscribe_known)  # topics typed by discovery come later
         self.get_logger().info(f"recording {len(self.wanted)} topics into {v['output']}")
 
     def _subscribe_known(self) -> None:
         discovered = dict((n, t[0]) for n, t in self.get_topic_names_and_types() if t)
+        others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items() if t != GATE_TOPIC)
+        gate_open = others_matched or time.monotonic() - self.started > 10.0
         for topic in self.wanted:
             if topic in self.subscribed:
                 continue
+            if topic == GATE_TOPIC and len(self.wanted) > 1 and not gate_open:
+                continue  # a lockstep sim starts when this subscriber appears: match the rest first
             type_name = HIC_TOPICS.get(topic) or discovered.get(topic)
             if type_name is None:
                 continue
             self.bag.add_topic(topic, type_name)
-            self.create_subscription(get_message(type_name), topic,
-                                     lambda data, t=topic: self._on_message(t, data), self.qos, raw=True)
+            self.subs[topic] = self.create_subscription(
+                get_message(type_name), topic, lambda data, t=topic: self._on_message(t, data), self.qos, raw=True)
             self.subscribed.add(topic)
 
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -106,8 +117,6 @@ def main(args: list[str] | None = None) -> None:
         while not stop["now"] and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
         # drain what is already queued: until nothing new came for 0.5 s (at most 60 s)
-        import time
-
         quiet_since, deadline = time.monotonic(), time.monotonic() + 60.0
         count = node.message_count()
         while time.monotonic() - quiet_since < 0.5 and time.monotonic() < deadline:

@@ -1,0 +1,124 @@
+"""Bags that outside readers open, a crash-safe recorder, and the paper's figures."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from conftest import PYTHON, ROOT, wait_for
+
+CONFIG = ROOT / "config" / "paper_4link.yaml"
+PAPER_Q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
+DURATION = 0.5
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> pathlib.Path:
+    bag = tmp_path_factory.mktemp("bags") / "paper_hic"
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", str(DURATION), "--quiet",
+                        "--bag", str(bag), "--logdir", str(bag.parent / "logs")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return bag
+
+
+def test_bag_opens_with_rosbags_and_decodes_the_published_values(recorded):
+    from rosbags.highlevel import AnyReader
+
+    from hic_controller.law import HicGains, HicLaw
+    from hic_controller.model import load_robot
+    from hic_sim.disturbance import Disturbance
+    from hic_sim.offline import run_closed_loop
+
+    n = int(round(DURATION / 1e-3)) + 1
+    with AnyReader([recorded]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        # no message lost: the sim published n states, clocks, wrenches; the controller answered each
+        for topic in ("/joint_states", "/clock", "/ft_sensor/wrench", "/external_wrench"):
+            assert counts[topic] == n, (topic, counts)
+        assert counts["/effort_controller/commands"] >= n and counts["/hic_controller/status"] >= n
+        js = [reader.deserialize(raw, c.msgtype) for c, _, raw in
+              reader.messages(connections=[c for c in reader.connections if c.topic == "/joint_states"])]
+    off = run_closed_loop(HicLaw(load_robot("planar4"), HicGains.paper()), load_robot("planar4"), PAPER_Q0,
+                          DURATION, 1e-3, Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1))
+    q = np.array([m.position for m in js])
+    np.testing.assert_allclose(q, off.q, rtol=0, atol=1e-12)
+    assert list(js[0].name) == ["joint1", "joint2", "joint3", "joint4"]
+
+
+def test_bag_opens_with_mcap_reader_validating_crcs(recorded):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = next(recorded.glob("*.mcap"))
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert len(summary.chunk_indexes) > 1 and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas["sensor_msgs/msg/JointState"].encoding == "ros2msg"
+        text = schemas["hic_msgs/msg/HicStatus"].data.decode()
+        assert "=" * 80 + "\nMSG: std_msgs/Header" in text and "MSG: builtin_interfaces/Time" in text
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert "reliability" in ch.metadata["offered_qos_profiles"]
+        n = 0
+        for _schema, channel, _msg, decoded in reader.iter_decoded_messages(topics=["/hic_controller/status"]):
+            if decoded.ee_error:
+                assert decoded.nullspace_leak < 1e-9
+                n += 1
+        assert n > 0
+
+
+def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_context):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from hic_sim.bag import read_messages
+
+    bag = tmp_path / "killed"
+    rec = spawn([str(ROOT / "install/lib/hic_sim/hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+                 "-p", "chunk_size:=4096", "-p", "topics:=['/joint_states']"])
+    node = Node("kill_test_pub", context=rclpy_context)
+    pub = node.create_publisher(JointState, "/joint_states", 1000)
+    wait_for(lambda: pub.get_subscription_count() > 0, timeout=30, what="the recorder")
+    mcap = bag / "killed_0.mcap"
+    i = 0
+
+    def publish_until_chunks():
+        nonlocal i
+        for _ in range(50):
+            pub.publish(JointState(name=["a"], position=[float(i)]))
+            i += 1
+        return mcap.exists() and mcap.stat().st_size > 20000
+
+    wait_for(publish_until_chunks, timeout=60, what="some chunks on disk")
+    os.kill(rec.pid, signal.SIGKILL)
+    rec.wait()
+    got = [m.position[0] for topic, _t, _lt, m in read_messages(bag)]
+    assert len(got) > 50
+    assert got == [float(k) for k in range(len(got))]  # an unbroken prefix
+    assert (bag / "metadata.yaml").is_file()
+    node.destroy_node()
+
+
+def test_plot_writes_the_paper_panels(recorded, tmp_path):
+    from hic_sim.bagtools import load_run, plot_runs
+
+    out = tmp_path / "fig.png"
+    run = load_run(recorded)
+    titles = plot_runs([run], out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20000
+    assert any("posture" in t for t in titles) and any("displacement" in t for t in titles)
+    assert any("joint angles" in t for t in titles)
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "plot", str(recorded), "--out", str(tmp_path / "cli.png")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and (tmp_path / "cli.png").is_file(), r.stderr
