@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import pathlib
+import sys
 import statistics
 import time
 
@@ -75,6 +77,7 @@ def main() -> None:
     args = parser.parse_args()
     table = {"law": bench_law}
     try:
+        sys.path.insert(0, str(pathlib.Path(__file__).parent))
         from bench_ros import bench_dds, bench_recorder  # noqa: F401
         table.update(dds=bench_dds, recorder=bench_recorder)
     except ImportError:

@@ -93,3 +93,11 @@ def test_joint_state_and_hic_status_cross_processes(spawn, rclpy_context) -> Non
     assert st.nullspace_leak == 1e-13
     executor.shutdown()
     node.destroy_node()
+
+
+def test_readme_parameter_tables_match_the_schemas() -> None:
+    from hic_sim.cli import parameter_tables
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]
+    assert block == parameter_tables(), "README parameter tables are stale: regenerate with scripts/hic docs"

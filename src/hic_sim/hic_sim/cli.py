@@ -308,6 +308,28 @@ def cmd_param(args: argparse.Namespace) -> int:
         rclpy.try_shutdown()
 
 
+# ---------------------------------------------------------------------------- docs
+def parameter_tables() -> str:
+    """The README's parameter tables, generated from the nodes' schemas."""
+    from hic_controller.controller_node import SCHEMA as CONTROLLER
+    from hic_controller.params import markdown_table
+
+    from .disturbance_node import SCHEMA as DISTURBANCE
+    from .recorder_node import SCHEMA as RECORDER
+    from .sim_node import SCHEMA as SIM
+
+    parts = []
+    for name, schema in (("hic_sim", SIM), ("hic_controller", CONTROLLER), ("hic_disturbance", DISTURBANCE),
+                         ("hic_recorder", RECORDER)):
+        parts.append(f"### `{name}`\n\n{markdown_table(schema)}\n")
+    return "\n".join(parts)
+
+
+def cmd_docs(args: argparse.Namespace) -> int:
+    print(parameter_tables(), end="")
+    return 0
+
+
 # ---------------------------------------------------------------------------- main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hic", description="hic: Hierarchical Impedance Control on ROS 2")
@@ -329,6 +351,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("value", nargs="?")
     p.add_argument("--timeout", type=float, default=10.0)
     p.set_defaults(func=cmd_param)
+
+    p = sub.add_parser("docs", help="print the parameter tables (the README's, from the schemas)")
+    p.set_defaults(func=cmd_docs)
 
     try:
         from . import bagtools

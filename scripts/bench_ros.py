@@ -1,0 +1,96 @@
+"""ROS benchmarks: lockstep closed loop over DDS beside a bare ping-pong, and the recorder."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+PONG = textwrap.dedent("""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    rclpy.init()
+    n = Node("bench_pong")
+    pub = n.create_publisher(Float64MultiArray, "/bench/cmd", 10)
+    n.create_subscription(JointState, "/bench/js", lambda m: pub.publish(Float64MultiArray(data=list(m.position))), 10)
+    try:
+        rclpy.spin(n)
+    except KeyboardInterrupt:
+        pass
+""")
+
+
+def ping_pong(count: int = 3000) -> float:
+    """Round trips/s of JointState -> Float64MultiArray between two processes."""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    proc = subprocess.Popen([sys.executable, "-c", PONG])
+    rclpy.init()
+    node = Node("bench_ping")
+    got = [0]
+    node.create_subscription(Float64MultiArray, "/bench/cmd", lambda m: got.__setitem__(0, got[0] + 1), 10)
+    pub = node.create_publisher(JointState, "/bench/js", 10)
+    msg = JointState(name=[f"j{i}" for i in range(4)], position=[0.1] * 4, velocity=[0.0] * 4)
+    while pub.get_subscription_count() == 0 or node.count_publishers("/bench/cmd") == 0:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for _ in range(20):  # warm-up
+        want = got[0] + 1
+        pub.publish(msg)
+        while got[0] < want:
+            rclpy.spin_once(node, timeout_sec=1.0)
+    t0 = time.perf_counter()
+    for _ in range(count):
+        want = got[0] + 1
+        pub.publish(msg)
+        while got[0] < want:
+            rclpy.spin_once(node, timeout_sec=1.0)
+    rate = count / (time.perf_counter() - t0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    proc.send_signal(2)
+    proc.wait(timeout=10)
+    return rate
+
+
+def lockstep_rate(duration: float = 3.0) -> float:
+    """Steps/s of the paper scenario in lockstep over DDS (sim + controller + disturbance)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
+               "--duration", str(duration), "--logdir", tmp]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        log = (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
+    # wall time between the sim's first step and its end, from its log stamps
+    stamps = [float(line.split("[")[2].split("]")[0]) for line in log if line.startswith("[INFO]")]
+    return duration / 1e-3 / (stamps[-1] - stamps[0])
+
+
+def bench_dds() -> None:
+    print("== dds: lockstep closed loop vs bare ping-pong (same run) ==")
+    pp = ping_pong()
+    ls = lockstep_rate()
+    print(f"bare JointState<->Float64MultiArray ping-pong: {pp:8.0f} round trips/s")
+    print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong; "
+          "a lower bound: the sim log.s first stamp precedes step 0 by discovery)")
+
+
+def bench_recorder() -> None:
+    print("== recorder: bytes per second of sim time (paper scenario, 6 topics at 1 kHz) ==")
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = pathlib.Path(tmp) / "bag"
+        subprocess.run([sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
+                        "--duration", "2.0", "--bag", str(bag), "--logdir", tmp], check=True, capture_output=True)
+        size = sum(f.stat().st_size for f in bag.iterdir())
+        import yaml
+
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        print(f"{meta['message_count']} messages, {size / 2.0 / 1024:.1f} KiB per s of sim time (zstd chunks)")
