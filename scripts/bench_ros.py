@@ -80,7 +80,7 @@ def bench_dds() -> None:
     ls = lockstep_rate()
     print(f"bare JointState<->Float64MultiArray ping-pong: {pp:8.0f} round trips/s")
     print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong; "
-          "a lower bound: the sim log.s first stamp precedes step 0 by discovery)")
+          "a lower bound: the sim log's first stamp precedes step 0 by discovery)")
 
 
 def bench_recorder() -> None:
