@@ -122,3 +122,95 @@ def test_plot_writes_the_paper_panels(recorded, tmp_path):
     r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "plot", str(recorded), "--out", str(tmp_path / "cli.png")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and (tmp_path / "cli.png").is_file(), r.stderr
+
+
+def test_check_is_zero_on_an_untouched_bag_and_flags_a_changed_stiffness(recorded):
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(recorded)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "= 0 N·m" in r.stdout and f"checked {int(round(DURATION / 1e-3)) + 1} cycles" in r.stdout, r.stdout
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(recorded), "-p", "ee_stiffness:=[150, 150]"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "at t = " in r.stdout and "joint" in r.stdout, r.stdout
+
+
+def test_check_follows_a_live_parameter_change(tmp_path):
+    bag = tmp_path / "live"
+    cfg = tmp_path / "live.yaml"
+    cfg.write_text(CONFIG.read_text())
+    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "2.0", "--quiet", "--bag",
+                            str(bag), "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    try:
+        import yaml
+
+        def recorded_steps():
+            meta = bag / "metadata.yaml"
+            if not meta.exists():
+                return 0
+            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            return info["message_count"]
+
+        wait_for(lambda: recorded_steps() > 3000, timeout=120, what="the run to be under way")
+        r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "param", "set", "hic_controller", "ee_stiffness",
+                            "[250, 250]"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        out, _ = run.communicate(timeout=180)
+        assert run.returncode == 0, out
+    finally:
+        if run.poll() is None:
+            run.kill()
+    from hic_sim.bag import read_messages
+
+    revisions = {m.parameter_revision for _t, _ty, _lt, m in read_messages(bag, ["/hic_controller/status"])}
+    assert revisions == {0, 1}  # the change happened mid-run
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(bag)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "= 0 N·m" in r.stdout, r.stdout + r.stderr
+
+
+def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from hic_sim.bag import read_messages
+
+    node = Node("replay_listener", context=rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    got: list[tuple[float, float]] = []
+    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointState, "/joint_states",
+                             lambda m: got.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)),
+                             qos)
+    rate = 0.5
+    rep = spawn([PYTHON, "-m", "hic_sim.cli", "replay", str(recorded), "--topics", "/joint_states", "--rate", str(rate)])
+    expected = [m for _t, _ty, _lt, m in read_messages(recorded, ["/joint_states"])]
+    wait_for(lambda: len(got) >= len(expected) or rep.poll() is not None, timeout=120,
+             spin=lambda: ex.spin_once(timeout_sec=0.01), what="the replayed messages")
+    wait_for(lambda: len(got) >= len(expected), timeout=10, spin=lambda: ex.spin_once(timeout_sec=0.01),
+             what=f"all {len(expected)} messages")
+    assert [s for _, s in got] == [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in expected]
+    # timing: the wall offset of each message from the first is its bag offset / rate
+    # (stated tolerance: median within 5 ms, every message within 50 ms)
+    w0, s0 = got[0]
+    lateness = np.array([(w - w0) - (s - s0) / rate for w, s in got])
+    assert np.median(np.abs(lateness)) < 0.005 and np.abs(lateness).max() < 0.05, (np.median(lateness), lateness.max())
+    ex.shutdown()
+    node.destroy_node()
+
+
+def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "ten"
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
+                        str(bag), "--logdir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    n = 10001  # states 0 .. 10 s at 1 kHz
+    for topic in ("/clock", "/joint_states", "/ft_sensor/wrench", "/external_wrench"):
+        assert counts[topic] == n, (topic, counts)
+    # the controller answers every state; after the sim's end its watchdog may add a zero command
+    assert n <= counts["/effort_controller/commands"] <= n + 1 and n <= counts["/hic_controller/status"] <= n + 1

@@ -81,6 +81,26 @@ def default_gains(robot_name: str, dim: int, nv: int) -> dict[str, list[float]]:
     return dict(Me=me, Be=be, Ke=ke, Mj=[0.05] * nv, Bj=[5.0] * nv, Kj=[50.0] * nv, W=[1.0] * nv)
 
 
+def build_law(robot, values: dict[str, Any]) -> HicLaw:
+    """The law for a parameter set (the node's and ``scripts/hic check``'s single recipe)."""
+    for p in SCHEMA:
+        if p.name in values:
+            reason = check_value(p, values[p.name])
+            if reason:
+                raise HicError(reason)
+    gains = HicGains.from_values(robot.dim, robot.nv, **{k: values[p] for p, k in GAIN_PARAMS.items()})
+    lim = values["effort_limits"]
+    if lim and len(lim) != robot.nv:
+        raise HicError(f"effort_limits: expected {robot.nv} values, got {len(lim)}")
+    if values["joint_targets"] and len(values["joint_targets"]) != robot.nv:
+        raise HicError(f"joint_targets: expected {robot.nv} values, got {len(values['joint_targets'])}")
+    opts = HicOptions(mode=values["mode"], compensation=values["compensation"],
+                      accel_source=values["accel_source"], singular_threshold=values["singular_threshold"],
+                      effort_limits=np.array(lim) if lim else None,
+                      max_joint_velocity=values["max_joint_velocity"], max_task_error=values["max_task_error"])
+    return HicLaw(robot, gains, opts)
+
+
 class FaultLog:
     """Logs a fault once when it starts (with its reason) and once when it clears."""
 
@@ -114,6 +134,7 @@ class HicControllerNode(Node):
         self.values = declare(self, [p for p in SCHEMA if p.name != "robot"], defaults)
         self.values["robot"] = robot_name
         self.law = self._build_law(self.values)  # raises HicError on bad initial values
+        self.parameter_revision = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.faults = FaultLog(self.get_logger())
@@ -156,22 +177,7 @@ class HicControllerNode(Node):
         return overrides[name].value if name in overrides else ""
 
     def _build_law(self, values: dict[str, Any]) -> HicLaw:
-        for p in SCHEMA:
-            reason = check_value(p, values[p.name])
-            if reason:
-                raise HicError(reason)
-        gains = HicGains.from_values(self.robot.dim, self.robot.nv,
-                                     **{k: values[p] for p, k in GAIN_PARAMS.items()})
-        lim = values["effort_limits"]
-        if lim and len(lim) != self.robot.nv:
-            raise HicError(f"effort_limits: expected {self.robot.nv} values, got {len(lim)}")
-        if values["joint_targets"] and len(values["joint_targets"]) != self.robot.nv:
-            raise HicError(f"joint_targets: expected {self.robot.nv} values, got {len(values['joint_targets'])}")
-        opts = HicOptions(mode=values["mode"], compensation=values["compensation"],
-                          accel_source=values["accel_source"], singular_threshold=values["singular_threshold"],
-                          effort_limits=np.array(lim) if lim else None,
-                          max_joint_velocity=values["max_joint_velocity"], max_task_error=values["max_task_error"])
-        return HicLaw(self.robot, gains, opts)
+        return build_law(self.robot, values)
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         candidate = dict(self.values)
@@ -188,6 +194,7 @@ class HicControllerNode(Node):
             self.get_logger().warning(f"parameter change refused: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         self.law = law
+        self.parameter_revision += 1
         targets_changed = candidate["joint_targets"] != self.values["joint_targets"]
         self.values = candidate
         if targets_changed and self.ref is not None and candidate["joint_targets"]:
@@ -362,6 +369,7 @@ class HicControllerNode(Node):
             s.torque_saturated = r.saturated
         elif tau is not None:
             s.tau = [float(x) for x in tau]
+        s.parameter_revision = self.parameter_revision
         s.input_stale = self.stale
         s.input_rejected = self.rejected
         s.runaway_stopped = self.runaway_stopped

@@ -76,16 +76,27 @@ def declare(node, schema: Sequence[Param], defaults: dict[str, Any] | None = Non
     ``defaults`` overrides schema defaults that depend on something known only at run time
     (the controller's gains depend on the robot). An empty double[] is declared typed.
     """
+    from rclpy.exceptions import ParameterUninitializedException
     from rclpy.parameter import Parameter
 
     defaults = defaults or {}
     for p in schema:
         default = defaults.get(p.name, p.default)
+        empty_type = None
         if p.type == "double[]":
             default = [float(x) for x in default] if len(default) else Parameter.Type.DOUBLE_ARRAY
+            empty_type = Parameter.Type.DOUBLE_ARRAY
         elif p.type == "string[]":
             default = list(default) if len(default) else Parameter.Type.STRING_ARRAY
+            empty_type = Parameter.Type.STRING_ARRAY
         node.declare_parameter(p.name, default, _descriptor(p))
+        if empty_type is not None:
+            try:
+                node.get_parameter(p.name).value
+            except ParameterUninitializedException:
+                # An empty array cannot be a declared default (rclpy infers bytes): declare it typed,
+                # then set it to [] so that every parameter service (get, list, ros2 param) answers.
+                node.set_parameters([Parameter(p.name, empty_type, [])])
     return values_of(node, schema)
 
 

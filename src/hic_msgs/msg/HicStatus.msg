@@ -23,6 +23,7 @@ float64 nullspace_leak          # ||Jbar^T tau_add|| [N·m-equivalent]; 0 by con
 float64 lambda_condition        # condition number of the task-space inertia Lambda
 float64 manipulability          # sqrt(det(J M^-1 J^T)), inertia-weighted
 float64 compute_time_us         # wall time of the law for this cycle [us]
+uint32 parameter_revision       # accepted parameter changes so far (scripts/hic check pairs it with /parameter_events)
 
 # Fault flags (any true: the effort was zeroed, held, or clipped; see fault_message)
 bool input_stale                # joint states or wrench older than the timeout

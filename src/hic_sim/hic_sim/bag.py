@@ -23,7 +23,7 @@ from typing import Iterator
 
 import yaml
 
-__all__ = ["message_definition", "type_hash", "BagWriter", "read_messages", "DEFAULT_QOS"]
+__all__ = ["message_definition", "type_hash", "BagWriter", "read_messages", "read_metadata", "DEFAULT_QOS"]
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
@@ -156,6 +156,10 @@ class BagWriter:
             self._stream.flush()
             self.write_metadata()
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """An MCAP metadata record (e.g. a node's parameters)."""
+        self._writer.add_metadata(name, data)
+
     def write_metadata(self) -> None:
         start = self._first or 0
         duration = max(self._last - start, 0)
@@ -191,7 +195,35 @@ class BagWriter:
         self.write_metadata()
 
 
-def read_messages(bag: pathlib.Path, topics: list[str] | None = None) -> Iterator[tuple[str, str, int, object]]:
+def read_metadata(bag: pathlib.Path) -> dict[str, dict[str, str]]:
+    """The MCAP metadata records of a bag (name -> key/value), read by streaming."""
+    from mcap.exceptions import McapError
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
+
+    out: dict[str, dict[str, str]] = {}
+    with open(_mcap_path(bag), "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records:
+                if isinstance(rec, Metadata):
+                    out[rec.name] = dict(rec.metadata)
+        except (McapError, EOFError, ValueError):
+            pass
+    return out
+
+
+def _mcap_path(bag: pathlib.Path) -> pathlib.Path:
+    bag = pathlib.Path(bag)
+    if bag.suffix == ".mcap":
+        return bag
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {bag}")
+    return files[0]
+
+
+def read_messages(bag: pathlib.Path, topics: list[str] | None = None,
+                  decode: bool = True) -> Iterator[tuple[str, str, int, object]]:
     """(topic, type, log_time_ns, decoded message) of a bag folder or .mcap file, in file order.
 
     A single streaming pass over the records (CRCs validated), no summary needed: the prefix of
@@ -202,8 +234,7 @@ def read_messages(bag: pathlib.Path, topics: list[str] | None = None) -> Iterato
     from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory
 
-    bag = pathlib.Path(bag)
-    path = bag if bag.suffix == ".mcap" else next(iter(sorted(bag.glob("*.mcap"))))
+    path = _mcap_path(bag)
     factory = DecoderFactory()
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -224,6 +255,9 @@ def read_messages(bag: pathlib.Path, topics: list[str] | None = None) -> Iterato
             elif isinstance(rec, Message):
                 ch = channels[rec.channel_id]
                 if topics is not None and ch.topic not in topics:
+                    continue
+                if not decode:
+                    yield ch.topic, schemas[ch.schema_id].name, rec.log_time, rec.data
                     continue
                 if rec.channel_id not in decoders:
                     decoders[rec.channel_id] = factory.decoder_for(ch.message_encoding, schemas[ch.schema_id])

@@ -295,7 +295,10 @@ def cmd_param(args: argparse.Namespace) -> int:
         except (TypeError, ValueError):
             print(f"hic param: '{args.value}' does not fit parameter '{args.name}'", file=sys.stderr)
             return 1
-        msg: ParameterMsg = Parameter(args.name, value=value).to_parameter_msg()
+        try:
+            msg: ParameterMsg = Parameter(args.name, Parameter.Type(ptype), value).to_parameter_msg()
+        except (TypeError, ValueError):
+            msg = Parameter(args.name, value=value).to_parameter_msg()
         res = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[msg]))
         r = res.results[0]
         if not r.successful:

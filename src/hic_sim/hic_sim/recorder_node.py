@@ -8,6 +8,7 @@ footer, metadata.yaml); after a SIGKILL every completed chunk is readable (see h
 from __future__ import annotations
 
 import signal
+import struct
 import time
 from typing import Any
 
@@ -29,7 +30,20 @@ HIC_TOPICS = {
     "/ft_sensor/wrench": "geometry_msgs/msg/WrenchStamped",
     "/external_wrench": "geometry_msgs/msg/WrenchStamped",
     "/hic_controller/status": "hic_msgs/msg/HicStatus",
+    "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
+    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
 }
+
+def starts_with_stamp(type_name: str) -> bool:
+    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
+    from .bag import message_definition
+
+    for raw in message_definition(type_name).splitlines():
+        parts = raw.split("#", 1)[0].split()
+        if len(parts) >= 2:
+            return parts[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
+    return False
+
 
 def get_message(type_name: str):
     """The Python class of ``pkg/msg/Type``."""
@@ -49,6 +63,14 @@ SCHEMA: tuple[Param, ...] = (
           "typed by discovery", read_only=True),
     Param("chunk_size", "int", 256 * 1024, "B", "MCAP chunk size", min=1024, max=1 << 30, read_only=True),
     Param("compression", "string", "zstd", "", "Chunk compression", choices=("zstd", "lz4", "none"), read_only=True),
+    Param("log_time", "string", "header", "", "Log time of a message: header = its header stamp (or, for types "
+          "without one, the latest stamp seen), i.e. sim time; receipt = the node clock on arrival",
+          choices=("header", "receipt"), read_only=True),
+    Param("snapshot_nodes", "string[]", ["hic_controller"], "", "Nodes whose parameters are stored in the bag "
+          "(MCAP metadata 'ros_parameters/<node>') before recording starts; live changes come from "
+          "/parameter_events", read_only=True),
+    Param("snapshot_timeout", "double", 10.0, "s", "Give up waiting for a snapshot node after this long", min=0.0,
+          max=600.0, read_only=True),
 )
 
 
@@ -64,15 +86,24 @@ class HicRecorderNode(Node):
         self.qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         self.subscribed: set[str] = set()
         self.subs: dict[str, Any] = {}
+        self.stamped: dict[str, bool] = {}
+        self.by_header = v["log_time"] == "header"
+        self.latest_stamp = 0
         self.started = time.monotonic()
+        self.snapshot_timeout = v["snapshot_timeout"]
+        self.snapshots: dict[str, object] = {n: None for n in v["snapshot_nodes"]}  # None: not taken yet
         self._subscribe_known()
         self.create_timer(0.1, self._subscribe_known)  # topics typed by discovery come later
         self.get_logger().info(f"recording {len(self.wanted)} topics into {v['output']}")
 
     def _subscribe_known(self) -> None:
         discovered = dict((n, t[0]) for n, t in self.get_topic_names_and_types() if t)
-        others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items() if t != GATE_TOPIC)
-        gate_open = others_matched or time.monotonic() - self.started > 10.0
+        self._snapshot()
+        others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items()
+                             if t not in (GATE_TOPIC, "/hic_controller/target_pose"))
+        snapshots_done = all(s is True for s in self.snapshots.values())
+        waited = time.monotonic() - self.started
+        gate_open = (others_matched and snapshots_done) or waited > max(10.0, self.snapshot_timeout)
         for topic in self.wanted:
             if topic in self.subscribed:
                 continue
@@ -82,12 +113,53 @@ class HicRecorderNode(Node):
             if type_name is None:
                 continue
             self.bag.add_topic(topic, type_name)
+            self.stamped[topic] = starts_with_stamp(type_name)
             self.subs[topic] = self.create_subscription(
                 get_message(type_name), topic, lambda data, t=topic: self._on_message(t, data), self.qos, raw=True)
             self.subscribed.add(topic)
 
+    def _snapshot(self) -> None:
+        """Store each snapshot node's parameters (once) as MCAP metadata, asynchronously."""
+        from rcl_interfaces.srv import GetParameters, ListParameters
+
+        for name, state in list(self.snapshots.items()):
+            if state is True or time.monotonic() - self.started > self.snapshot_timeout:
+                if state is not True and state != "gave up":
+                    self.snapshots[name] = "gave up"
+                    self.get_logger().warning(f"no parameter snapshot of /{name}: not found in "
+                                              f"{self.snapshot_timeout} s")
+                continue
+            if state is None:
+                self.snapshots[name] = ("wait", self.create_client(ListParameters, f"/{name}/list_parameters"),
+                                        self.create_client(GetParameters, f"/{name}/get_parameters"))
+            elif state[0] == "wait" and state[1].service_is_ready() and state[2].service_is_ready():
+                self.snapshots[name] = ("list", state[1].call_async(ListParameters.Request()), state[2])
+            elif state[0] == "list" and state[1].done():
+                names = list(state[1].result().result.names)
+                self.snapshots[name] = ("get", state[2].call_async(GetParameters.Request(names=names)), names)
+            elif state[0] == "get" and state[1].done():
+                import json
+
+                from rclpy.parameter import parameter_value_to_python
+
+                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], state[1].result().values)}
+                self.bag.add_metadata(f"ros_parameters/{name}",
+                                      {n: json.dumps(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist")
+                                                     else v) for n, v in values.items()})
+                self.snapshots[name] = True
+                self.get_logger().info(f"stored the parameters of /{name} ({len(values)})")
+
     def _on_message(self, topic: str, data: bytes) -> None:
-        self.bag.write(topic, data, self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        log_time = now
+        if self.by_header:
+            if self.stamped[topic] and len(data) >= 12 and data[1] == 1:  # CDR little-endian
+                sec, nsec = struct.unpack_from("<iI", data, 4)
+                self.latest_stamp = max(self.latest_stamp, sec * 1_000_000_000 + nsec)
+                log_time = sec * 1_000_000_000 + nsec
+            else:
+                log_time = self.latest_stamp
+        self.bag.write(topic, data, log_time, publish_time_ns=now)
 
     def message_count(self) -> int:
         return sum(t.count for t in self.bag.topics.values())
