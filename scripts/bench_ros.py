@@ -62,16 +62,29 @@ def ping_pong(count: int = 3000) -> float:
     return rate
 
 
-def lockstep_rate(duration: float = 3.0) -> float:
-    """Steps/s of the paper scenario in lockstep over DDS (sim + controller + disturbance)."""
+def _sim_log(duration: float, *params: str) -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
                "--duration", str(duration), "--logdir", tmp]
+        for p in params:
+            cmd += ["-p", p]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
-        log = (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
-    # wall time between the sim's first step and its end, from its log stamps
-    stamps = [float(line.split("[")[2].split("]")[0]) for line in log if line.startswith("[INFO]")]
-    return duration / 1e-3 / (stamps[-1] - stamps[0])
+        return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
+
+
+def lockstep_rate(duration: float = 3.0) -> float:
+    """Steps/s of the paper scenario in lockstep over DDS (sim + controller + disturbance)."""
+    log = _sim_log(duration)
+    stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
+    start = next(stamp(x) for x in log if "step 0" in x)
+    end = next(stamp(x) for x in log if "reached duration" in x)
+    return duration / 1e-3 / (end - start)
+
+
+def realtime_misses(duration: float = 3.0) -> str:
+    log = _sim_log(duration, "hic_sim.clock_mode:=realtime")
+    line = next(x for x in log if "realtime:" in x)
+    return line.split("realtime: ", 1)[1]
 
 
 def bench_dds() -> None:
@@ -79,8 +92,8 @@ def bench_dds() -> None:
     pp = ping_pong()
     ls = lockstep_rate()
     print(f"bare JointState<->Float64MultiArray ping-pong: {pp:8.0f} round trips/s")
-    print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong; "
-          "a lower bound: the sim log's first stamp precedes step 0 by discovery)")
+    print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong)")
+    print(f"realtime 1 kHz, paper scenario: {realtime_misses()}")
 
 
 def bench_recorder() -> None:

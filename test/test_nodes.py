@@ -308,3 +308,15 @@ def test_hic_run_names_a_killed_node_and_leaves_nothing(tmp_path):
     assert run.returncode != 0
     assert "hic_controller" in err and "died" in err, err
     wait_for(lambda: not children(), timeout=10, what="every child process to end")
+
+
+def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_path):
+    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
+                        "-p", "hic_sim.clock_mode:=realtime", "--logdir", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    log = (tmp_path / "hic_sim.log").read_text()
+    assert "reached duration 1.0 s after 1000 steps" in log and "missed their deadline" in log, log
+    stamps = [float(x.split("[")[2].split("]")[0]) for x in log.splitlines() if x.startswith("[INFO]")]
+    assert stamps[-1] - stamps[0] >= 0.95  # paced by the wall clock, not faster
+    assert "end-effector error" in r.stdout  # the controller answered

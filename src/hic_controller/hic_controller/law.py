@@ -39,6 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from . import _kernel
 from .errors import GainError, InputError
 from .model import RobotModel, Task
 
@@ -143,6 +144,7 @@ class HicOptions:
     effort_limits: np.ndarray | None = None  # |τ_i| ≤ limit_i [N·m]; None: no limit
     max_joint_velocity: float = 50.0  # runaway when any |θ̇_i| exceeds it [rad/s]
     max_task_error: float = 2.0  # runaway when ‖dX‖ exceeds it [m, rad]
+    backend: str = "auto"  # numba: compiled kernel (hic_controller._kernel); numpy; auto: numba if installed
 
     def __post_init__(self) -> None:
         for name in ("mode", "compensation", "accel_source"):
@@ -157,6 +159,12 @@ class HicOptions:
         for name in ("max_joint_velocity", "max_task_error"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise GainError(name, "must be a positive finite number")
+        if self.backend not in ("auto", "numba", "numpy"):
+            raise GainError("backend", f"'{self.backend}' is not one of ['auto', 'numba', 'numpy']")
+        if self.backend == "numba" and not _kernel.AVAILABLE:
+            raise GainError("backend", "numba is not installed")
+        if self.backend == "auto":
+            object.__setattr__(self, "backend", "numba" if _kernel.AVAILABLE else "numpy")
         if self.effort_limits is not None:
             lim = np.asarray(self.effort_limits, dtype=float)
             if not (np.isfinite(lim).all() and (lim > 0).all()):
@@ -226,6 +234,12 @@ class HicLaw:
         lim = self.options.effort_limits
         if lim is not None and lim.shape != (robot.nv,):
             raise GainError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
+        self._refs_l = np.zeros((2, robot.dim))
+        self._refs_m = np.zeros((3, robot.nv))
+        self._limits = np.full(robot.nv, np.inf) if lim is None else np.ascontiguousarray(lim, dtype=float)
+        opt = self.options
+        self._flags = np.array([opt.mode is Mode.HIC, opt.compensation is Compensation.TASK,
+                                _ACCEL_CODE[opt.accel_source]], dtype=np.int64)
         self._I_l = np.eye(robot.dim)
         self._I_m = np.eye(robot.nv)
         self._z_l = np.zeros(robot.dim)
@@ -244,8 +258,10 @@ class HicLaw:
         self._Me_inv = np.linalg.inv(gains.Me)
         self._MeBe = self._Me_inv @ gains.Be
         self._MeKe = self._Me_inv @ gains.Ke
+        self._Ct = np.ascontiguousarray(np.stack([self._MeBe, self._MeKe, self._Me_inv]))
         Winv = np.linalg.inv(gains.W)
         self._W2inv = Winv @ Winv.T
+        self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
 
     def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
                 qdd_measured: np.ndarray | None = None) -> HicResult:
@@ -265,6 +281,8 @@ class HicLaw:
             raise InputError(f"f_ext must be {robot.dim} finite values, got {f}")
 
         kin = robot.compute(q, v)
+        if opt.backend == "numba":
+            return self._compute_kernel(t0, kin, q, v, f, ref, qdd_measured)
         J, h, Minv = kin.J, kin.h, kin.Minv
         JT = J.T
         B = J @ Minv
@@ -316,13 +334,49 @@ class HicLaw:
             leak = 0.0
             tau = tau_e + tau_c
 
+        manip = math.sqrt(max(float(np.prod(w)), 0.0))
+        return self._finish(t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond,
+                            manip, singular)
+
+    def _compute_kernel(self, t0: float, kin, q, v, f, ref: Reference, qdd_measured) -> HicResult:
+        """``compute`` with the algebra in the compiled kernel (same maths, same result)."""
+        opt = self.options
+        dX = self.robot.task_error(kin, ref.x_d, ref.R_d)
+        refs_l, refs_m = self._refs_l, self._refs_m
+        if ref.xd_dot is not None or ref.xd_ddot is not None:
+            refs_l = np.zeros_like(refs_l)
+            refs_l[0] = 0.0 if ref.xd_dot is None else ref.xd_dot
+            refs_l[1] = 0.0 if ref.xd_ddot is None else ref.xd_ddot
+        if ref.qd_dot is not None or ref.qd_ddot is not None or qdd_measured is not None:
+            refs_m = np.zeros_like(refs_m)
+            refs_m[0] = 0.0 if ref.qd_dot is None else ref.qd_dot
+            refs_m[1] = 0.0 if ref.qd_ddot is None else ref.qd_ddot
+            refs_m[2] = 0.0 if qdd_measured is None else qdd_measured
+        (tau, tau_e, tau_c, tau_star, tau_add, dX_dot, qdd, leak, lam_cond, manip, singular, saturated, vmax, err,
+         finite) = _kernel.cycle(kin.J, kin.dJdq, kin.h, kin.Minv, v, q - ref.q_d, dX, f, refs_l, refs_m, self._Ct,
+                                 self._Cj, self._limits, self._flags, opt.singular_threshold)
+        runaway_reason = ""
+        if not finite:
+            runaway_reason = "non-finite torque"
+        elif vmax > opt.max_joint_velocity:
+            runaway_reason = f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
+        elif err > opt.max_task_error:
+            runaway_reason = f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
+        if runaway_reason:
+            tau = self._z_m.copy()
+        return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
+                         saturated, bool(runaway_reason), runaway_reason, (time.perf_counter() - t0) * 1e6)
+
+    def _finish(self, t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond, manip,
+                singular) -> HicResult:
+        """Effort limits, the predicted θ̈, runaway checks and the named result."""
+        opt = self.options
         saturated = False
         if opt.effort_limits is not None:
             clipped = np.clip(tau, -opt.effort_limits, opt.effort_limits)
             saturated = bool((clipped != tau).any())
             tau = clipped
-        qdd = Minv @ (tau - h + JTf)
-
+        qdd = kin.Minv @ (tau - kin.h + JTf)
         runaway_reason = ""
         if not math.isfinite(float(tau.sum())):
             runaway_reason = "non-finite torque"
@@ -337,12 +391,14 @@ class HicLaw:
                     runaway_reason = f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
         if runaway_reason:
             tau = self._z_m.copy()
-        manip = math.sqrt(max(float(np.prod(w)), 0.0))
         return HicResult(tau=tau, tau_effector=tau_e, tau_comp=tau_c, tau_add_star=tau_star, tau_add=tau_add,
                          dX=dX, dX_dot=dX_dot, f_ext=f, qdd=qdd, nullspace_leak=leak, lambda_condition=lam_cond,
                          manipulability=manip, singular=singular, saturated=saturated,
                          runaway=bool(runaway_reason), runaway_reason=runaway_reason,
                          compute_time_us=(time.perf_counter() - t0) * 1e6)
+
+
+_ACCEL_CODE = {AccelSource.MODEL: 0, AccelSource.MEASURED: 1, AccelSource.NONE: 2}
 
 
 # -------------------------------------------------------------------------- linear algebra

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import math
 import importlib.metadata
 import pathlib
 from dataclasses import dataclass
@@ -106,7 +107,7 @@ class RobotModel:
         """Raise :class:`InputError` unless q, v are finite vectors of length nv."""
         if q.shape != (self.nv,) or v.shape != (self.nv,):
             raise InputError(f"state must have {self.nv} joints, got q{q.shape} v{v.shape}")
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        if not math.isfinite(float(q @ q + v @ v)):  # one reduction: NaN or inf anywhere shows
             raise InputError("state contains NaN or inf")
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
@@ -125,12 +126,12 @@ class RobotModel:
         h = pin.nonLinearEffects(model, data, q, v).copy()
         M_upper = pin.crba(model, data, q).copy()
         pin.cholesky.decompose(model, data)
-        Minv = pin.cholesky.computeMinv(model, data).copy()
+        Minv = np.ascontiguousarray(pin.cholesky.computeMinv(model, data))
         position = oMf.translation.copy()
         rows = self._rows
         x = position[:2].copy() if self.task is Task.PLANAR else position
-        return Kinematics(position=position, rotation=oMf.rotation.copy(), x=x, J=J6[rows],
-                          dJdq=acc[rows], M_upper=M_upper, Minv=Minv, h=h, J6=J6)
+        return Kinematics(position, oMf.rotation, x, np.ascontiguousarray(J6[rows]), np.ascontiguousarray(acc[rows]),
+                          M_upper, Minv, h, J6)
 
     def task_error(self, kin: Kinematics, x_d: np.ndarray, R_d: np.ndarray | None) -> np.ndarray:
         """dX = X − X_d; for ``pose`` the orientation part is log₃(R R_dᵀ) [rad]."""

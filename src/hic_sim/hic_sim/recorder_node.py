@@ -185,14 +185,16 @@ def main(args: list[str] | None = None) -> None:
         print(f"hic_recorder: {exc}", flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         while not stop["now"] and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
         # drain what is already queued: until nothing new came for 0.5 s (at most 60 s)
         quiet_since, deadline = time.monotonic(), time.monotonic() + 60.0
         count = node.message_count()
         while time.monotonic() - quiet_since < 0.5 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             if node.message_count() != count:
                 count, quiet_since = node.message_count(), time.monotonic()
     finally:

@@ -54,9 +54,9 @@ SCHEMA: tuple[Param, ...] = (
     Param("wrench_noise", "double", 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0, max=1e3),
     Param("noise_seed", "int", 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
     Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
-    Param("start_subscribers", "int", 1, "", "lockstep: start once /joint_states has this many subscribers "
+    Param("start_subscribers", "int", 1, "", "Start once /joint_states has this many subscribers "
           "(the controller, plus any recorder that must see step 0)", min=0, max=100),
-    Param("start_delay", "double", 0.0, "s", "lockstep: extra wall time to wait once the subscribers are there "
+    Param("start_delay", "double", 0.0, "s", "Extra wall time to wait once the subscribers are there "
           "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
     Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
           min=0.01, max=60.0),
@@ -92,6 +92,9 @@ class HicSimNode(Node):
         self.sent_wall = 0.0
         self.started = False
         self._ready_wall: float | None = None
+        self._rt_start: float | None = None
+        self._rt_published = False
+        self.missed = 0
         self.finished: int | None = None  # exit code once the run ended
         self.commands_rejected = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -164,14 +167,10 @@ class HicSimNode(Node):
             return
         now = self._now_wall()
         if not self.started:
-            # wait until a controller is there to answer (sub on /joint_states, pub on commands)
-            if (self.count_subscribers("/joint_states") >= self.values["start_subscribers"]
-                    and self.count_publishers("/effort_controller/commands") > 0):
-                if self._ready_wall is None:
-                    self._ready_wall = now
-                if now - self._ready_wall >= self.values["start_delay"]:
-                    self.started = True
-                    self._begin_step()
+            if self._ready(now):
+                self.started = True
+                self.get_logger().info("lockstep: controller and listeners present, step 0")
+                self._begin_step()
             return
         if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values["resend_after"]:
             self._log_once("resend", f"lockstep: nothing received {self.values['resend_after']} s after state "
@@ -180,6 +179,15 @@ class HicSimNode(Node):
                 self._publish_clock()
             else:
                 self._publish_state()
+
+    def _ready(self, now: float) -> bool:
+        """A controller answers (sub on /joint_states, pub on commands), listeners are there, delay over."""
+        if (self.count_subscribers("/joint_states") >= self.values["start_subscribers"]
+                and self.count_publishers("/effort_controller/commands") > 0):
+            if self._ready_wall is None:
+                self._ready_wall = now
+            return now - self._ready_wall >= self.values["start_delay"]
+        return False
 
     def _begin_step(self) -> None:
         """Publish /clock for t_k, then the state (at once, or when the wrench for t_k is in)."""
@@ -191,18 +199,40 @@ class HicSimNode(Node):
             self._publish_state()
 
     def _advance(self) -> None:
+        # t_{k+1} is known before the step is computed: announce it first, so the disturbance
+        # computes F(t_{k+1}) while this process integrates (its wrench waits in the queue).
+        self._publish_clock_at(self.k + 1)
         self._integrate()
         if self.finished is None:
-            self._begin_step()
+            if self._wants_wrench() and self.wrench_stamp < self.state.t - 1e-10:
+                self.awaiting_wrench = True
+                self.sent_wall = self._now_wall()
+            else:
+                self._publish_state()
 
     # ------------------------------------------------------------------ realtime
+    def _miss_report(self) -> str:
+        n = max(self.k, 1)
+        return f"; realtime: {self.missed} of {n} steps missed their deadline ({100.0 * self.missed / n:.2f} %)"
+
     def _realtime_tick(self) -> None:
         if self.finished is not None:
             return
-        if self.k > 0:
+        now = self._now_wall()
+        if not self.started:  # as in lockstep: start once the controller (and listeners) are there
+            if not self._ready(now):
+                return
+            self.started = True
+            self.get_logger().info("realtime: controller and listeners present, step 0")
+        if self._rt_start is None:
+            self._rt_start = now
+        elif now - (self._rt_start + self.k * self.values["dt"]) > self.values["dt"]:
+            self.missed += 1  # this step started more than one period after its deadline
+        if self._rt_published:  # state k is out: step to k+1 with the latest command (zero-order hold)
             self._integrate()
             if self.finished is not None:
                 return
+        self._rt_published = True
         self._publish_clock()
         self._publish_state()
 
@@ -225,9 +255,11 @@ class HicSimNode(Node):
         self.k += 1
         self.state = SimState(self.k * v["dt"], nxt.q, nxt.v)  # no drift from summing dt
         if v["duration"] > 0 and self.state.t >= v["duration"] - 1e-9:
-            self._publish_clock()
+            if not self.lockstep:
+                self._publish_clock()
             self._publish_state()
-            self._stop(0, f"reached duration {v['duration']} s after {self.k} steps")
+            self._stop(0, f"reached duration {v['duration']} s after {self.k} steps"
+                          + (self._miss_report() if not self.lockstep else ""))
 
     def _stop(self, code: int, text: str) -> None:
         self.finished = code
@@ -240,6 +272,10 @@ class HicSimNode(Node):
 
     def _publish_clock(self) -> None:
         self.clock_pub.publish(ClockMsg(clock=self._stamp()))
+
+    def _publish_clock_at(self, k: int) -> None:
+        ns = int(round(k * self.values["dt"] * 1e9))
+        self.clock_pub.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
 
     def _publish_state(self) -> None:
         stamp = self._stamp()
@@ -275,10 +311,12 @@ def main(args: list[str] | None = None) -> None:
         print(f"hic_sim: {exc}", flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
     code = 0
     try:
         while rclpy.ok() and node.finished is None:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         code = node.finished or 0
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
