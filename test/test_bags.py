@@ -213,4 +213,5 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
     for topic in ("/clock", "/joint_states", "/ft_sensor/wrench", "/external_wrench"):
         assert counts[topic] == n, (topic, counts)
     # the controller answers every state; after the sim's end its watchdog may add a zero command
-    assert n <= counts["/effort_controller/commands"] <= n + 1 and n <= counts["/hic_controller/status"] <= n + 1
+    assert n <= counts["/effort_controller/commands"] <= n + 1, counts
+    assert n <= counts["/hic_controller/status"] <= n + 1, counts

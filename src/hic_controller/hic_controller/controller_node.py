@@ -58,7 +58,8 @@ SCHEMA: tuple[Param, ...] = (
     Param("max_task_error", "double", 2.0, "m", "Runaway: safe stop above this end-effector error",
           min=1e-4, max=100.0),
     Param("joint_targets", "double[]", [], "rad", "theta_d ([] = hold the first received posture)"),
-    Param("input_timeout", "double", 0.5, "s", "Inputs older than this (wall clock) are stale", min=0.001, max=60.0),
+    Param("input_timeout", "double", 0.5, "s", "Inputs older than this are stale (node clock: sim time under "
+          "use_sim_time, so a paused lockstep sim is not stale)", min=0.001, max=60.0),
     Param("stale_action", "string", "zero", "", "On stale input: zero the efforts or hold the last",
           choices=("zero", "hold")),
     Param("wrench_sync_timeout", "double", 0.05, "s",
@@ -141,8 +142,8 @@ class HicControllerNode(Node):
         self.ref: Reference | None = None
         self.wrench = np.zeros(6)
         self.wrench_stamp: float | None = None
-        self.wrench_wall: float | None = None
-        self.state_wall: float | None = None
+        self.wrench_recv: float | None = None
+        self.state_recv: float | None = None
         self.pending: JointState | None = None
         self.pending_wall = 0.0
         self.last_tau = np.zeros(self.robot.nv)
@@ -160,7 +161,8 @@ class HicControllerNode(Node):
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos)
         self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, qos)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, qos)
-        self.create_timer(0.02, self._watchdog, clock=self._wall)
+        self.create_timer(0.005, self._sync_watchdog, clock=self._wall)
+        self.create_timer(0.02, self._stale_watchdog)  # node clock: sim time under use_sim_time
         self.get_logger().info(
             f"robot {robot_name} ({self.robot.nv} joints), frame {self.robot.ee_frame}, task "
             f"{self.robot.task.value}, mode {self.values['mode']}")
@@ -211,7 +213,7 @@ class HicControllerNode(Node):
             return
         self.wrench = w
         self.wrench_stamp = _stamp(msg.header.stamp)
-        self.wrench_wall = self._now_wall()
+        self.wrench_recv = self._now_node()
         if self.pending is not None and self.wrench_stamp >= _stamp(self.pending.header.stamp):
             pending, self.pending = self.pending, None
             self._cycle(pending)
@@ -250,12 +252,12 @@ class HicControllerNode(Node):
         return q, v
 
     def _on_joint_state(self, msg: JointState) -> None:
-        self.state_wall = self._now_wall()
+        self.state_recv = self._now_node()
         stamp = _stamp(msg.header.stamp)
         sync = self.values["wrench_sync_timeout"]
         if (self.use_sim_time_active() and sync > 0 and self.wrench_stamp is not None
                 and self.wrench_stamp < stamp):
-            self.pending, self.pending_wall = msg, self.state_wall
+            self.pending, self.pending_wall = msg, self._now_wall()
             return  # the wrench for this stamp is on its way: _on_wrench or the watchdog runs it
         self._cycle(msg)
 
@@ -306,23 +308,26 @@ class HicControllerNode(Node):
         self._publish_status(msg, result, tau)
 
     def _input_stale(self) -> bool:
-        now = self._now_wall()
+        now = self._now_node()
         timeout = self.values["input_timeout"]
-        wrench_age = None if self.wrench_wall is None else now - self.wrench_wall
+        wrench_age = None if self.wrench_recv is None else now - self.wrench_recv
         stale = wrench_age is not None and wrench_age > timeout
         self.stale = stale
         self.faults.set("input stale", stale, f"wrench older than input_timeout {timeout} s")
         return stale
 
-    def _watchdog(self) -> None:
-        now = self._now_wall()
-        if self.pending is not None and now - self.pending_wall > self.values["wrench_sync_timeout"]:
+    def _sync_watchdog(self) -> None:
+        if self.pending is not None and self._now_wall() - self.pending_wall > self.values["wrench_sync_timeout"]:
             pending, self.pending = self.pending, None
             self._cycle(pending)  # the wrench did not come: run with the latest one
-        if self.state_wall is None:
+
+    def _stale_watchdog(self) -> None:
+        """Stale input, on the node's clock: a paused lockstep simulation is not a stale robot."""
+        now = self._now_node()
+        if self.state_recv is None:
             return
         timeout = self.values["input_timeout"]
-        if now - self.state_wall > timeout:
+        if now - self.state_recv > timeout:
             if not self.stale:
                 self.stale = True
                 self.faults.set("input stale", True, f"no joint state for more than input_timeout {timeout} s")
@@ -331,12 +336,15 @@ class HicControllerNode(Node):
                 stale_msg = JointState()
                 stale_msg.header.stamp = self.get_clock().now().to_msg()
                 self._publish_status(stale_msg, None)
-        elif self.stale and (self.wrench_wall is None or now - self.wrench_wall <= timeout):
+        elif self.stale and (self.wrench_recv is None or now - self.wrench_recv <= timeout):
             self.stale = False
             self.faults.set("input stale", False)
 
     def _now_wall(self) -> float:
         return self._wall.now().nanoseconds * 1e-9
+
+    def _now_node(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ outputs
     def _publish_effort(self, tau: np.ndarray) -> None:
