@@ -43,16 +43,20 @@ def ping_pong(count: int = 3000) -> float:
     msg = JointState(name=[f"j{i}" for i in range(4)], position=[0.1] * 4, velocity=[0.0] * 4)
     while pub.get_subscription_count() == 0 or node.count_publishers("/bench/cmd") == 0:
         rclpy.spin_once(node, timeout_sec=0.05)
-    for _ in range(20):  # warm-up
+    for _ in range(20):  # warm-up; re-send while the reply path is still matching
         want = got[0] + 1
         pub.publish(msg)
+        t_sent = time.monotonic()
         while got[0] < want:
-            rclpy.spin_once(node, timeout_sec=1.0)
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if time.monotonic() - t_sent > 0.5:
+                pub.publish(msg)
+                t_sent = time.monotonic()
+    got[0] = 0
     t0 = time.perf_counter()
-    for _ in range(count):
-        want = got[0] + 1
+    for i in range(count):
         pub.publish(msg)
-        while got[0] < want:
+        while got[0] < i + 1:
             rclpy.spin_once(node, timeout_sec=1.0)
     rate = count / (time.perf_counter() - t0)
     node.destroy_node()
@@ -68,7 +72,7 @@ def _sim_log(duration: float, *params: str) -> list[str]:
                "--duration", str(duration), "--logdir", tmp]
         for p in params:
             cmd += ["-p", p]
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        subprocess.run(cmd, check=False, capture_output=True, text=True)  # a realtime run may end in a safe stop
         return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
 
 
@@ -83,7 +87,9 @@ def lockstep_rate(duration: float = 3.0) -> float:
 
 def realtime_misses(duration: float = 3.0) -> str:
     log = _sim_log(duration, "hic_sim.clock_mode:=realtime")
-    line = next(x for x in log if "realtime:" in x)
+    line = next((x for x in log if "missed their deadline" in x), None)
+    if line is None:
+        return "the run did not reach its duration: " + (log[-1] if log else "no log")
     return line.split("realtime: ", 1)[1]
 
 

@@ -9,6 +9,8 @@ runaway) are flagged in the status every cycle and logged once when they start a
 
 from __future__ import annotations
 
+import array
+import math
 import time
 from typing import Any
 
@@ -28,6 +30,7 @@ from hic_msgs.msg import HicStatus
 from .errors import HicError
 from .law import HicGains, HicLaw, HicOptions, Reference
 from .model import ROBOTS, Task, load_robot
+from .msgutil import f64 as _f64
 from .params import Param, check_value, declare, values_of
 
 GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
@@ -155,11 +158,17 @@ class HicControllerNode(Node):
         self._index: tuple[tuple[str, ...], np.ndarray] | None = None
         self._prev_v: tuple[float, np.ndarray] | None = None
 
+        self._effort_msg = Float64MultiArray()
+        self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=self.robot.nv, stride=self.robot.nv)]
+        self._status_msg = HicStatus(task=self.robot.task.value, joint_names=list(self.robot.joint_names))
+        self._empty = array.array("d")
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", qos)
         self.status_pub = self.create_publisher(HicStatus, "~/status", qos)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos)
-        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, qos)
+        # inputs: only the newest sample matters to a controller (a deep queue would add latency)
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, latest)
+        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, latest)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, qos)
         self.create_timer(0.005, self._sync_watchdog, clock=self._wall)
         self.create_timer(0.02, self._stale_watchdog)  # node clock: sim time under use_sim_time
@@ -294,6 +303,12 @@ class HicControllerNode(Node):
                 self.faults.set("input rejected", True, str(exc))
                 self._publish_status(msg, None)
                 return
+            except Exception as exc:  # noqa: BLE001 - never die in the loop: stop safely instead
+                self.runaway_stopped = True
+                self.get_logger().error(f"control law failed ({type(exc).__name__}: {exc}); safe stop (zero efforts)")
+                self._publish_effort(np.zeros(self.robot.nv))
+                self._publish_status(msg, None, np.zeros(self.robot.nv))
+                return
             tau = result.tau
             if result.runaway:
                 self.runaway_stopped = True
@@ -348,35 +363,37 @@ class HicControllerNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish_effort(self, tau: np.ndarray) -> None:
-        msg = Float64MultiArray()
-        msg.layout.dim = [MultiArrayDimension(label="joints", size=len(tau), stride=len(tau))]
-        msg.data = [float(x) for x in tau]
+        msg = self._effort_msg  # one message object, refilled: construction costs more than the data
+        msg.data = _f64(tau)
         self.effort_pub.publish(msg)
         self.last_tau = np.array(tau, dtype=float)
 
     def _publish_status(self, state: JointState, r, tau: np.ndarray | None = None) -> None:
-        s = HicStatus()
+        s = self._status_msg
         s.header.stamp = state.header.stamp
         s.mode = self.values["mode"]
-        s.task = self.robot.task.value
-        s.joint_names = list(self.robot.joint_names)
+        empty = self._empty
         if r is not None:
-            s.tau = [float(x) for x in (r.tau if tau is None else tau)]
-            s.tau_effector = r.tau_effector.tolist()
-            s.tau_comp = r.tau_comp.tolist()
-            s.tau_add_star = r.tau_add_star.tolist()
-            s.tau_add = r.tau_add.tolist()
-            s.ee_error = r.dX.tolist()
-            s.ee_error_rate = r.dX_dot.tolist()
-            s.f_ext = r.f_ext.tolist()
+            s.tau = _f64(r.tau if tau is None else tau)
+            s.tau_effector = _f64(r.tau_effector)
+            s.tau_comp = _f64(r.tau_comp)
+            s.tau_add_star = _f64(r.tau_add_star)
+            s.tau_add = _f64(r.tau_add)
+            s.ee_error = _f64(r.dX)
+            s.ee_error_rate = _f64(r.dX_dot)
+            s.f_ext = _f64(r.f_ext)
             s.nullspace_leak = r.nullspace_leak
-            s.lambda_condition = r.lambda_condition if np.isfinite(r.lambda_condition) else 1e300
+            s.lambda_condition = r.lambda_condition if math.isfinite(r.lambda_condition) else 1e300
             s.manipulability = r.manipulability
             s.compute_time_us = r.compute_time_us
             s.singular = r.singular
             s.torque_saturated = r.saturated
-        elif tau is not None:
-            s.tau = [float(x) for x in tau]
+        else:
+            s.tau = empty if tau is None else _f64(tau)
+            s.tau_effector = s.tau_comp = s.tau_add_star = s.tau_add = empty
+            s.ee_error = s.ee_error_rate = s.f_ext = empty
+            s.nullspace_leak = s.lambda_condition = s.manipulability = s.compute_time_us = 0.0
+            s.singular = s.torque_saturated = False
         s.parameter_revision = self.parameter_revision
         s.input_stale = self.stale
         s.input_rejected = self.rejected

@@ -282,7 +282,10 @@ class HicLaw:
 
         kin = robot.compute(q, v)
         if opt.backend == "numba":
-            return self._compute_kernel(t0, kin, q, v, f, ref, qdd_measured)
+            try:
+                return self._compute_kernel(t0, kin, q, v, f, ref, qdd_measured)
+            except (SystemError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+                pass  # e.g. a singular matrix inside the kernel: the numpy path below gives NaN, flagged a runaway
         J, h, Minv = kin.J, kin.h, kin.Minv
         JT = J.T
         B = J @ Minv

@@ -215,6 +215,9 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         if progress:
             print()
     summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
+    if code == 0 and "runaway_stopped" in summary.faults:
+        print("hic run: the controller detected a runaway and stopped safely (see its log)", file=sys.stderr)
+        code = 1
     return code, summary
 
 

@@ -35,6 +35,7 @@ from std_msgs.msg import Float64MultiArray
 
 from hic_controller.errors import HicError
 from hic_controller.model import ROBOTS, load_robot
+from hic_controller.msgutil import f64 as _f64
 from hic_controller.params import Param, check_value, declare
 
 from .dynamics import INTEGRATORS, SimState, step
@@ -100,6 +101,9 @@ class HicSimNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._logged: set[str] = set()
 
+        self._js_msg = JointState(name=list(self.robot.joint_names))
+        self._ft_msg = WrenchStamped()
+        self._ft_msg.header.frame_id = "world"
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
@@ -279,21 +283,19 @@ class HicSimNode(Node):
 
     def _publish_state(self) -> None:
         stamp = self._stamp()
-        w = WrenchStamped()
+        w = self._ft_msg
         w.header.stamp = stamp
-        w.header.frame_id = "world"
         meas = self.wrench.copy()
         if self.values["wrench_noise"] > 0:
             meas = meas + self.rng.normal(0.0, self.values["wrench_noise"], 6)
         (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
          w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = (float(x) for x in meas)
         self.ft_pub.publish(w)
-        js = JointState()
+        js = self._js_msg  # one message object, refilled
         js.header.stamp = stamp
-        js.name = list(self.robot.joint_names)
-        js.position = self.state.q.tolist()
-        js.velocity = self.state.v.tolist()
-        js.effort = self.tau_applied.tolist()
+        js.position = _f64(self.state.q)
+        js.velocity = _f64(self.state.v)
+        js.effort = _f64(self.tau_applied)
         self.js_pub.publish(js)
         if self.lockstep:
             self.awaiting = True

@@ -1,0 +1,16 @@
+"""Small helpers for filling ROS messages fast."""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+
+
+def f64(x) -> array.array:
+    """A ``float64[]`` field value from any float vector, without per-element conversion.
+
+    rosidl's Python setters take ``array.array('d')`` as is; a list is checked element by element,
+    which at 1 kHz costs more than the control law.
+    """
+    return array.array("d", np.ascontiguousarray(x, dtype=float).tobytes())
