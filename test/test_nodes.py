@@ -312,7 +312,8 @@ def test_hic_run_names_a_killed_node_and_leaves_nothing(tmp_path):
 
 def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_path):
     r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
-                        "-p", "hic_sim.clock_mode:=realtime", "--logdir", str(tmp_path)],
+                        "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none",
+                        "--logdir", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     log = (tmp_path / "hic_sim.log").read_text()

@@ -9,7 +9,8 @@ Clock modes:
   the same whatever the CPU load. With a disturbance publisher present, the sim also waits for
   the wrench stamped t_k before it publishes state k (the disturbance answers each /clock tick),
   so F applied over [t_k, t_k+1) is F(t_k).
-- ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and wrench.
+- ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and wrench. It
+  re-publishes state 0 until the first command arrives, then steps.
 
 A runaway (joint speed above ``max_joint_velocity`` or a non-finite state) stops the
 simulation with a clear message and exit code 3; reaching ``duration`` ends it with code 0.
@@ -95,6 +96,7 @@ class HicSimNode(Node):
         self._ready_wall: float | None = None
         self._rt_start: float | None = None
         self._rt_published = False
+        self.got_command = False
         self.missed = 0
         self.finished: int | None = None  # exit code once the run ended
         self.commands_rejected = False
@@ -145,6 +147,7 @@ class HicSimNode(Node):
                                           f"in /joint_states order, got {list(msg.data)}")
             return
         self.tau = tau
+        self.got_command = True
         if self.lockstep and self.awaiting:
             self.awaiting = False
             self._advance()
@@ -232,6 +235,11 @@ class HicSimNode(Node):
             self._rt_start = now
         elif now - (self._rt_start + self.k * self.values["dt"]) > self.values["dt"]:
             self.missed += 1  # this step started more than one period after its deadline
+        if not self.got_command:  # hold state 0 (re-published) until the controller answers
+            self._rt_start = None
+            self._publish_clock()
+            self._publish_state()
+            return
         if self._rt_published:  # state k is out: step to k+1 with the latest command (zero-order hold)
             self._integrate()
             if self.finished is not None:
