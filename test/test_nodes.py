@@ -251,7 +251,6 @@ def test_runaway_latches_safe_stop(controller):
 
 
 def test_sim_rejects_bad_command_and_stops_on_runaway(spawn, listener, tmp_path):
-    from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
     cfg = tmp_path / "sim.yaml"

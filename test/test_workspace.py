@@ -71,7 +71,6 @@ PUBLISHER = textwrap.dedent(
 
 
 def test_joint_state_and_hic_status_cross_processes(spawn, rclpy_context) -> None:
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from sensor_msgs.msg import JointState

@@ -11,12 +11,9 @@ from __future__ import annotations
 
 import array
 import math
-import time
 from typing import Any
 
 import numpy as np
-import rclpy
-import rclpy.executors
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -31,7 +28,8 @@ from .errors import HicError
 from .law import HicGains, HicLaw, HicOptions, Reference
 from .model import ROBOTS, Task, load_robot
 from .msgutil import f64 as _f64
-from .params import Param, check_value, declare, values_of
+from .nodeutil import run_node
+from .params import Param, check_value, declare
 
 GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
                "joint_damping": "Bj", "joint_stiffness": "Kj", "nullspace_weights": "W"}
@@ -411,17 +409,4 @@ def _task_wrench(task: Task, w: np.ndarray) -> np.ndarray:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = HicControllerNode()
-    except HicError as exc:
-        print(f"hic_controller: {exc}", flush=True)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    raise SystemExit(run_node("hic_controller", HicControllerNode, args))

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
-import rclpy.executors
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -18,6 +16,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hic_controller.errors import HicError
+from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
 from .disturbance import PROFILES, Disturbance
@@ -86,17 +85,4 @@ class HicDisturbanceNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = HicDisturbanceNode()
-    except HicError as exc:
-        print(f"hic_disturbance: {exc}", flush=True)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    raise SystemExit(run_node("hic_disturbance", HicDisturbanceNode, args))

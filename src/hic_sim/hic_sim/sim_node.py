@@ -18,17 +18,13 @@ simulation with a clear message and exit code 3; reaching ``duration`` ends it w
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
-import rclpy
-import rclpy.executors
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -37,6 +33,7 @@ from std_msgs.msg import Float64MultiArray
 from hic_controller.errors import HicError
 from hic_controller.model import ROBOTS, load_robot
 from hic_controller.msgutil import f64 as _f64
+from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
 from .dynamics import INTEGRATORS, SimState, step
@@ -197,8 +194,12 @@ class HicSimNode(Node):
         return False
 
     def _begin_step(self) -> None:
-        """Publish /clock for t_k, then the state (at once, or when the wrench for t_k is in)."""
+        """Publish /clock for t_k, then the state."""
         self._publish_clock()
+        self._publish_state_when_wrench_in()
+
+    def _publish_state_when_wrench_in(self) -> None:
+        """Publish state k now, or (waiting for a disturbance) once the wrench stamped t_k is in."""
         if self._wants_wrench() and self.wrench_stamp < self.state.t - 1e-10:
             self.awaiting_wrench = True
             self.sent_wall = self._now_wall()
@@ -211,11 +212,7 @@ class HicSimNode(Node):
         self._publish_clock_at(self.k + 1)
         self._integrate()
         if self.finished is None:
-            if self._wants_wrench() and self.wrench_stamp < self.state.t - 1e-10:
-                self.awaiting_wrench = True
-                self.sent_wall = self._now_wall()
-            else:
-                self._publish_state()
+            self._publish_state_when_wrench_in()
 
     # ------------------------------------------------------------------ realtime
     def _miss_report(self) -> str:
@@ -314,23 +311,5 @@ class HicSimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = HicSimNode()
-    except HicError as exc:
-        print(f"hic_sim: {exc}", flush=True)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    code = 0
-    try:
-        while rclpy.ok() and node.finished is None:
-            executor.spin_once(timeout_sec=0.1)
-        code = node.finished or 0
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+    """Exit code: 0 at ``duration``, 3 on a runaway, 2 on a bad parameter."""
+    raise SystemExit(run_node("hic_sim", HicSimNode, args, until=lambda node: node.finished))
