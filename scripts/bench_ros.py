@@ -102,7 +102,46 @@ def bench_dds() -> None:
     print(f"realtime 1 kHz, paper scenario: {realtime_misses()}")
 
 
+def recorder_throughput(count: int = 20000) -> tuple[float, int]:
+    """Publish ``count`` JointStates as fast as possible into a hic_recorder; (messages/s, recorded)."""
+    import signal
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from hic_sim.bag import read_messages
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = pathlib.Path(tmp) / "tp"
+        rec = subprocess.Popen([str(ROOT / "install/lib/hic_sim/hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+                                "-p", "topics:=['/bench/rec']", "-p", "snapshot_nodes:=['none']",
+                                "-p", "snapshot_timeout:=0.0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rclpy.init()
+        node = Node("bench_rec_pub")
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        pub = node.create_publisher(JointState, "/bench/rec", qos)
+        while pub.get_subscription_count() == 0:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        msg = JointState(name=[f"joint{i}" for i in range(7)], position=[0.1] * 7, velocity=[0.0] * 7, effort=[0.0] * 7)
+        t0 = time.perf_counter()
+        for i in range(count):
+            msg.header.stamp.nanosec = i
+            pub.publish(msg)
+        rate = count / (time.perf_counter() - t0)
+        time.sleep(1.0)
+        rec.send_signal(signal.SIGINT)
+        rec.wait(timeout=120)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return rate, sum(1 for _ in read_messages(bag, decode=False))
+
+
 def bench_recorder() -> None:
+    rate, got = recorder_throughput()
+    print("== recorder: throughput without loss ==")
+    print(f"published 20000 JointStates at {rate:.0f} msg/s (as fast as one rclpy publisher goes); recorded {got}")
     print("== recorder: bytes per second of sim time (paper scenario, 6 topics at 1 kHz) ==")
     with tempfile.TemporaryDirectory() as tmp:
         bag = pathlib.Path(tmp) / "bag"

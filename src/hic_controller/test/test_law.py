@@ -202,3 +202,34 @@ def test_every_named_robot_loads():
     for name in ROBOTS:
         robot = load_robot(name)
         assert len(robot.joint_names) == robot.nv and robot.dim <= 6
+
+
+@pytest.mark.parametrize("accel", ["model", "measured", "none"])
+@pytest.mark.parametrize("name", ["planar4", "panda"])
+def test_moving_references_and_both_backends_agree(accel, name):
+    """X_d(t), Ẋ_d, Ẍ_d and θ_d(t), θ̇_d, θ̈_d: the compiled kernel and numpy give the same τ, and with
+    the model loop the end-effector acceleration is the target impedance's about the moving X_d."""
+    rng = np.random.default_rng(11)
+    robot = load_robot(name)
+    dim, nv = robot.dim, robot.nv
+    gains = HicGains.from_values(dim, nv, Me=rng.uniform(0.5, 2, dim), Be=rng.uniform(5, 30, dim),
+                                 Ke=rng.uniform(50, 300, dim), Mj=rng.uniform(0.01, 0.2, nv),
+                                 Bj=rng.uniform(1, 20, nv), Kj=rng.uniform(10, 500, nv), W=rng.uniform(1, 50, nv))
+    laws = {b: HicLaw(robot, gains, HicOptions(accel_source=accel, compensation="full", backend=b))
+            for b in ("numba", "numpy")}
+    q, v = random_state(robot, rng)
+    ref = Reference.hold(robot, robot.default_q)
+    ref.xd_dot, ref.xd_ddot = rng.normal(size=dim) * 0.1, rng.normal(size=dim)
+    ref.qd_dot, ref.qd_ddot = rng.normal(size=nv) * 0.1, rng.normal(size=nv)
+    f = rng.normal(size=dim) * 3
+    qdd_meas = rng.normal(size=nv)
+    res = {b: law.compute(q, v, f, ref, qdd_meas) for b, law in laws.items()}
+    for field in ("tau", "tau_effector", "tau_comp", "tau_add_star", "tau_add", "dX_dot", "qdd"):
+        np.testing.assert_allclose(getattr(res["numba"], field), getattr(res["numpy"], field), rtol=1e-9,
+                                   atol=1e-9, err_msg=field)
+    r = res["numba"]
+    kin = robot.compute(q, v)
+    xdd = kin.J @ r.qdd + kin.dJdq
+    target = ref.xd_ddot + np.linalg.solve(gains.Me, f - gains.Be @ (kin.J @ v - ref.xd_dot) - gains.Ke @ r.dX)
+    np.testing.assert_allclose(xdd, target, atol=1e-8)
+    assert r.nullspace_leak < 1e-9 * max(1.0, np.abs(r.tau_add).max())

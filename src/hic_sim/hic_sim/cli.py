@@ -146,7 +146,9 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     if "hic_recorder" in extra_nodes:
-        overrides["hic_sim"].insert(0, "start_delay:=0.5")
+        # The recorder's readers see every publisher before it subscribes /joint_states, but a
+        # writer may match a reader a little later than the reader matches it: give that time.
+        overrides["hic_sim"].insert(0, "start_delay:=2.0")
     procs = start_nodes(config, overrides, logdir, extra_nodes)
     sim = next(p for p in procs if p.name == "hic_sim")
     rclpy.init()

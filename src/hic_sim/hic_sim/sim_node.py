@@ -107,7 +107,7 @@ class HicSimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
-        self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
+        self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
         self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
         if self.lockstep:
             self.create_timer(0.01, self._lockstep_tick, clock=self._wall)
@@ -186,8 +186,9 @@ class HicSimNode(Node):
 
     def _ready(self, now: float) -> bool:
         """A controller answers (sub on /joint_states, pub on commands), listeners are there, delay over."""
-        if (self.count_subscribers("/joint_states") >= self.values["start_subscribers"]
-                and self.count_publishers("/effort_controller/commands") > 0):
+        # matched counts as this process's endpoints see them (not just graph discovery)
+        if (self.js_pub.get_subscription_count() >= self.values["start_subscribers"]
+                and self.cmd_sub.get_publisher_count() > 0):
             if self._ready_wall is None:
                 self._ready_wall = now
             return now - self._ready_wall >= self.values["start_delay"]
