@@ -35,6 +35,22 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
+        flush_publishers(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def flush_publishers(node, timeout_s: float = 3.0) -> None:
+    """Wait until every reliable subscriber acknowledged what ``node`` published (bounded).
+
+    A writer destroyed with samples still unacknowledged loses them for slow readers (a
+    recorder catching up): the simulator's last state would be missing from the bag.
+    """
+    from rclpy.duration import Duration
+
+    for pub in list(getattr(node, "publishers", [])):
+        try:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+        except Exception:  # noqa: BLE001 - best effort at shutdown (context already gone, ...)
+            pass

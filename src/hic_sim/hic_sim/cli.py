@@ -207,8 +207,9 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         interrupted = True
         code = 130
     finally:
-        # drain what is still in flight from the simulator's last step
-        end = time.monotonic() + 0.3
+        # drain what is still in flight from the simulator's last step (longer when recording:
+        # the last command and status must reach the recorder before their writers go away)
+        end = time.monotonic() + (1.0 if "hic_recorder" in extra_nodes else 0.3)
         while time.monotonic() < end and not interrupted:
             rclpy.spin_once(node, timeout_sec=0.05)
         node.destroy_node()
