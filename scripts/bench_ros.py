@@ -86,7 +86,8 @@ def lockstep_rate(duration: float = 3.0) -> float:
 
 
 def realtime_misses(duration: float = 3.0) -> str:
-    log = _sim_log(duration, "hic_sim.clock_mode:=realtime")
+    # no disturbance: with the sim slower than 1 kHz the delayed loop under the paper's step diverges
+    log = _sim_log(duration, "hic_sim.clock_mode:=realtime", "hic_disturbance.profile:=none")
     line = next((x for x in log if "missed their deadline" in x), None)
     if line is None:
         return "the run did not reach its duration: " + (log[-1] if log else "no log")
@@ -99,16 +100,16 @@ def bench_dds() -> None:
     ls = lockstep_rate()
     print(f"bare JointState<->Float64MultiArray ping-pong: {pp:8.0f} round trips/s")
     print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong)")
-    print(f"realtime 1 kHz, paper scenario: {realtime_misses()}")
+    print(f"realtime 1 kHz, paper arm holding its pose: {realtime_misses()}")
 
 
-def recorder_throughput(count: int = 20000) -> tuple[float, int]:
-    """Publish ``count`` JointStates as fast as possible into a hic_recorder; (messages/s, recorded)."""
+def recorder_at_rate(rate: float, seconds: float = 4.0) -> tuple[int, int]:
+    """Publish JointStates at ``rate`` msg/s for ``seconds`` into a hic_recorder; (published, recorded)."""
     import signal
 
     import rclpy
     from rclpy.node import Node
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
     from hic_sim.bag import read_messages
@@ -120,29 +121,35 @@ def recorder_throughput(count: int = 20000) -> tuple[float, int]:
                                 "-p", "snapshot_timeout:=0.0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         rclpy.init()
         node = Node("bench_rec_pub")
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-        pub = node.create_publisher(JointState, "/bench/rec", qos)
+        pub = node.create_publisher(JointState, "/bench/rec", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         while pub.get_subscription_count() == 0:
             rclpy.spin_once(node, timeout_sec=0.05)
+        time.sleep(0.5)
         msg = JointState(name=[f"joint{i}" for i in range(7)], position=[0.1] * 7, velocity=[0.0] * 7, effort=[0.0] * 7)
+        n = int(rate * seconds)
         t0 = time.perf_counter()
-        for i in range(count):
+        for i in range(n):
+            due = t0 + i / rate
+            while time.perf_counter() < due:
+                pass
             msg.header.stamp.nanosec = i
             pub.publish(msg)
-        rate = count / (time.perf_counter() - t0)
         time.sleep(1.0)
         rec.send_signal(signal.SIGINT)
         rec.wait(timeout=120)
         node.destroy_node()
         rclpy.try_shutdown()
-        return rate, sum(1 for _ in read_messages(bag, decode=False))
+        return n, sum(1 for _ in read_messages(bag, decode=False))
 
 
 def bench_recorder() -> None:
-    rate, got = recorder_throughput()
-    print("== recorder: throughput without loss ==")
-    print(f"published 20000 JointStates at {rate:.0f} msg/s (as fast as one rclpy publisher goes); recorded {got}")
-    print("== recorder: bytes per second of sim time (paper scenario, 6 topics at 1 kHz) ==")
+    print("== recorder: throughput without loss (7-joint JointState, one publisher, 4 s per rate) ==")
+    for rate in (1000, 2000, 4000, 8000):
+        sent, got = recorder_at_rate(rate)
+        print(f"  {rate:5d} msg/s: published {sent}, recorded {got}" + ("" if got == sent else "  <- loss"))
+        if got != sent:
+            break
+    print("== recorder: bytes per second of sim time (paper scenario, the hic topics at 1 kHz) ==")
     with tempfile.TemporaryDirectory() as tmp:
         bag = pathlib.Path(tmp) / "bag"
         subprocess.run([sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
