@@ -179,6 +179,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     last_print = 0.0
     started = time.monotonic()
     interrupted = False
+    tty = sys.stdout.isatty()
     try:
         while True:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -200,9 +201,10 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
                 print(f"\nhic run: timed out after {timeout} s", file=sys.stderr)
                 code = 1
                 break
-            if progress and time.monotonic() - last_print > 0.5:
+            if progress and time.monotonic() - last_print > (0.5 if tty else 5.0):
                 last_print = time.monotonic()
-                print(f"\r  sim time {summary.sim_time:7.3f} s   cycles {summary.cycles:6d}", end="", flush=True)
+                line = f"  sim time {summary.sim_time:7.3f} s   cycles {summary.cycles:6d}"
+                print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
     except KeyboardInterrupt:
         interrupted = True
         code = 130
