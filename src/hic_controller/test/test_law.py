@@ -19,6 +19,14 @@ def random_state(robot, rng):
     return q, v
 
 
+def random_gains(robot, rng) -> HicGains:
+    """Diagonal gains drawn at random (same draws, same order, for a given generator state)."""
+    dim, nv = robot.dim, robot.nv
+    return HicGains.from_values(dim, nv, Me=rng.uniform(0.5, 2, dim), Be=rng.uniform(5, 30, dim),
+                                Ke=rng.uniform(50, 300, dim), Mj=rng.uniform(0.01, 0.2, nv),
+                                Bj=rng.uniform(1, 20, nv), Kj=rng.uniform(10, 500, nv), W=rng.uniform(1, 50, nv))
+
+
 def jbar_at(robot, q):
     kin = robot.compute(q, np.zeros(robot.nv))
     Minv = np.linalg.inv(kin.M)
@@ -84,9 +92,7 @@ def test_fast_law_matches_naive_transcription(mode, compensation, accel, name):
     rng = np.random.default_rng(7)
     robot = load_robot(name)
     dim, nv = robot.dim, robot.nv
-    gains = HicGains.from_values(dim, nv, Me=rng.uniform(0.5, 2, dim), Be=rng.uniform(5, 30, dim),
-                                 Ke=rng.uniform(50, 300, dim), Mj=rng.uniform(0.01, 0.2, nv),
-                                 Bj=rng.uniform(1, 20, nv), Kj=rng.uniform(10, 500, nv), W=rng.uniform(1, 50, nv))
+    gains = random_gains(robot, rng)
     opts = HicOptions(mode=mode, compensation=compensation, accel_source=accel)
     law = HicLaw(robot, gains, opts)
     for _ in range(5):
@@ -212,9 +218,7 @@ def test_moving_references_and_both_backends_agree(accel, name):
     rng = np.random.default_rng(11)
     robot = load_robot(name)
     dim, nv = robot.dim, robot.nv
-    gains = HicGains.from_values(dim, nv, Me=rng.uniform(0.5, 2, dim), Be=rng.uniform(5, 30, dim),
-                                 Ke=rng.uniform(50, 300, dim), Mj=rng.uniform(0.01, 0.2, nv),
-                                 Bj=rng.uniform(1, 20, nv), Kj=rng.uniform(10, 500, nv), W=rng.uniform(1, 50, nv))
+    gains = random_gains(robot, rng)
     laws = {b: HicLaw(robot, gains, HicOptions(accel_source=accel, compensation="full", backend=b))
             for b in ("numba", "numpy")}
     q, v = random_state(robot, rng)
