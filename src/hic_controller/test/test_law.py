@@ -91,7 +91,7 @@ def test_jacobian_and_bias_against_finite_differences(name, task, seed):
 def test_fast_law_matches_naive_transcription(mode, compensation, accel, name):
     rng = np.random.default_rng(7)
     robot = load_robot(name)
-    dim, nv = robot.dim, robot.nv
+    dim = robot.dim
     gains = random_gains(robot, rng)
     opts = HicOptions(mode=mode, compensation=compensation, accel_source=accel)
     law = HicLaw(robot, gains, opts)
