@@ -28,6 +28,7 @@ from .errors import HicError
 from .law import HicGains, HicLaw, HicOptions, Reference
 from .model import ROBOTS, Task, load_robot
 from .msgutil import f64 as _f64
+from .msgutil import seconds as _stamp
 from .nodeutil import run_node
 from .params import Param, check_value, declare
 
@@ -398,10 +399,6 @@ class HicControllerNode(Node):
         s.runaway_stopped = self.runaway_stopped
         s.fault_message = self.faults.reason()
         self.status_pub.publish(s)
-
-
-def _stamp(t) -> float:
-    return t.sec + t.nanosec * 1e-9
 
 
 def _task_wrench(task: Task, w: np.ndarray) -> np.ndarray:

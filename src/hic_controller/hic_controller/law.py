@@ -239,7 +239,6 @@ class HicLaw:
         opt = self.options
         self._flags = np.array([opt.mode is Mode.HIC, opt.compensation is Compensation.TASK,
                                 _ACCEL_CODE[opt.accel_source]], dtype=np.int64)
-        self._I_l = np.eye(robot.dim)
         self._I_m = np.eye(robot.nv)
         self._z_l = np.zeros(robot.dim)
         self._z_m = np.zeros(robot.nv)
@@ -357,17 +356,22 @@ class HicLaw:
         (tau, tau_e, tau_c, tau_star, tau_add, dX_dot, qdd, leak, lam_cond, manip, singular, saturated, vmax, err,
          finite) = _kernel.cycle(kin.J, kin.dJdq, kin.h, kin.Minv, v, q - ref.q_d, dX, f, refs_l, refs_m, self._Ct,
                                  self._Cj, self._limits, self._flags, opt.singular_threshold)
-        runaway_reason = ""
-        if not finite:
-            runaway_reason = "non-finite torque"
-        elif vmax > opt.max_joint_velocity:
-            runaway_reason = f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
-        elif err > opt.max_task_error:
-            runaway_reason = f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
+        runaway_reason = self._runaway_reason(bool(finite), float(vmax), float(err))
         if runaway_reason:
             tau = self._z_m.copy()
         return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
                          saturated, bool(runaway_reason), runaway_reason, (time.perf_counter() - t0) * 1e6)
+
+    def _runaway_reason(self, finite: bool, vmax: float, err: float) -> str:
+        """Why the loop counts as a runaway ('' when it does not): torque, joint speed, task error."""
+        opt = self.options
+        if not finite:
+            return "non-finite torque"
+        if vmax > opt.max_joint_velocity:
+            return f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
+        if err > opt.max_task_error:
+            return f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
+        return ""
 
     def _finish(self, t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond, manip,
                 singular) -> HicResult:
@@ -379,18 +383,8 @@ class HicLaw:
             saturated = bool((clipped != tau).any())
             tau = clipped
         qdd = kin.Minv @ (tau - kin.h + JTf)
-        runaway_reason = ""
-        if not math.isfinite(float(tau.sum())):
-            runaway_reason = "non-finite torque"
-        else:
-            vmax = float(np.abs(v).max())
-            if vmax > opt.max_joint_velocity:
-                runaway_reason = (f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity "
-                                  f"{opt.max_joint_velocity:.3g}")
-            else:
-                err = math.sqrt(float(_sq(dX)))
-                if err > opt.max_task_error:
-                    runaway_reason = f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
+        runaway_reason = self._runaway_reason(math.isfinite(float(tau.sum())), float(np.abs(v).max()),
+                                              math.sqrt(float(_sq(dX))))
         if runaway_reason:
             tau = self._z_m.copy()
         return HicResult(tau=tau, tau_effector=tau_e, tau_comp=tau_c, tau_add_star=tau_star, tau_add=tau_add,

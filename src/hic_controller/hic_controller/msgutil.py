@@ -7,6 +7,11 @@ import array
 import numpy as np
 
 
+def seconds(t) -> float:
+    """A builtin_interfaces/Time (a header stamp, a /clock time) in seconds."""
+    return t.sec + t.nanosec * 1e-9
+
+
 def f64(x) -> array.array:
     """A ``float64[]`` field value from any float vector, without per-element conversion.
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hic_controller.msgutil import seconds
+
 from .bag import read_messages
 
 
@@ -38,15 +40,14 @@ def load_run(bag: pathlib.Path) -> Run:
             if m.ee_error:
                 st.append(m)
         else:
-            wr[round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * 1e6)] = [m.wrench.force.x, m.wrench.force.y]
+            wr[round(_stamp_of(m) * 1e6)] = [m.wrench.force.x, m.wrench.force.y]
     if not js:
         raise SystemExit(f"hic: bag {bag} has no /joint_states")
-    stamp = lambda m: m.header.stamp.sec + m.header.stamp.nanosec * 1e-9  # noqa: E731
-    t = np.array([stamp(m) for m in js])
+    t = np.array([_stamp_of(m) for m in js])
     q = np.array([list(m.position) for m in js])
     force = np.array([wr.get(round(x * 1e6), [0.0, 0.0]) for x in t])
     return Run(name=pathlib.Path(bag).name, mode=st[0].mode if st else "?", joint_names=list(js[0].name), t=t, q=q,
-               t_status=np.array([stamp(m) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
+               t_status=np.array([_stamp_of(m) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force)
 
 
@@ -187,7 +188,7 @@ class CheckResult:
 
 
 def _stamp_of(m) -> float:
-    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+    return seconds(m.header.stamp)
 
 
 def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None) -> CheckResult:

@@ -138,6 +138,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from hic_controller.msgutil import seconds
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
@@ -166,7 +167,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
                 summary.faults.add(flag)
 
     def on_js(m: JointState) -> None:
-        summary.sim_time = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        summary.sim_time = seconds(m.header.stamp)
         if summary.q0 is None:
             summary.q0 = list(m.position)
             summary.max_motion = [0.0] * len(m.position)

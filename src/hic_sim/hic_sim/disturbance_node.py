@@ -16,6 +16,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hic_controller.errors import HicError
+from hic_controller.msgutil import seconds
 from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
@@ -73,7 +74,7 @@ class HicDisturbanceNode(Node):
         self.publish_at(msg.clock)
 
     def publish_at(self, stamp) -> None:
-        t = stamp.sec + stamp.nanosec * 1e-9
+        t = seconds(stamp)
         w = self.profile(t)
         m = WrenchStamped()
         m.header.stamp = stamp

@@ -33,6 +33,7 @@ from std_msgs.msg import Float64MultiArray
 from hic_controller.errors import HicError
 from hic_controller.model import ROBOTS, load_robot
 from hic_controller.msgutil import f64 as _f64
+from hic_controller.msgutil import seconds
 from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
@@ -156,7 +157,7 @@ class HicSimNode(Node):
             self._log_once("bad wrench", "external wrench rejected: NaN or inf")
             return
         self.wrench = w
-        self.wrench_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.wrench_stamp = seconds(msg.header.stamp)
         if self.lockstep and self.awaiting_wrench and self.wrench_stamp >= self.state.t - 1e-10:
             self.awaiting_wrench = False
             self._publish_state()
