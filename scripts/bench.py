@@ -12,14 +12,26 @@ import numpy as np
 
 
 def _median_us(fn, n: int) -> float:
-    for _ in range(50):
-        fn()
+    """Median time of ``fn(i)`` over i = 0 … n−1 [µs] (after a warm-up pass over the first 50)."""
+    for i in range(50):
+        fn(i)
     samples = []
-    for _ in range(n):
+    for i in range(n):
         t0 = time.perf_counter()
-        fn()
+        fn(i)
         samples.append(time.perf_counter() - t0)
     return statistics.median(samples) * 1e6
+
+
+def _trajectory(robot, n: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """n consecutive 1 kHz states (θ, θ̇) of a smooth motion about the default posture: each
+    joint swings ±0.3 rad at its own frequency (0.5–1.2 Hz), as a loop at 1 kHz sees them."""
+    t = np.arange(n)[:, None] * dt
+    freq = np.linspace(0.5, 1.2, robot.nv)[None, :] * 2 * np.pi
+    phase = np.linspace(0.0, 2.0, robot.nv)[None, :]
+    q = robot.default_q[None, :] + 0.3 * np.sin(freq * t + phase)
+    v = 0.3 * freq * np.cos(freq * t + phase)
+    return q, v
 
 
 def bench_law(n: int = 3000) -> None:
@@ -31,7 +43,7 @@ def bench_law(n: int = 3000) -> None:
     from hic_sim.disturbance import Disturbance
     from hic_sim.offline import run_closed_loop
 
-    print("== law: one control cycle (median of %d) ==" % n)
+    print("== law: one control cycle (median over %d consecutive 1 kHz states) ==" % n)
     print(f"{'robot':8} {'hic [us]':>9} {'pin floor [us]':>15} {'naive [us]':>11} {'hic/floor':>10} {'naive/hic':>10}")
     for name in ("planar4", "panda"):
         robot = load_robot(name)
@@ -44,22 +56,22 @@ def bench_law(n: int = 3000) -> None:
         opts = HicOptions(compensation="task" if name == "planar4" else "full")
         law = HicLaw(robot, gains, opts)
         rng = np.random.default_rng(0)
-        q = robot.default_q + rng.uniform(-0.3, 0.3, nv)
-        v = rng.uniform(-0.5, 0.5, nv)
+        Q, V = _trajectory(robot, n)  # every timing runs over the same n consecutive states
         f = rng.normal(size=dim)
         ref = Reference.hold(robot, robot.default_q)
         model, data, fid, zero = robot.model, robot.model.createData(), robot.frame_id, np.zeros(nv)
 
-        def floor():
+        def floor(i):
+            q, v = Q[i], V[i]
             pin.computeAllTerms(model, data, q, v)
             pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             pin.forwardKinematics(model, data, q, v, zero)
             pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
 
         other = load_robot(name)
-        t_hic = _median_us(lambda: law.compute(q, v, f, ref), n)
+        t_hic = _median_us(lambda i: law.compute(Q[i], V[i], f, ref), n)
         t_floor = _median_us(floor, n)
-        t_naive = _median_us(lambda: naive_torque(other, gains, opts, q, v, f, ref), n)
+        t_naive = _median_us(lambda i: naive_torque(other, gains, opts, Q[i], V[i], f, ref), n)
         print(f"{name:8} {t_hic:9.1f} {t_floor:15.1f} {t_naive:11.1f} {t_hic / t_floor:10.2f} {t_naive / t_hic:10.2f}")
     d = Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1)
     q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])

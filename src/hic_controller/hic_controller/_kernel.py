@@ -1,12 +1,18 @@
-"""The law's linear algebra as one compiled kernel (numba), for a 1 kHz loop in Python.
+"""The law's algebra as one compiled kernel (numba), for a 1 kHz loop in Python.
 
-Each numpy call costs ~1–3 µs at these sizes and the law needs ~50 of them; compiled, the whole
-cycle's algebra costs a few µs. The maths is exactly :meth:`hic_controller.law.HicLaw.compute`'s
-(see there); ``law.py`` keeps a pure-numpy path (``backend="numpy"``) that the tests compare
-with this one. Compiled once per machine and cached beside the module (numba ``cache=True``).
+One call per control cycle takes Pinocchio's raw outputs (M, h, J₆, J̇θ̇, frame pose) and returns
+every torque and diagnostic. Everything inside is written as small loops: at these sizes
+(l ≤ 6, m ≤ 7) a BLAS or LAPACK call costs more in its calling overhead and allocation than in
+arithmetic, so the kernel has its own Cholesky (M⁻¹), cyclic Jacobi eigen-decomposition (Λ⁻¹ and,
+at singular postures, its pseudo-inverse), LU solve (the model-θ̈ loop) and SO(3) log. The maths is
+exactly :meth:`hic_controller.law.HicLaw.compute`'s numpy path (``backend="numpy"``), which the
+tests compare with this one. Compiled once per machine and cached beside the module (numba
+``cache=True``).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -17,88 +23,431 @@ try:
 except ImportError:  # pragma: no cover - numba is in requirements.lock
     AVAILABLE = False
 
-__all__ = ["AVAILABLE", "cycle"]
+__all__ = ["AVAILABLE", "cycle", "log3", "eigh", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST", "TOO_FAR", "eigh_from"]
+
+# kernel status codes (the Python side turns them into exceptions or runaway reasons)
+OK, BAD_INPUT, NOT_FINITE, TOO_FAST, TOO_FAR = 0, 1, 2, 3, 4
 
 if AVAILABLE:
+    _jit = numba.njit(cache=True, fastmath=False, nogil=True)
 
-    @numba.njit(cache=True, fastmath=False)
-    def cycle(J, dJdq, h, Minv, v, dq, dX, f, refs_l, refs_m, Ct, Cj, limits, flags, threshold):
-        """One cycle's algebra and checks.
+    @_jit
+    def _mm(A, B):
+        n, k = A.shape
+        p = B.shape[1]
+        C = np.zeros((n, p))
+        for i in range(n):
+            for r in range(k):
+                a = A[i, r]
+                if a != 0.0:
+                    for j in range(p):
+                        C[i, j] += a * B[r, j]
+        return C
 
-        refs_l = [Ẋ_d, Ẍ_d] (2, l); refs_m = [θ̇_d, θ̈_d, θ̈_measured] (3, m);
-        Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m);
-        limits: |τ| bounds (inf: none); flags = [hic, task compensation, accel 0/1/2 model/measured/none].
+    @_jit
+    def _mmt(A, B):
+        """A Bᵀ."""
+        n, k = A.shape
+        p = B.shape[0]
+        C = np.empty((n, p))
+        for i in range(n):
+            for j in range(p):
+                s = 0.0
+                for r in range(k):
+                    s += A[i, r] * B[j, r]
+                C[i, j] = s
+        return C
+
+    @_jit
+    def _mv(A, x):
+        n, k = A.shape
+        y = np.empty(n)
+        for i in range(n):
+            s = 0.0
+            for r in range(k):
+                s += A[i, r] * x[r]
+            y[i] = s
+        return y
+
+    @_jit
+    def _mtv(A, x):
+        """Aᵀ x."""
+        n, k = A.shape
+        y = np.zeros(k)
+        for r in range(n):
+            xr = x[r]
+            for i in range(k):
+                y[i] += A[r, i] * xr
+        return y
+
+    @_jit
+    def _dot(x, y):
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += x[i] * y[i]
+        return s
+
+    @_jit
+    def _spd_inverse_upper(M):
+        """Inverse of the SPD matrix whose upper triangle is M (Cholesky); ok flag."""
+        n = M.shape[0]
+        L = np.zeros((n, n))
+        for j in range(n):
+            s = M[j, j]
+            for k in range(j):
+                s -= L[j, k] * L[j, k]
+            if not s > 0.0:
+                return np.zeros((n, n)), False
+            L[j, j] = math.sqrt(s)
+            for i in range(j + 1, n):
+                s = M[j, i]  # upper triangle: M[j, i] = M[i, j]
+                for k in range(j):
+                    s -= L[i, k] * L[j, k]
+                L[i, j] = s / L[j, j]
+        # L⁻¹ (lower), then M⁻¹ = L⁻ᵀ L⁻¹
+        Li = np.zeros((n, n))
+        for j in range(n):
+            Li[j, j] = 1.0 / L[j, j]
+            for i in range(j + 1, n):
+                s = 0.0
+                for k in range(j, i):
+                    s -= L[i, k] * Li[k, j]
+                Li[i, j] = s / L[i, i]
+        Minv = np.empty((n, n))
+        for i in range(n):
+            for j in range(i, n):
+                s = 0.0
+                for k in range(j, n):
+                    s += Li[k, i] * Li[k, j]
+                Minv[i, j] = s
+                Minv[j, i] = s
+        return Minv, True
+
+    @_jit
+    def eigh(A):
+        """Eigenvalues (ascending) and orthonormal eigenvectors (columns) of symmetric A (cyclic Jacobi)."""
+        return eigh_from(A, np.eye(A.shape[0]))
+
+    @_jit
+    def eigh_from(A, V0):
+        """:func:`eigh` started from the orthonormal basis V0 (e.g. the previous cycle's eigenvectors).
+
+        Jacobi converges from any orthonormal start to the same decomposition (to rounding); from a
+        nearby one it needs one or two sweeps instead of five or six.
         """
-        l, m = J.shape
-        hic, task_comp, accel = flags[0] != 0, flags[1] != 0, flags[2]
-        JT = np.ascontiguousarray(J.T)
-        B = J @ Minv
-        w, V = np.linalg.eigh(B @ JT)  # Λ⁻¹ = J M⁻¹ Jᵀ
+        n = A.shape[0]
+        S = np.empty((n, n))
+        for i in range(n):
+            for j in range(n):
+                S[i, j] = 0.5 * (A[i, j] + A[j, i])
+        V = V0.copy()
+        a = _mm(np.ascontiguousarray(V.T), _mm(S, V))
+        for _sweep in range(100):
+            off = 0.0
+            diag = 0.0
+            for i in range(n):
+                diag += a[i, i] * a[i, i]
+                for j in range(i + 1, n):
+                    off += a[i, j] * a[i, j]
+            if off <= 1e-36 * diag or off == 0.0:
+                break
+            for p in range(n - 1):
+                for q in range(p + 1, n):
+                    apq = a[p, q]
+                    if apq == 0.0:
+                        continue
+                    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                    c = 1.0 / math.sqrt(t * t + 1.0)
+                    s = t * c
+                    for k in range(n):  # columns p, q
+                        akp, akq = a[k, p], a[k, q]
+                        a[k, p] = c * akp - s * akq
+                        a[k, q] = s * akp + c * akq
+                    for k in range(n):  # rows p, q
+                        apk, aqk = a[p, k], a[q, k]
+                        a[p, k] = c * apk - s * aqk
+                        a[q, k] = s * apk + c * aqk
+                    a[p, q] = 0.0
+                    a[q, p] = 0.0
+                    for k in range(n):
+                        vkp, vkq = V[k, p], V[k, q]
+                        V[k, p] = c * vkp - s * vkq
+                        V[k, q] = s * vkp + c * vkq
+        w = np.empty(n)
+        for i in range(n):
+            w[i] = a[i, i]
+        order = np.argsort(w)
+        return w[order], V[:, order]
+
+    @_jit
+    def _pinv_sym(S, rel):
+        """Pseudo-inverse of symmetric PSD S, eigenvalues below rel × the largest dropped."""
+        n = S.shape[0]
+        w, V = eigh(S)
+        cut = rel * max(w[n - 1], 1e-300)
+        P = np.zeros((n, n))
+        for k in range(n):
+            if w[k] > cut:
+                inv = 1.0 / w[k]
+                for i in range(n):
+                    vi = V[i, k] * inv
+                    for j in range(n):
+                        P[i, j] += vi * V[j, k]
+        return P
+
+    @_jit
+    def _solve(A, b):
+        """x with A x = b (LU, partial pivoting); ok flag."""
+        n = A.shape[0]
+        a = A.copy()
+        x = b.copy()
+        for k in range(n):
+            p = k
+            big = abs(a[k, k])
+            for i in range(k + 1, n):
+                if abs(a[i, k]) > big:
+                    big, p = abs(a[i, k]), i
+            if big == 0.0:
+                return x, False
+            if p != k:
+                for j in range(n):
+                    a[k, j], a[p, j] = a[p, j], a[k, j]
+                x[k], x[p] = x[p], x[k]
+            for i in range(k + 1, n):
+                fac = a[i, k] / a[k, k]
+                if fac != 0.0:
+                    for j in range(k, n):
+                        a[i, j] -= fac * a[k, j]
+                    x[i] -= fac * x[k]
+        for i in range(n - 1, -1, -1):
+            s = x[i]
+            for j in range(i + 1, n):
+                s -= a[i, j] * x[j]
+            x[i] = s / a[i, i]
+        return x, True
+
+    @_jit
+    def log3(R):
+        """ω = log₃(R) [rad], |ω| ≤ π: the rotation vector of R (accurate near 0 and π)."""
+        tr = R[0, 0] + R[1, 1] + R[2, 2]
+        c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+        vee = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+        theta = math.acos(c)
+        out = np.empty(3)
+        if theta < 1e-4:  # θ/(2 sin θ) = ½ (1 + θ²/6 + …)
+            k = 0.5 * (1.0 + theta * theta / 6.0)
+            for i in range(3):
+                out[i] = k * vee[i]
+        elif theta < math.pi - 1e-3:
+            k = theta / (2.0 * math.sin(theta))
+            for i in range(3):
+                out[i] = k * vee[i]
+        else:  # near π: the axis from the symmetric part, (R + Rᵀ)/2 − cos θ I = (1 − cos θ) u uᵀ
+            oc = 1.0 - c
+            i0 = 0
+            for i in range(1, 3):
+                if R[i, i] > R[i0, i0]:
+                    i0 = i
+            u = np.empty(3)
+            u[i0] = math.sqrt(max(0.0, (R[i0, i0] - c) / oc))
+            for j in range(3):
+                if j != i0:
+                    u[j] = 0.5 * (R[i0, j] + R[j, i0]) / (oc * u[i0])
+            norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+            sgn = 1.0 if (u[0] * vee[0] + u[1] * vee[1] + u[2] * vee[2]) >= 0.0 else -1.0
+            for i in range(3):
+                out[i] = sgn * theta * u[i] / norm
+        return out
+
+    @_jit
+    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, iopt, fopt, V0):
+        """One control cycle from Pinocchio's raw terms.
+
+        q, v, h (m,); M (m, m), only the upper triangle read; J6 (6, m) and a6 = J̇₆θ̇ (6,) at the
+        frame, world-aligned; p (3,), R (3, 3) frame pose; f (l,) task wrench; x_d, R_d, q_d the
+        reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured (m each)];
+        Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m); limits |τ| (inf: none);
+        iopt = [hic, task compensation, accel 0/1/2 model/measured/none, task 0/1/2 planar/position/pose];
+        fopt = [singular threshold, max joint speed, max task error]; V0 (l, l) the eigenvectors of
+        Λ⁻¹ from the previous cycle (the Jacobi start), overwritten with this cycle's.
+
+        Returns (status, out, out_l, leak, cond Λ, manipulability, singular, saturated, max |θ̇|, ‖dX‖);
+        out rows (m): τ, τ_effector, τ_comp, τ*_add, τ_add, θ̈; out_l rows (l): dX, dẊ.
+        """
+        m = q.shape[0]
+        task = iopt[3]
+        l = 2 if task == 0 else (3 if task == 1 else 6)
+        out = np.zeros((6, m))
+        out_l = np.zeros((2, l))
+        threshold, max_vel, max_err = fopt[0], fopt[1], fopt[2]
+        # input check: one reduction shows NaN or inf anywhere
+        s = 0.0
+        for i in range(m):
+            s += q[i] * q[i] + v[i] * v[i]
+        for i in range(l):
+            s += f[i] * f[i]
+        if not math.isfinite(s):
+            return BAD_INPUT, out, out_l, 0.0, 0.0, 0.0, False, False, 0.0, 0.0
+
+        Minv, ok = _spd_inverse_upper(M)
+        J = np.empty((l, m))
+        dJdq = np.empty(l)
+        for i in range(l):
+            dJdq[i] = a6[i]
+            for j in range(m):
+                J[i, j] = J6[i, j]
+        # task error dX and its rate
+        dX = np.empty(l)
+        if task == 2:
+            for i in range(3):
+                dX[i] = p[i] - x_d[i]
+            Rerr = _mmt(R, R_d)
+            rot = log3(Rerr)
+            for i in range(3):
+                dX[3 + i] = rot[i]
+        else:
+            for i in range(l):
+                dX[i] = p[i] - x_d[i]
+        Jv = _mv(J, v)
+        dX_dot = np.empty(l)
+        for i in range(l):
+            dX_dot[i] = Jv[i] - rates[i]
+
+        B = _mm(J, Minv)  # J M⁻¹
+        w, V = eigh_from(_mmt(B, J), V0)  # Λ⁻¹ = J M⁻¹ Jᵀ
+        for i in range(l):
+            for j in range(l):
+                V0[i, j] = V[i, j]  # the next cycle starts from here
         wmax = w[l - 1]
         floor = threshold * wmax
         singular = (w[0] < floor) or not (wmax > 0.0)
         lim = floor if floor > 0.0 else 1e-300
-        Vs = V.copy()
-        for j in range(l):
-            Vs[:, j] = V[:, j] / max(w[j], lim)
-        Lam = Vs @ np.ascontiguousarray(V.T)
-        dX_dot = J @ v - refs_l[0]
-        a_cmd = refs_l[1] - Ct[0] @ dX_dot - Ct[1] @ dX - dJdq
-        tau_e = JT @ (Lam @ (a_cmd + Ct[2] @ f) - f)
-        if task_comp:
-            tau_c = JT @ (Lam @ (B @ h))
+        Lam = np.zeros((l, l))
+        for k in range(l):
+            inv = 1.0 / max(w[k], lim)
+            for i in range(l):
+                vi = V[i, k] * inv
+                for j in range(l):
+                    Lam[i, j] += vi * V[j, k]
+        # a = Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇;  τ_e = Jᵀ(Λ(a + Me⁻¹F) − F)
+        t1 = _mv(Ct[0], dX_dot)
+        t2 = _mv(Ct[1], dX)
+        t3 = _mv(Ct[2], f)
+        a_f = np.empty(l)
+        for i in range(l):
+            a_f[i] = rates[l + i] - t1[i] - t2[i] - dJdq[i] + t3[i]
+        La = _mv(Lam, a_f)
+        for i in range(l):
+            La[i] -= f[i]
+        tau_e = _mtv(J, La)
+        if iopt[1] != 0:
+            tau_c = _mtv(J, _mv(Lam, _mv(B, h)))
         else:
             tau_c = h.copy()
-        JTf = JT @ f
+        JTf = _mtv(J, f)
         tau_star = np.zeros(m)
         tau_add = np.zeros(m)
         leak = 0.0
-        if hic:
-            BW = B @ Cj[0]
-            C = BW @ np.ascontiguousarray(B.T)
-            if singular:
-                cw, cV = np.linalg.eigh(C)
-                cmax = cw[l - 1]
-                Cinv = np.zeros((l, l))
-                for j in range(l):
-                    if cw[j] > 1e-12 * max(cmax, 1e-300):
-                        Cinv += np.outer(cV[:, j], cV[:, j]) / cw[j]
-            else:
-                Cinv = np.ascontiguousarray(np.linalg.inv(C))
-            Gamma = np.eye(m) - np.ascontiguousarray(BW.T) @ (Cinv @ B)
-            Mj = Cj[1]
-            base = Mj @ refs_m[1] - Cj[2] @ (v - refs_m[0]) - Cj[3] @ dq
+        if iopt[0] != 0:
+            BW = _mm(B, Cj[0])  # B W⁻²
+            C = _mmt(BW, B)  # B W⁻² Bᵀ = Λ⁻¹ (J̄ᵀ W⁻² J̄) Λ⁻¹
+            Cinv, ok_c = _spd_inverse_upper(C)
+            if singular or not ok_c:
+                Cinv = _pinv_sym(C, 1e-12)
+            Gamma = -_mm(np.ascontiguousarray(BW.T), _mm(Cinv, B))
+            for i in range(m):
+                Gamma[i, i] += 1.0
+            o = 2 * l
+            base = np.empty(m)
+            b1 = _mv(Cj[1], rates[o + m:o + 2 * m])
+            dqd = np.empty(m)
+            dq = np.empty(m)
+            for i in range(m):
+                dqd[i] = v[i] - rates[o + i]
+                dq[i] = q[i] - q_d[i]
+            b2 = _mv(Cj[2], dqd)
+            b3 = _mv(Cj[3], dq)
+            for i in range(m):
+                base[i] = b1[i] - b2[i] - b3[i]
+            accel = iopt[2]
             if accel == 0:
-                MjMinv = Mj @ Minv
-                rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + base)
-                tau_loop = np.linalg.solve(np.eye(m) + Gamma @ MjMinv, rhs)
-                tau_star = base - Mj @ (Minv @ (tau_loop - h + JTf))
+                # (I + Γ Mj M⁻¹) τ = τ_e + τ_c + Γ (Mj M⁻¹ (h − Jᵀf) + base)
+                MjMinv = _mm(Cj[1], Minv)
+                A = _mm(Gamma, MjMinv)
+                hf = np.empty(m)
+                for i in range(m):
+                    A[i, i] += 1.0
+                    hf[i] = h[i] - JTf[i]
+                inner = _mv(MjMinv, hf)
+                for i in range(m):
+                    inner[i] += base[i]
+                rhs = _mv(Gamma, inner)
+                for i in range(m):
+                    rhs[i] += tau_e[i] + tau_c[i]
+                tau_loop, ok2 = _solve(A, rhs)
+                ok = ok and ok2
+                for i in range(m):
+                    tau_loop[i] += JTf[i] - h[i]
+                qdd_loop = _mv(MjMinv, tau_loop)
+                for i in range(m):
+                    tau_star[i] = base[i] - qdd_loop[i]
             elif accel == 1:
-                tau_star = base - Mj @ refs_m[2]
+                qm = _mv(Cj[1], rates[o + 2 * m:o + 3 * m])
+                for i in range(m):
+                    tau_star[i] = base[i] - qm[i]
             else:
-                tau_star = base
-            tau_add = Gamma @ tau_star
-            jl = Lam @ (B @ tau_add)
-            leak = np.sqrt(jl @ jl)
-        tau = tau_e + tau_c + tau_add
+                for i in range(m):
+                    tau_star[i] = base[i]
+            tau_add = _mv(Gamma, tau_star)
+            jl = _mv(Lam, _mv(B, tau_add))  # J̄ᵀ τ_add = Λ B τ_add
+            leak = math.sqrt(_dot(jl, jl))
+        tau = np.empty(m)
         saturated = False
         for i in range(m):
-            if tau[i] > limits[i]:
-                tau[i] = limits[i]
+            t = tau_e[i] + tau_c[i] + tau_add[i]
+            if t > limits[i]:
+                t = limits[i]
                 saturated = True
-            elif tau[i] < -limits[i]:
-                tau[i] = -limits[i]
+            elif t < -limits[i]:
+                t = -limits[i]
                 saturated = True
-        qdd = Minv @ (tau - h + JTf)
-        lam_cond = wmax / w[0] if w[0] > 0 else np.inf
+            tau[i] = t
+        acc = np.empty(m)
+        for i in range(m):
+            acc[i] = tau[i] - h[i] + JTf[i]
+        qdd = _mv(Minv, acc)
+        lam_cond = wmax / w[0] if w[0] > 0.0 else np.inf
         manip = 1.0
-        for j in range(l):
-            manip *= w[j]
-        manip = np.sqrt(max(manip, 0.0))
-        vmax = np.max(np.abs(v))
-        err = np.sqrt(dX @ dX)
-        finite = np.isfinite(np.sum(tau))
-        return (tau, tau_e, tau_c, tau_star, tau_add, dX_dot, qdd, leak, lam_cond, manip, singular, saturated,
-                vmax, err, finite)
+        for k in range(l):
+            manip *= w[k]
+        manip = math.sqrt(max(manip, 0.0))
+        vmax = 0.0
+        for i in range(m):
+            vmax = max(vmax, abs(v[i]))
+        err = math.sqrt(_dot(dX, dX))
+        status = OK
+        total = 0.0
+        for i in range(m):
+            total += tau[i]
+        if not (ok and math.isfinite(total)):
+            status = NOT_FINITE
+        elif vmax > max_vel:
+            status = TOO_FAST
+        elif err > max_err:
+            status = TOO_FAR
+        for i in range(m):
+            out[0, i] = 0.0 if status != OK else tau[i]
+            out[1, i] = tau_e[i]
+            out[2, i] = tau_c[i]
+            out[3, i] = tau_star[i]
+            out[4, i] = tau_add[i]
+            out[5, i] = qdd[i]
+        for i in range(l):
+            out_l[0, i] = dX[i]
+            out_l[1, i] = dX_dot[i]
+        return status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err
 else:  # pragma: no cover
-    cycle = None
+    cycle = log3 = eigh = eigh_from = None

@@ -233,12 +233,14 @@ class HicLaw:
         lim = self.options.effort_limits
         if lim is not None and lim.shape != (robot.nv,):
             raise GainError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
-        self._refs_l = np.zeros((2, robot.dim))
-        self._refs_m = np.zeros((3, robot.nv))
         self._limits = np.full(robot.nv, np.inf) if lim is None else np.ascontiguousarray(lim, dtype=float)
         opt = self.options
-        self._flags = np.array([opt.mode is Mode.HIC, opt.compensation is Compensation.TASK,
-                                _ACCEL_CODE[opt.accel_source]], dtype=np.int64)
+        self._iopt = np.array([opt.mode is Mode.HIC, opt.compensation is Compensation.TASK,
+                               _ACCEL_CODE[opt.accel_source], _TASK_CODE[robot.task]], dtype=np.int64)
+        self._fopt = np.array([opt.singular_threshold, opt.max_joint_velocity, opt.max_task_error])
+        self._rates = np.zeros(2 * robot.dim + 3 * robot.nv)  # [Ẋ_d, Ẍ_d, θ̇_d, θ̈_d, θ̈_measured]
+        self._eye3 = np.eye(3)
+        self._V = np.eye(robot.dim)  # eigenvectors of Λ⁻¹ from the last cycle: the kernel's Jacobi start
         self._I_m = np.eye(robot.nv)
         self._z_l = np.zeros(robot.dim)
         self._z_m = np.zeros(robot.nv)
@@ -274,16 +276,13 @@ class HicLaw:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         f = np.asarray(f_ext, dtype=float)
+        if opt.backend == "numba":
+            return self._compute_kernel(t0, q, v, f, ref, qdd_measured)
         robot.check_state(q, v)
         if f.shape != (robot.dim,) or not math.isfinite(f.sum()):
             raise InputError(f"f_ext must be {robot.dim} finite values, got {f}")
 
         kin = robot.compute(q, v)
-        if opt.backend == "numba":
-            try:
-                return self._compute_kernel(t0, kin, q, v, f, ref, qdd_measured)
-            except (SystemError, ValueError, ArithmeticError, np.linalg.LinAlgError):
-                pass  # e.g. a singular matrix inside the kernel: the numpy path below gives NaN, flagged a runaway
         J, h, Minv = kin.J, kin.h, kin.Minv
         JT = J.T
         B = J @ Minv
@@ -339,28 +338,41 @@ class HicLaw:
         return self._finish(t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond,
                             manip, singular)
 
-    def _compute_kernel(self, t0: float, kin, q, v, f, ref: Reference, qdd_measured) -> HicResult:
-        """``compute`` with the algebra in the compiled kernel (same maths, same result)."""
-        opt = self.options
-        dX = self.robot.task_error(kin, ref.x_d, ref.R_d)
-        refs_l, refs_m = self._refs_l, self._refs_m
-        if ref.xd_dot is not None or ref.xd_ddot is not None:
-            refs_l = np.zeros_like(refs_l)
-            refs_l[0] = 0.0 if ref.xd_dot is None else ref.xd_dot
-            refs_l[1] = 0.0 if ref.xd_ddot is None else ref.xd_ddot
-        if ref.qd_dot is not None or ref.qd_ddot is not None or qdd_measured is not None:
-            refs_m = np.zeros_like(refs_m)
-            refs_m[0] = 0.0 if ref.qd_dot is None else ref.qd_dot
-            refs_m[1] = 0.0 if ref.qd_ddot is None else ref.qd_ddot
-            refs_m[2] = 0.0 if qdd_measured is None else qdd_measured
-        (tau, tau_e, tau_c, tau_star, tau_add, dX_dot, qdd, leak, lam_cond, manip, singular, saturated, vmax, err,
-         finite) = _kernel.cycle(kin.J, kin.dJdq, kin.h, kin.Minv, v, q - ref.q_d, dX, f, refs_l, refs_m, self._Ct,
-                                 self._Cj, self._limits, self._flags, opt.singular_threshold)
-        runaway_reason = self._runaway_reason(bool(finite), float(vmax), float(err))
-        if runaway_reason:
-            tau = self._z_m.copy()
+    def _compute_kernel(self, t0: float, q: np.ndarray, v: np.ndarray, f: np.ndarray, ref: Reference,
+                        qdd_measured: np.ndarray | None) -> HicResult:
+        """``compute`` with the algebra in the compiled kernel (same maths, same result).
+
+        Per cycle: the shape checks here, Pinocchio's terms (:meth:`RobotModel.terms`), one kernel
+        call (finiteness, M⁻¹, Λ, Γ, the θ̈ loop, limits, runaway checks) and the named result.
+        """
+        robot, nv, dim = self.robot, self.robot.nv, self.robot.dim
+        if q.shape != (nv,) or v.shape != (nv,):
+            raise InputError(f"state must have {nv} joints, got q{q.shape} v{v.shape}")
+        if f.shape != (dim,):
+            raise InputError(f"f_ext must be {dim} finite values, got {f}")
+        rates = self._rates
+        if (ref.xd_dot is not None or ref.xd_ddot is not None or ref.qd_dot is not None
+                or ref.qd_ddot is not None or qdd_measured is not None):
+            rates = np.zeros_like(rates)
+            for k, (x, n) in enumerate(((ref.xd_dot, dim), (ref.xd_ddot, dim), (ref.qd_dot, nv), (ref.qd_ddot, nv),
+                                        (qdd_measured, nv))):
+                if x is not None:
+                    start = min(k, 2) * dim + max(k - 2, 0) * nv
+                    rates[start:start + n] = x
+        M, h, J6, a6, p, R = robot.terms(q, v)  # NaN in, NaN out: the kernel checks q, v, f first
+        x_d = ref.x_d if type(ref.x_d) is np.ndarray and ref.x_d.dtype == np.float64 else np.asarray(ref.x_d, float)
+        q_d = ref.q_d if type(ref.q_d) is np.ndarray and ref.q_d.dtype == np.float64 else np.asarray(ref.q_d, float)
+        R_d = self._eye3 if ref.R_d is None else np.asarray(ref.R_d, dtype=float)
+        status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err = _kernel.cycle(
+            q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, self._Cj, self._limits, self._iopt,
+            self._fopt, self._V)
+        if status == _kernel.BAD_INPUT:
+            raise InputError(f"state or f_ext contains NaN or inf (q {q}, v {v}, f_ext {f})")
+        reason = "" if status == _kernel.OK else self._runaway_reason(status != _kernel.NOT_FINITE, vmax, err)
+        tau, tau_e, tau_c, tau_star, tau_add, qdd = out
+        dX, dX_dot = out_l
         return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
-                         saturated, bool(runaway_reason), runaway_reason, (time.perf_counter() - t0) * 1e6)
+                         saturated, bool(reason), reason, (time.perf_counter() - t0) * 1e6)
 
     def _runaway_reason(self, finite: bool, vmax: float, err: float) -> str:
         """Why the loop counts as a runaway ('' when it does not): torque, joint speed, task error."""
@@ -395,6 +407,7 @@ class HicLaw:
 
 
 _ACCEL_CODE = {AccelSource.MODEL: 0, AccelSource.MEASURED: 1, AccelSource.NONE: 2}
+_TASK_CODE = {Task.PLANAR: 0, Task.POSITION: 1, Task.POSE: 2}
 
 
 # -------------------------------------------------------------------------- linear algebra

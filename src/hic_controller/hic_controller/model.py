@@ -133,6 +133,24 @@ class RobotModel:
         return Kinematics(position, oMf.rotation, x, np.ascontiguousarray(J6[rows]), np.ascontiguousarray(acc[rows]),
                           M_upper, Minv, h, J6)
 
+    def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Pinocchio's raw per-cycle terms at (q [rad], v [rad/s]), the compiled law's inputs.
+
+        ``(M, h, J6, a6, p, R)``: joint-space inertia M [kg·m²] (upper triangle valid), bias
+        h = C(θ, θ̇)θ̇ + g [N·m], the frame's 6-row world-aligned Jacobian J₆, its classical
+        acceleration at θ̈ = 0, J̇₆θ̇ [m/s², rad/s²], and the frame position p [m] and rotation R.
+        One ``computeAllTerms`` pass plus second-order forward kinematics at θ̈ = 0. The arrays
+        are views into this model's Pinocchio data: valid until the next call, never stored.
+        """
+        model, data, fid = self.model, self.data, self.frame_id
+        pin.computeAllTerms(model, data, q, v)
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        # the Motion owns the memory its .vector views: keep it alive until the next call
+        self._acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return data.M, data.nle, J6, self._acc.vector, oMf.translation, oMf.rotation
+
     def task_error(self, kin: Kinematics, x_d: np.ndarray, R_d: np.ndarray | None) -> np.ndarray:
         """dX = X − X_d; for ``pose`` the orientation part is log₃(R R_dᵀ) [rad]."""
         if self.task is Task.POSE:

@@ -237,3 +237,58 @@ def test_moving_references_and_both_backends_agree(accel, name):
     target = ref.xd_ddot + np.linalg.solve(gains.Me, f - gains.Be @ (kin.J @ v - ref.xd_dot) - gains.Ke @ r.dX)
     np.testing.assert_allclose(xdd, target, atol=1e-8)
     assert r.nullspace_leak < 1e-9 * max(1.0, np.abs(r.tau_add).max())
+
+
+# ---------------------------------------------------------------------- the compiled kernel's own algebra
+def test_kernel_log3_matches_pinocchio_near_zero_and_pi():
+    import pinocchio as pin
+
+    from hic_controller import _kernel
+
+    rng = np.random.default_rng(5)
+    for angle in (0.0, 1e-9, 1e-5, 1e-3, 0.5, 2.0, np.pi - 1e-2, np.pi - 1e-4, np.pi - 1e-7, np.pi):
+        for _ in range(5):
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            R = pin.exp3(axis * angle)
+            w = _kernel.log3(R)
+            np.testing.assert_allclose(pin.exp3(w), R, atol=1e-12)  # a rotation vector of R
+            assert np.linalg.norm(w) <= np.pi + 1e-12
+            if angle < np.pi - 1e-6:  # away from π the vector is unique
+                np.testing.assert_allclose(w, pin.log3(R), atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_kernel_eigh_matches_lapack_from_any_start(seed):
+    from hic_controller import _kernel
+
+    rng = np.random.default_rng(seed)
+    for n, rank in ((2, 2), (3, 3), (6, 6), (6, 4)):
+        A = rng.normal(size=(n, rank))
+        S = A @ A.T
+        start = np.linalg.qr(rng.normal(size=(n, n)))[0]  # any orthonormal basis: a warm start
+        for w, V in (_kernel.eigh(S), _kernel.eigh_from(S, start)):
+            np.testing.assert_allclose(w, np.linalg.eigvalsh(S), atol=1e-12 * np.abs(S).max())
+            np.testing.assert_allclose(V @ np.diag(w) @ V.T, S, atol=1e-12 * np.abs(S).max())
+            np.testing.assert_allclose(V.T @ V, np.eye(n), atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["hic", "impedance"])
+def test_backends_agree_at_singular_postures_and_along_a_path(mode):
+    """The kernel's warm-started eigen-decomposition and the numpy path agree step after step,
+    at singular postures too (same damped inverse, same pseudo-inverse in Γ)."""
+    robot = load_robot("planar4")
+    laws = {b: HicLaw(robot, HicGains.paper(), HicOptions(mode=mode, backend=b)) for b in ("numba", "numpy")}
+    ref = Reference.hold(robot, robot.default_q)
+    f = np.array([-15.0, 15.0])
+    path = [robot.default_q + 0.001 * k * np.array([1.0, -2.0, 0.5, 1.0]) for k in range(50)]
+    for q in path + [np.zeros(4), np.array([0.3, 0.0, 0.0, 0.0]), np.array([0.0, np.pi, 0.0, 0.0])]:
+        v = np.full(4, 0.1)
+        r = {b: law.compute(q, v, f, ref) for b, law in laws.items()}
+        assert r["numba"].singular == r["numpy"].singular
+        scale = max(1.0, np.abs(r["numpy"].tau).max())
+        np.testing.assert_allclose(r["numba"].tau, r["numpy"].tau, atol=1e-7 * scale, rtol=1e-7)
+        if not r["numpy"].singular:  # at a singularity cond(Λ) is rounding noise (1e16 or inf)
+            np.testing.assert_allclose(r["numba"].lambda_condition, r["numpy"].lambda_condition, rtol=1e-6)
+        else:
+            assert r["numba"].lambda_condition > 1e6
