@@ -12,43 +12,68 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 PONG = textwrap.dedent("""
+    import sys
     import rclpy
+    import rclpy.executors
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+    from hic_controller.nodeutil import LeanExecutor
     rclpy.init()
     n = Node("bench_pong")
     pub = n.create_publisher(Float64MultiArray, "/bench/cmd", 10)
-    n.create_subscription(JointState, "/bench/js", lambda m: pub.publish(Float64MultiArray(data=list(m.position))), 10)
+    out = Float64MultiArray()
+    def answer(m):
+        out.data = m.position
+        pub.publish(out)
+    n.create_subscription(JointState, "/bench/js", answer, 10)
+    if sys.argv[1] == "lean":
+        ex = LeanExecutor(n)
+    else:
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(n)
     try:
-        rclpy.spin(n)
-    except KeyboardInterrupt:
+        while True:
+            ex.spin_once(1.0)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
 """)
 
 
-def ping_pong(count: int = 3000) -> float:
-    """Round trips/s of JointState -> Float64MultiArray between two processes."""
+def ping_pong(executor: str = "standard", count: int = 3000) -> float:
+    """Round trips/s of JointState -> Float64MultiArray between two processes.
+
+    ``standard``: both sides spin rclpy's SingleThreadedExecutor (bare rclpy); ``lean``: both
+    spin hic's LeanExecutor, as the hic nodes do.
+    """
     import rclpy
+    import rclpy.executors
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    proc = subprocess.Popen([sys.executable, "-c", PONG])
+    from hic_controller.nodeutil import LeanExecutor
+
+    proc = subprocess.Popen([sys.executable, "-c", PONG, executor])
     rclpy.init()
     node = Node("bench_ping")
     got = [0]
     node.create_subscription(Float64MultiArray, "/bench/cmd", lambda m: got.__setitem__(0, got[0] + 1), 10)
     pub = node.create_publisher(JointState, "/bench/js", 10)
+    if executor == "lean":
+        ex = LeanExecutor(node)
+    else:
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(node)
     msg = JointState(name=[f"j{i}" for i in range(4)], position=[0.1] * 4, velocity=[0.0] * 4)
     while pub.get_subscription_count() == 0 or node.count_publishers("/bench/cmd") == 0:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        ex.spin_once(0.05)
     for _ in range(20):  # warm-up; re-send while the reply path is still matching
         want = got[0] + 1
         pub.publish(msg)
         t_sent = time.monotonic()
         while got[0] < want:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            ex.spin_once(0.05)
             if time.monotonic() - t_sent > 0.5:
                 pub.publish(msg)
                 t_sent = time.monotonic()
@@ -57,7 +82,7 @@ def ping_pong(count: int = 3000) -> float:
     for i in range(count):
         pub.publish(msg)
         while got[0] < i + 1:
-            rclpy.spin_once(node, timeout_sec=1.0)
+            ex.spin_once(1.0)
     rate = count / (time.perf_counter() - t0)
     node.destroy_node()
     rclpy.try_shutdown()
@@ -95,12 +120,20 @@ def realtime_misses(duration: float = 3.0) -> str:
 
 
 def bench_dds() -> None:
-    print("== dds: lockstep closed loop vs bare ping-pong (same run) ==")
-    pp = ping_pong()
-    ls = lockstep_rate()
-    print(f"bare JointState<->Float64MultiArray ping-pong: {pp:8.0f} round trips/s")
-    print(f"lockstep paper scenario (3 processes):         {ls:8.0f} steps/s  ({ls / pp:.0%} of ping-pong)")
-    print(f"realtime 1 kHz, paper arm holding its pose: {realtime_misses()}")
+    print("== dds: lockstep closed loop vs bare ping-pong (same run, interleaved) ==")
+    pp_std, pp_lean, ls = [], [], []
+    for _ in range(2):
+        pp_std.append(ping_pong("standard"))
+        ls.append(lockstep_rate())
+        pp_lean.append(ping_pong("lean"))
+    std, lean, rate = max(pp_std), max(pp_lean), max(ls)
+    print(f"bare JointState<->Float64MultiArray ping-pong, rclpy SingleThreadedExecutor: {std:6.0f} round trips/s")
+    print(f"the same ping-pong, both sides on hic's LeanExecutor:                      {lean:6.0f} round trips/s")
+    print(f"lockstep paper scenario (sim + controller + disturbance + hic run monitor): {rate:6.0f} steps/s")
+    print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong "
+          f"(best of 2 runs each)")
+    for _ in range(2):
+        print(f"realtime 1 kHz, paper arm holding its pose (3 s): {realtime_misses()}")
 
 
 def recorder_at_rate(rate: float, seconds: float = 4.0) -> tuple[int, int]:

@@ -39,9 +39,11 @@ def test_bag_opens_with_rosbags_and_decodes_the_published_values(recorded):
     n = int(round(DURATION / 1e-3)) + 1
     with AnyReader([recorded]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        # no message lost: the sim published n states, clocks, wrenches; the controller answered each
-        for topic in ("/joint_states", "/clock", "/ft_sensor/wrench", "/external_wrench"):
+        # no message lost: the sim published n states, clocks, wrenches; the controller answered each;
+        # the disturbance answered each of the n ticks t_k with F(t_k+1) and the first also with F(t_0)
+        for topic in ("/joint_states", "/clock", "/ft_sensor/wrench"):
             assert counts[topic] == n, (topic, counts)
+        assert counts["/external_wrench"] == n + 1, counts
         assert counts["/effort_controller/commands"] >= n and counts["/hic_controller/status"] >= n
         js = [reader.deserialize(raw, c.msgtype) for c, _, raw in
               reader.messages(connections=[c for c in reader.connections if c.topic == "/joint_states"])]
@@ -137,7 +139,8 @@ def test_check_follows_a_live_parameter_change(tmp_path):
     bag = tmp_path / "live"
     cfg = tmp_path / "live.yaml"
     cfg.write_text(CONFIG.read_text())
-    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "2.0", "--quiet", "--bag",
+    # long enough (sim time) that the change lands mid-run however fast the loop runs here
+    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "8.0", "--quiet", "--bag",
                             str(bag), "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
     try:
@@ -210,8 +213,9 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     n = 10001  # states 0 .. 10 s at 1 kHz
-    for topic in ("/clock", "/joint_states", "/ft_sensor/wrench", "/external_wrench"):
+    for topic in ("/clock", "/joint_states", "/ft_sensor/wrench"):
         assert counts[topic] == n, (topic, counts)
+    assert counts["/external_wrench"] == n + 1, counts  # F(t_0) .. F(t_n + dt): one step of preview
     # the controller answers every state; after the sim's end its watchdog may add a zero command
     assert n <= counts["/effort_controller/commands"] <= n + 1, counts
     assert n <= counts["/hic_controller/status"] <= n + 1, counts

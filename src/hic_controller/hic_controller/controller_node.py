@@ -18,7 +18,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -110,12 +110,15 @@ class FaultLog:
     def __init__(self, logger) -> None:
         self._logger = logger
         self._active: dict[str, str] = {}
+        self.seen: list[str] = []  # every fault raised so far, in order
 
     def set(self, name: str, active: bool, reason: str = "") -> None:
         if active and self._active.get(name) != reason:  # new, or a different reason
             self._active.pop(name, None)
             self._active[name] = reason
             self._logger.warning(f"{name}: {reason}")
+            if name not in self.seen:
+                self.seen.append(name)
         elif not active and name in self._active:
             del self._active[name]
             self._logger.info(f"{name}: cleared")
@@ -153,6 +156,11 @@ class HicControllerNode(Node):
         self.rejected = False
         self.stale = False
         self.cycles = 0
+        self._q_first: np.ndarray | None = None
+        self._max_motion: np.ndarray | None = None
+        self._max_leak = 0.0
+        self._max_error = 0.0
+        self._faults_seen: list[str] = []
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._index: tuple[tuple[str, ...], np.ndarray] | None = None
         self._prev_v: tuple[float, np.ndarray] | None = None
@@ -163,7 +171,9 @@ class HicControllerNode(Node):
         self._empty = array.array("d")
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", qos)
-        self.status_pub = self.create_publisher(HicStatus, "~/status", qos)
+        # transient local: a tool that joins late (scripts/hic run's monitor) still gets the newest status
+        self.status_pub = self.create_publisher(HicStatus, "~/status", QoSProfile(
+            depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         # inputs: only the newest sample matters to a controller (a deep queue would add latency)
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, latest)
@@ -309,7 +319,9 @@ class HicControllerNode(Node):
                 self._publish_status(msg, None, np.zeros(self.robot.nv))
                 return
             tau = result.tau
+            self._update_stats(q, result)
             if result.runaway:
+                self.faults.set("runaway stopped", True, result.runaway_reason)
                 self.runaway_stopped = True
                 self.get_logger().error(f"runaway: {result.runaway_reason}; safe stop (zero efforts) until restart")
             self.faults.set("singular posture", result.singular, "J near singular: damped inverse in use")
@@ -320,6 +332,16 @@ class HicControllerNode(Node):
         self._publish_effort(tau)
         self.cycles += 1
         self._publish_status(msg, result, tau)
+
+    def _update_stats(self, q: np.ndarray, r) -> None:
+        """Running maxima since the first cycle (HicStatus' 'since the controller started' block)."""
+        if self._q_first is None:
+            self._q_first = q.copy()
+            self._max_motion = np.zeros_like(q)
+        np.maximum(self._max_motion, np.abs(q - self._q_first), out=self._max_motion)
+        self._max_leak = max(self._max_leak, r.nullspace_leak)
+        err = math.sqrt(float(r.dX @ r.dX))
+        self._max_error = max(self._max_error, err)
 
     def _input_stale(self) -> bool:
         now = self._now_node()
@@ -398,6 +420,14 @@ class HicControllerNode(Node):
         s.input_rejected = self.rejected
         s.runaway_stopped = self.runaway_stopped
         s.fault_message = self.faults.reason()
+        s.cycles = self.cycles
+        s.max_nullspace_leak = self._max_leak
+        s.max_ee_error = self._max_error
+        if self._max_motion is not None:
+            s.max_joint_motion = _f64(self._max_motion)
+        if len(self.faults.seen) != len(self._faults_seen):
+            self._faults_seen = list(self.faults.seen)
+            s.faults_seen = self._faults_seen
         self.status_pub.publish(s)
 
 

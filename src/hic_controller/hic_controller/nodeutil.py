@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from .errors import HicError
@@ -23,12 +24,18 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
         print(f"{prog}: {exc}", flush=True)
         rclpy.try_shutdown()
         return 2
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
+    executor = LeanExecutor(node)
+    next_deadline = getattr(node, "next_deadline", None)  # a node paced on the wall clock (hic_sim realtime)
     code = 0
     try:
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            timeout = 0.1
+            due = next_deadline() if next_deadline is not None else None
+            if due is not None:
+                timeout = min(timeout, max(0.0, due - time.monotonic()))
+            executor.spin_once(timeout)
+            if due is not None and time.monotonic() >= due:
+                node.on_deadline()
             if until is not None and (done := until(node)) is not None:
                 code = done
                 break
@@ -54,3 +61,81 @@ def flush_publishers(node, timeout_s: float = 3.0) -> None:
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
         except Exception:  # noqa: BLE001 - best effort at shutdown (context already gone, ...)
             pass
+
+
+class LeanExecutor:
+    """Spins one node with little Python per message, for nodes in a 1 kHz loop.
+
+    rclpy's SingleThreadedExecutor rebuilds its wait set, a timeout timer and a task per
+    callback at every wake-up: ~200 µs of CPU per message on this machine, against ~60 µs for
+    taking the message from one long-lived wait set (``scripts/bench dds`` prints both). This
+    waits on the node's subscriptions, timers, services, clients and guard conditions at once,
+    takes ready messages itself and calls the subscription's callback; anything else that is
+    ready (a timer, a parameter service request, a QoS event) goes to a SingleThreadedExecutor
+    on the same node, so rclpy keeps handling it. Plain-function callbacks only (no coroutines).
+    """
+
+    def __init__(self, node) -> None:
+        import rclpy.executors
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.signals import SignalHandlerGuardCondition
+
+        self._rclpy = rclpy_implementation
+        self.node = node
+        self.context = node.context
+        self.fallback = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.fallback.add_node(node)
+        self._sigint = SignalHandlerGuardCondition(self.context)
+        self._shutdown_exc = rclpy.executors.ExternalShutdownException
+        self._since_refresh = 0
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Read the node's entities (again: it may have created some since)."""
+        n = self.node
+        self._subs = list(n.subscriptions)
+        self._timers = list(n.timers)
+        self._services = list(n.services)
+        self._clients = list(n.clients)
+        self._guards = list(n.guards) + [self._sigint]
+        self._by_ptr = {sub.handle.pointer: sub for sub in self._subs}
+        self._message_only = {sub.handle.pointer: getattr(sub, "_callback_type", None) is None
+                              or sub._callback_type.name == "MessageOnly" for sub in self._subs}
+        self._ws = self._rclpy.WaitSet(len(self._subs), len(self._guards), len(self._timers), len(self._clients),
+                                       len(self._services), 0, self.context.handle)
+        self._since_refresh = 0
+
+    def spin_once(self, timeout_sec: float) -> None:
+        """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
+        self._since_refresh += 1
+        if self._since_refresh > 1000:
+            self._refresh()
+        ws = self._ws
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        for tmr in self._timers:
+            ws.add_timer(tmr.handle)
+        for srv in self._services:
+            ws.add_service(srv.handle)
+        for cli in self._clients:
+            ws.add_client(cli.handle)
+        for gc in self._guards:
+            ws.add_guard_condition(gc.handle)
+        ws.wait(int(timeout_sec * 1e9) if timeout_sec >= 0 else -1)
+        if not self.context.ok():
+            raise self._shutdown_exc()
+        for ptr in ws.get_ready_entities("subscription"):
+            sub = self._by_ptr.get(ptr)
+            if sub is None:
+                continue
+            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if info is not None:
+                if self._message_only[ptr]:
+                    sub.callback(info[0])
+                else:
+                    sub.callback(*info)
+        if (ws.get_ready_entities("timer") or ws.get_ready_entities("service") or ws.get_ready_entities("client")
+                or ws.get_ready_entities("guard_condition")):
+            self.fallback.spin_once(timeout_sec=0.0)
+            self._refresh()

@@ -32,3 +32,10 @@ bool singular                   # J near singular: regularised inverse used
 bool torque_saturated           # at least one joint clipped to effort_limits
 bool runaway_stopped            # runaway detected: controller in safe stop
 string fault_message            # human-readable reason of the first active fault, "" if none
+
+# Since the controller started: what `scripts/hic run` summarises from the newest status
+uint64 cycles                   # control cycles run so far
+float64 max_nullspace_leak      # largest nullspace_leak so far [N·m-equivalent]
+float64 max_ee_error            # largest |ee_error| so far [m, rad]
+float64[] max_joint_motion      # largest |theta - theta at the first cycle| per joint so far [rad]
+string[] faults_seen            # every fault raised so far ("input stale", "singular posture", ...)

@@ -52,7 +52,6 @@ class RunSummary:
     max_error: float = 0.0
     final_error: list = field(default_factory=list)
     faults: set = field(default_factory=set)
-    q0: list | None = None
     max_motion: list | None = None
 
 
@@ -136,46 +135,57 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     """Start the nodes, watch them until the simulator ends; end every process. Returns (code, summary)."""
     import rclpy
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
 
     from hic_controller.msgutil import seconds
+    from hic_controller.nodeutil import LeanExecutor
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
-    # the simulator starts once the controller, this monitor and any recorder listen
-    listeners = 2 + sum(1 for n in extra_nodes if n == "hic_recorder")
+    # the simulator starts once the controller and any recorder listen
+    listeners = 1 + sum(1 for n in extra_nodes if n == "hic_recorder")
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     if "hic_recorder" in extra_nodes:
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.
         overrides["hic_sim"].insert(0, "start_delay:=2.0")
-    procs = start_nodes(config, overrides, logdir, extra_nodes)
+    # Ctrl-C, kill (SIGTERM) and a closed terminal (SIGHUP) all end every node: the nodes run in
+    # sessions of their own, so nothing but this process would stop them. (Set before the nodes
+    # start, and also when this process was started with SIGINT ignored, e.g. in the background.)
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        procs = start_nodes(config, overrides, logdir, extra_nodes)
+    except BaseException:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        raise
     sim = next(p for p in procs if p.name == "hic_sim")
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("hic_run_monitor")
 
     def on_status(m: HicStatus) -> None:
-        summary.cycles += 1
-        summary.max_leak = max(summary.max_leak, m.nullspace_leak)
+        # the status carries the controller's running statistics: the newest one is the summary
+        summary.sim_time = max(summary.sim_time, seconds(m.header.stamp))
+        summary.cycles = m.cycles
+        summary.max_leak = m.max_nullspace_leak
+        summary.max_error = m.max_ee_error
         if m.ee_error:
-            err = sum(x * x for x in m.ee_error) ** 0.5
-            summary.max_error = max(summary.max_error, err)
             summary.final_error = list(m.ee_error)
-        for flag in ("input_stale", "input_rejected", "singular", "torque_saturated", "runaway_stopped"):
-            if getattr(m, flag):
-                summary.faults.add(flag)
+        if m.max_joint_motion:
+            summary.max_motion = list(m.max_joint_motion)
+        summary.faults = set(m.faults_seen)
 
-    def on_js(m: JointState) -> None:
-        summary.sim_time = seconds(m.header.stamp)
-        if summary.q0 is None:
-            summary.q0 = list(m.position)
-            summary.max_motion = [0.0] * len(m.position)
-        elif len(m.position) == len(summary.q0):
-            summary.max_motion = [max(a, abs(b - c)) for a, b, c in zip(summary.max_motion, m.position, summary.q0)]
-
-    node.create_subscription(HicStatus, "/hic_controller/status", on_status, 100)
-    node.create_subscription(JointState, "/joint_states", on_js, 100)
+    # Only the newest status matters (depth 1), taken a few times a second: the monitor costs the
+    # 1 kHz loop nothing but the samples DDS hands over, and no Python callback per cycle. The
+    # status is transient local, so the newest one arrives however late discovery matches us.
+    status_sub = node.create_subscription(HicStatus, "/hic_controller/status", on_status, QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    executor = LeanExecutor(node)  # takes every ready message at each call
     code = 0
     last_print = 0.0
     started = time.monotonic()
@@ -183,7 +193,8 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     tty = sys.stdout.isatty()
     try:
         while True:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            time.sleep(0.05)
+            executor.spin_once(timeout_sec=0.0)
             dead = [p for p in procs if p is not sim and p.popen.poll() is not None]
             if dead:
                 p = dead[0]
@@ -209,19 +220,28 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     except KeyboardInterrupt:
         interrupted = True
         code = 130
+        for sig in previous:  # a second signal must not cut the clean-up below short
+            signal.signal(sig, signal.SIG_IGN)
     finally:
         # drain what is still in flight from the simulator's last step (longer when recording:
         # the last command and status must reach the recorder before their writers go away)
         end = time.monotonic() + (1.0 if "hic_recorder" in extra_nodes else 0.3)
+        if status_sub.get_publisher_count() == 0 and not interrupted:
+            end = time.monotonic() + 10.0  # discovery has not matched the controller yet: give it time
+        seen = summary.cycles
         while time.monotonic() < end and not interrupted:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
+            if seen == 0 and summary.cycles > 0:  # the late match delivered the newest status
+                break
         node.destroy_node()
         rclpy.try_shutdown()
         stop_all(procs)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if progress:
             print()
     summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
-    if code == 0 and "runaway_stopped" in summary.faults:
+    if code == 0 and "runaway stopped" in summary.faults:
         print("hic run: the controller detected a runaway and stopped safely (see its log)", file=sys.stderr)
         code = 1
     return code, summary

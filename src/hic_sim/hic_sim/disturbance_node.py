@@ -1,14 +1,17 @@
 """The ``hic_disturbance`` node: publishes ``/external_wrench`` (world frame) on sim time.
 
-It answers every ``/clock`` tick with the wrench F(t) for that tick's time (so a lockstep
-simulator applies F(t_k) over step k); without sim time it publishes at ``rate`` on the wall
-clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
+It answers every ``/clock`` tick t with the wrench F(t + preview) stamped t + preview, and with
+F(t) first when it has not published that one yet. With ``preview`` = the simulator's dt, a
+lockstep simulator applies F(t_k) over step k and finds it already in when it needs it (the
+wrench for the next step is computed while the controller works). Without sim time it publishes
+F(now) at ``rate`` on the wall clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -32,6 +35,8 @@ SCHEMA: tuple[Param, ...] = (
     Param("impulse_width", "double", 0.001, "s", "Width of an impulse (one sim step)", min=1e-6, max=10.0),
     Param("frame_id", "string", "world", "", "header.frame_id of the published wrench"),
     Param("rate", "double", 1000.0, "Hz", "Publishing rate without sim time (wall clock)", min=0.1, max=1e5),
+    Param("preview", "double", 0.001, "s", "On each /clock tick t also publish F(t + preview): set it to the "
+          "simulator's dt so a lockstep step never waits for the wrench (0 = only F(t))", min=0.0, max=10.0),
 )
 
 
@@ -53,6 +58,8 @@ class HicDisturbanceNode(Node):
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.pub = self.create_publisher(WrenchStamped, "/external_wrench", qos)
         self.count = 0
+        self._last_ns = -1  # stamp of the newest wrench published [ns]
+        self._msg = WrenchStamped()  # one message object, refilled
         if self.get_parameter("use_sim_time").value:
             self.create_subscription(ClockMsg, "/clock", self._on_clock, qos)
         else:
@@ -71,17 +78,24 @@ class HicDisturbanceNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        self.publish_at(msg.clock)
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if ns > self._last_ns:
+            self.publish_at(msg.clock)
+        preview = int(round(self.values["preview"] * 1e9))
+        if preview > 0 and ns + preview > self._last_ns:
+            t = ns + preview
+            self.publish_at(Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000))
 
-    def publish_at(self, stamp) -> None:
-        t = seconds(stamp)
-        w = self.profile(t)
-        m = WrenchStamped()
+    def publish_at(self, stamp: Time) -> None:
+        """Publish F(t) stamped t."""
+        w = self.profile(seconds(stamp))
+        m = self._msg
         m.header.stamp = stamp
         m.header.frame_id = self.values["frame_id"]
         (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
          m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) = (float(x) for x in w)
         self.pub.publish(m)
+        self._last_ns = max(self._last_ns, stamp.sec * 1_000_000_000 + stamp.nanosec)
         self.count += 1
 
 

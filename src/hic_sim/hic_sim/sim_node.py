@@ -7,10 +7,14 @@ names) and ``/external_wrench`` (world frame, at the end-effector).
 Clock modes:
 - ``lockstep``: step k → k+1 only once the command answering state k has arrived, so a run is
   the same whatever the CPU load. With a disturbance publisher present, the sim also waits for
-  the wrench stamped t_k before it publishes state k (the disturbance answers each /clock tick),
-  so F applied over [t_k, t_k+1) is F(t_k).
-- ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and wrench. It
-  re-publishes state 0 until the first command arrives, then steps.
+  the wrench stamped t_k before it publishes state k, so F applied over [t_k, t_k+1) is F(t_k)
+  whatever order messages arrive in. The disturbance answers each /clock tick t_k with F(t_k+1)
+  too (its ``preview``), so that wrench is normally in before it is needed and the step's
+  critical path is one round trip: command k in → /ft_sensor/wrench for t_k+1 out → integrate →
+  /joint_states for t_k+1 out → /clock t_k+1 out.
+- ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and of the
+  newest wrench stamped at or before the step's time. It re-publishes state 0 until the first
+  command arrives, then steps.
 
 A runaway (joint speed above ``max_joint_velocity`` or a non-finite state) stops the
 simulation with a clear message and exit code 3; reaching ``duration`` ends it with code 0.
@@ -19,6 +23,8 @@ simulation with a clear message and exit code 3; reaching ``duration`` ends it w
 from __future__ import annotations
 
 from typing import Any
+
+import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -83,8 +89,9 @@ class HicSimNode(Node):
         self.k = 0
         self.tau = np.zeros(self.robot.nv)
         self.tau_applied = np.zeros(self.robot.nv)
-        self.wrench = np.zeros(6)
-        self.wrench_stamp = -1.0
+        self.wrench = np.zeros(6)  # F applied over the current step [N, N·m], world frame
+        self.wrenches: dict[int, np.ndarray] = {}  # received /external_wrench by stamp [ns]
+        self._wants_cache: tuple[float, bool] = (-1.0, False)
         self.rng = np.random.default_rng(v["noise_seed"])
         self.lockstep = v["clock_mode"] == "lockstep"
         self.awaiting = False  # lockstep: a command for state k is awaited
@@ -92,7 +99,6 @@ class HicSimNode(Node):
         self.sent_wall = 0.0
         self.started = False
         self._ready_wall: float | None = None
-        self._rt_start: float | None = None
         self._rt_published = False
         self.got_command = False
         self.missed = 0
@@ -104,6 +110,8 @@ class HicSimNode(Node):
         self._js_msg = JointState(name=list(self.robot.joint_names))
         self._ft_msg = WrenchStamped()
         self._ft_msg.header.frame_id = "world"
+        self._clock_msg = ClockMsg()
+        self._clock_k = -1  # step of the newest /clock published
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
@@ -112,8 +120,9 @@ class HicSimNode(Node):
         self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
         if self.lockstep:
             self.create_timer(0.01, self._lockstep_tick, clock=self._wall)
-        else:
-            self.create_timer(v["dt"], self._realtime_tick, clock=self._wall)
+        # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
+        # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
+        self._rt_next = time.monotonic()
         self.get_logger().info(f"robot {v['robot']} ({self.robot.nv} joints), dt {v['dt']} s, "
                                f"{v['clock_mode']}, {v['integrator']}")
 
@@ -156,16 +165,50 @@ class HicSimNode(Node):
         if not np.isfinite(w).all():
             self._log_once("bad wrench", "external wrench rejected: NaN or inf")
             return
-        self.wrench = w
-        self.wrench_stamp = seconds(msg.header.stamp)
-        if self.lockstep and self.awaiting_wrench and self.wrench_stamp >= self.state.t - 1e-10:
+        stamp = msg.header.stamp
+        self.wrenches[stamp.sec * 1_000_000_000 + stamp.nanosec] = w
+        if len(self.wrenches) > 10_000:  # a publisher far ahead of (or behind) this clock: keep the newest
+            for key in sorted(self.wrenches)[:-1000]:
+                del self.wrenches[key]
+        if self.lockstep and self.awaiting_wrench and self._take_wrench(self.k):
             self.awaiting_wrench = False
-            self._publish_state()
+            self._publish_state_and_clock()
+
+    def _take_wrench(self, k: int, wait: bool = True) -> bool:
+        """Make F(t_k) the wrench of step k; False when it is still to come (lockstep waits for it).
+
+        F(t_k) is the wrench stamped t_k, or without one the newest stamped before t_k once a later
+        one shows that t_k was skipped (logged once), or with ``wait`` off the newest before t_k.
+        """
+        ns = self._ns(k)
+        w = self.wrenches.get(ns)
+        if w is None:
+            if not self.wrenches:
+                return not wait
+            newest = max(self.wrenches)
+            if wait and newest < ns:
+                return False
+            earlier = [key for key in self.wrenches if key <= ns]
+            if not earlier:
+                return not wait or newest >= ns
+            if wait:
+                self._log_once("wrench grid", f"no /external_wrench stamped t = {ns * 1e-9:.6f} s; applying the "
+                                              "newest earlier one (does the disturbance's preview equal dt?)")
+            w = self.wrenches[max(earlier)]
+        self.wrench = w
+        for key in [key for key in self.wrenches if key < ns]:
+            del self.wrenches[key]
+        return True
 
     # ------------------------------------------------------------------ lockstep
     def _wants_wrench(self) -> bool:
         mode = self.values["wait_for_wrench"]
-        return mode == "always" or (mode == "auto" and self.count_publishers("/external_wrench") > 0)
+        if mode != "auto":
+            return mode == "always"
+        now = self._now_wall()
+        if now - self._wants_cache[0] > 0.5:  # a graph query: not at every step
+            self._wants_cache = (now, self.count_publishers("/external_wrench") > 0)
+        return self._wants_cache[1]
 
     def _lockstep_tick(self) -> None:
         if self.finished is not None:
@@ -180,9 +223,8 @@ class HicSimNode(Node):
         if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values["resend_after"]:
             self._log_once("resend", f"lockstep: nothing received {self.values['resend_after']} s after state "
                                      f"{self.k} (t = {self.state.t:.4f} s); re-sending it (logged once)")
-            if self.awaiting_wrench:
-                self._publish_clock()
-            else:
+            self._publish_clock()  # a disturbance answers a tick; a controller the state
+            if not self.awaiting_wrench:
                 self._publish_state()
 
     def _ready(self, now: float) -> bool:
@@ -196,54 +238,85 @@ class HicSimNode(Node):
         return False
 
     def _begin_step(self) -> None:
-        """Publish /clock for t_k, then the state."""
+        """Step 0: /clock t_0 (a disturbance answers it with F(t_0)), then the state once F(t_0) is in."""
         self._publish_clock()
-        self._publish_state_when_wrench_in()
-
-    def _publish_state_when_wrench_in(self) -> None:
-        """Publish state k now, or (waiting for a disturbance) once the wrench stamped t_k is in."""
-        if self._wants_wrench() and self.wrench_stamp < self.state.t - 1e-10:
+        if self._take_wrench(0, wait=self._wants_wrench()):
+            self._publish_state()
+        else:
             self.awaiting_wrench = True
             self.sent_wall = self._now_wall()
-        else:
-            self._publish_state()
 
     def _advance(self) -> None:
-        # t_{k+1} is known before the step is computed: announce it first, so the disturbance
-        # computes F(t_{k+1}) while this process integrates (its wrench waits in the queue).
-        self._publish_clock_at(self.k + 1)
-        self._integrate()
-        if self.finished is None:
-            self._publish_state_when_wrench_in()
+        """Command k is in: step to k+1. The measured wrench for t_k+1 goes out before the
+        integration (the controller takes it meanwhile), the state once integrated, /clock last."""
+        wrench_k = self.wrench
+        ready = self._take_wrench(self.k + 1, wait=self._wants_wrench())
+        if ready:
+            self._publish_ft(self.k + 1)
+        self.wrench, next_wrench = wrench_k, self.wrench
+        self._integrate()  # with F(t_k), held over the step
+        if self.finished not in (None, 0):
+            return  # runaway: stopped
+        if ready:
+            self.wrench = next_wrench
+            self._publish_js()
+            self._publish_clock()
+        elif self.finished == 0:  # the last state: do not wait for a wrench any more
+            self._take_wrench(self.k, wait=False)
+            self._publish_state_and_clock()
+        else:  # F(t_k+1) still to come: _on_wrench publishes the state when it arrives
+            self.awaiting_wrench = True
+            self.sent_wall = self._now_wall()
+
+    def _publish_state_and_clock(self) -> None:
+        """The state of step k, then /clock t_k unless it is already out (step 0 announces it first)."""
+        self._publish_state()
+        if self._clock_k != self.k:
+            self._publish_clock()
 
     # ------------------------------------------------------------------ realtime
     def _miss_report(self) -> str:
         n = max(self.k, 1)
         return f"; realtime: {self.missed} of {n} steps missed their deadline ({100.0 * self.missed / n:.2f} %)"
 
-    def _realtime_tick(self) -> None:
+    def next_deadline(self) -> float | None:
+        """realtime: when (time.monotonic() [s]) the next step is due; None in lockstep."""
+        return None if self.lockstep or self.finished is not None else self._rt_next
+
+    def on_deadline(self) -> None:
+        """realtime: the step that was due at ``next_deadline()``.
+
+        A step that starts more than one period after its deadline counts as missed, and the
+        schedule restarts from now (sim time then lags wall time by the stall; no catch-up burst).
+        """
         if self.finished is not None:
             return
-        now = self._now_wall()
+        now = time.monotonic()
+        dt = self.values["dt"]
         if not self.started:  # as in lockstep: start once the controller (and listeners) are there
-            if not self._ready(now):
+            if not self._ready(self._now_wall()):
+                self._rt_next = now + 0.01
                 return
             self.started = True
             self.get_logger().info("realtime: controller and listeners present, step 0")
-        if self._rt_start is None:
-            self._rt_start = now
-        elif now - (self._rt_start + self.k * self.values["dt"]) > self.values["dt"]:
-            self.missed += 1  # this step started more than one period after its deadline
         if not self.got_command:  # hold state 0 (re-published) until the controller answers
-            self._rt_start = None
+            self._rt_next = now + dt
             self._publish_clock()
             self._publish_state()
             return
+        if now - self._rt_next > dt:
+            self.missed += 1
+            self._rt_next = now
+        self._rt_next += dt
+        self._realtime_step()
+
+    def _realtime_step(self) -> None:
         if self._rt_published:  # state k is out: step to k+1 with the latest command (zero-order hold)
             self._integrate()
             if self.finished is not None:
                 return
         self._rt_published = True
+        self._take_wrench(self.k, wait=False)  # zero-order hold: the newest wrench stamped by t_k
         self._publish_clock()
         self._publish_state()
 
@@ -266,9 +339,10 @@ class HicSimNode(Node):
         self.k += 1
         self.state = SimState(self.k * v["dt"], nxt.q, nxt.v)  # no drift from summing dt
         if v["duration"] > 0 and self.state.t >= v["duration"] - 1e-9:
-            if not self.lockstep:
+            if not self.lockstep:  # (lockstep: _advance publishes the last state)
+                self._take_wrench(self.k, wait=False)
                 self._publish_clock()
-            self._publish_state()
+                self._publish_state()
             self._stop(0, f"reached duration {v['duration']} s after {self.k} steps"
                           + (self._miss_report() if not self.lockstep else ""))
 
@@ -277,29 +351,41 @@ class HicSimNode(Node):
         (self.get_logger().info if code == 0 else self.get_logger().error)(text)
 
     # ------------------------------------------------------------------ outputs
-    def _stamp(self) -> Time:
-        ns = int(round(self.state.t * 1e9))
+    def _ns(self, k: int) -> int:
+        """t_k = k dt in integer nanoseconds (no drift from summing dt)."""
+        return int(round(k * self.values["dt"] * 1e9))
+
+    def _stamp_at(self, k: int) -> Time:
+        ns = self._ns(k)
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
-    def _publish_clock(self) -> None:
-        self.clock_pub.publish(ClockMsg(clock=self._stamp()))
+    def _stamp(self) -> Time:
+        return self._stamp_at(self.k)
 
-    def _publish_clock_at(self, k: int) -> None:
-        ns = int(round(k * self.values["dt"] * 1e9))
-        self.clock_pub.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+    def _publish_clock(self) -> None:
+        self._clock_msg.clock = self._stamp()
+        self.clock_pub.publish(self._clock_msg)
+        self._clock_k = self.k
 
     def _publish_state(self) -> None:
-        stamp = self._stamp()
+        """The measured wrench and the joint state for the current step."""
+        self._publish_ft(self.k)
+        self._publish_js()
+
+    def _publish_ft(self, k: int) -> None:
+        """/ft_sensor/wrench stamped t_k: the wrench of step k (self.wrench), plus noise."""
         w = self._ft_msg
-        w.header.stamp = stamp
-        meas = self.wrench.copy()
+        w.header.stamp = self._stamp_at(k)
+        meas = self.wrench
         if self.values["wrench_noise"] > 0:
             meas = meas + self.rng.normal(0.0, self.values["wrench_noise"], 6)
         (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
-         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = (float(x) for x in meas)
+         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = meas.tolist()
         self.ft_pub.publish(w)
+
+    def _publish_js(self) -> None:
         js = self._js_msg  # one message object, refilled
-        js.header.stamp = stamp
+        js.header.stamp = self._stamp()
         js.position = _f64(self.state.q)
         js.velocity = _f64(self.state.v)
         js.effort = _f64(self.tau_applied)
