@@ -26,7 +26,8 @@ hic_controller:
 
 hic_disturbance:
   ros__parameters:
-    use_sim_time: true
+    # no use_sim_time: it reads /clock itself (reliably: in lockstep no tick may be lost);
+    # use_sim_time would add rclpy's own best-effort /clock subscription, a second take per step
     profile: step
     force: [-15.0, 15.0, 0.0]
     start_time: 0.1

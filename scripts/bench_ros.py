@@ -110,9 +110,9 @@ def lockstep_rate(duration: float = 3.0) -> float:
     return duration / 1e-3 / (end - start)
 
 
-def realtime_misses(duration: float = 3.0) -> str:
-    # no disturbance: with the sim slower than 1 kHz the delayed loop under the paper's step diverges
-    log = _sim_log(duration, "hic_sim.clock_mode:=realtime", "hic_disturbance.profile:=none")
+def realtime_misses(duration: float = 3.0, *params: str) -> str:
+    """The simulator's deadline report of a realtime 1 kHz run of the paper scenario."""
+    log = _sim_log(duration, "hic_sim.clock_mode:=realtime", *params)
     line = next((x for x in log if "missed their deadline" in x), None)
     if line is None:
         return "the run did not reach its duration: " + (log[-1] if log else "no log")
@@ -132,8 +132,10 @@ def bench_dds() -> None:
     print(f"lockstep paper scenario (sim + controller + disturbance + hic run monitor): {rate:6.0f} steps/s")
     print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong "
           f"(best of 2 runs each)")
-    for _ in range(2):
-        print(f"realtime 1 kHz, paper arm holding its pose (3 s): {realtime_misses()}")
+    for label, params in (("paper scenario (step force)", ()),
+                          ("paper arm holding its pose", ("hic_disturbance.profile:=none",)),
+                          ("paper scenario, realtime_priority 50", ("hic_sim.realtime_priority:=50",))):
+        print(f"realtime 1 kHz, {label} (3 s): {realtime_misses(3.0, *params)}")
 
 
 def recorder_at_rate(rate: float, seconds: float = 4.0) -> tuple[int, int]:

@@ -339,11 +339,12 @@ def test_hic_run_ends_every_node_when_it_is_told_to_stop(tmp_path, sig):
 def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_path):
     r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
                         "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none",
-                        "--logdir", str(tmp_path)],
+                        "-p", "hic_sim.realtime_priority:=10", "--logdir", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     log = (tmp_path / "hic_sim.log").read_text()
     assert "reached duration 1.0 s after 1000 steps" in log and "missed their deadline" in log, log
+    assert "SCHED_FIFO priority 10" in log or "realtime_priority 10 refused" in log, log
     stamps = [float(x.split("[")[2].split("]")[0]) for x in log.splitlines() if x.startswith("[INFO]")]
     assert stamps[-1] - stamps[0] >= 0.95  # paced by the wall clock, not faster
     assert "end-effector error" in r.stdout  # the controller answered

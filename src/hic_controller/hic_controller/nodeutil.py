@@ -70,9 +70,10 @@ class LeanExecutor:
     callback at every wake-up: ~200 µs of CPU per message on this machine, against ~60 µs for
     taking the message from one long-lived wait set (``scripts/bench dds`` prints both). This
     waits on the node's subscriptions, timers, services, clients and guard conditions at once,
-    takes ready messages itself and calls the subscription's callback; anything else that is
-    ready (a timer, a parameter service request, a QoS event) goes to a SingleThreadedExecutor
-    on the same node, so rclpy keeps handling it. Plain-function callbacks only (no coroutines).
+    takes ready messages itself and calls the subscription's callback, and runs due timers;
+    anything else that is ready (a parameter service request, a client's response, a guard
+    condition) goes to a SingleThreadedExecutor on the same node, so rclpy keeps handling it
+    (QoS event callbacks run then too). Plain-function callbacks only (no coroutines).
     """
 
     def __init__(self, node) -> None:
@@ -99,6 +100,7 @@ class LeanExecutor:
         self._clients = list(n.clients)
         self._guards = list(n.guards) + [self._sigint]
         self._by_ptr = {sub.handle.pointer: sub for sub in self._subs}
+        self._timer_by_ptr = {tmr.handle.pointer: tmr for tmr in self._timers}
         self._message_only = {sub.handle.pointer: getattr(sub, "_callback_type", None) is None
                               or sub._callback_type.name == "MessageOnly" for sub in self._subs}
         self._ws = self._rclpy.WaitSet(len(self._subs), len(self._guards), len(self._timers), len(self._clients),
@@ -135,7 +137,12 @@ class LeanExecutor:
                     sub.callback(info[0])
                 else:
                     sub.callback(*info)
-        if (ws.get_ready_entities("timer") or ws.get_ready_entities("service") or ws.get_ready_entities("client")
+        for ptr in ws.get_ready_entities("timer"):
+            tmr = self._timer_by_ptr.get(ptr)
+            if tmr is not None and tmr.handle.is_timer_ready():  # (a cancelled timer shows ready)
+                tmr.handle.call_timer()
+                tmr.callback()
+        if (ws.get_ready_entities("service") or ws.get_ready_entities("client")
                 or ws.get_ready_entities("guard_condition")):
             self.fallback.spin_once(timeout_sec=0.0)
             self._refresh()

@@ -1,10 +1,11 @@
 """The ``hic_disturbance`` node: publishes ``/external_wrench`` (world frame) on sim time.
 
 It answers every ``/clock`` tick t with the wrench F(t + preview) stamped t + preview, and with
-F(t) first when it has not published that one yet. With ``preview`` = the simulator's dt, a
+F(t) first when it has not published that one yet (``time_source: clock``, the default; its own
+reliable /clock subscription, so ``use_sim_time`` is not needed and would only add rclpy's). With ``preview`` = the simulator's dt, a
 lockstep simulator applies F(t_k) over step k and finds it already in when it needs it (the
-wrench for the next step is computed while the controller works). Without sim time it publishes
-F(now) at ``rate`` on the wall clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
+wrench for the next step is computed while the controller works). With ``time_source: wall`` it
+publishes F(now) at ``rate`` on the node clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
 """
 
 from __future__ import annotations
@@ -34,7 +35,10 @@ SCHEMA: tuple[Param, ...] = (
     Param("frequency", "double", 1.0, "Hz", "Sine frequency", min=0.0, max=1e4),
     Param("impulse_width", "double", 0.001, "s", "Width of an impulse (one sim step)", min=1e-6, max=10.0),
     Param("frame_id", "string", "world", "", "header.frame_id of the published wrench"),
-    Param("rate", "double", 1000.0, "Hz", "Publishing rate without sim time (wall clock)", min=0.1, max=1e5),
+    Param("time_source", "string", "clock", "", "clock: answer every /clock tick (its own reliable subscription: "
+          "use_sim_time is not needed); wall: publish F(now) at rate on the node clock", choices=("clock", "wall"),
+          read_only=True),
+    Param("rate", "double", 1000.0, "Hz", "Publishing rate with time_source wall", min=0.1, max=1e5),
     Param("preview", "double", 0.001, "s", "On each /clock tick t also publish F(t + preview): set it to the "
           "simulator's dt so a lockstep step never waits for the wrench (0 = only F(t))", min=0.0, max=10.0),
 )
@@ -60,7 +64,7 @@ class HicDisturbanceNode(Node):
         self.count = 0
         self._last_ns = -1  # stamp of the newest wrench published [ns]
         self._msg = WrenchStamped()  # one message object, refilled
-        if self.get_parameter("use_sim_time").value:
+        if self.values["time_source"] == "clock":
             self.create_subscription(ClockMsg, "/clock", self._on_clock, qos)
         else:
             self.create_timer(1.0 / self.values["rate"], lambda: self.publish_at(self.get_clock().now().to_msg()))

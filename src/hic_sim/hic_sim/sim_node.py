@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import os
 import time
 
 import numpy as np
@@ -64,6 +65,9 @@ SCHEMA: tuple[Param, ...] = (
           "(the controller, plus any recorder that must see step 0)", min=0, max=100),
     Param("start_delay", "double", 0.0, "s", "Extra wall time to wait once the subscribers are there "
           "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
+    Param("realtime_priority", "int", 0, "", "realtime: SCHED_FIFO priority of the stepping thread, as a "
+          "ros2_control loop would run (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
+          min=0, max=99, read_only=True),
     Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
           min=0.01, max=60.0),
 )
@@ -123,6 +127,13 @@ class HicSimNode(Node):
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
         # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
         self._rt_next = time.monotonic()
+        if not self.lockstep and v["realtime_priority"] > 0:
+            try:  # this thread spins the node: it steps and publishes
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(v["realtime_priority"]))
+                self.get_logger().info(f"realtime: SCHED_FIFO priority {v['realtime_priority']}")
+            except (PermissionError, OSError, AttributeError) as exc:
+                self.get_logger().warning(f"realtime_priority {v['realtime_priority']} refused ({exc}); "
+                                          "normal scheduling")
         self.get_logger().info(f"robot {v['robot']} ({self.robot.nv} joints), dt {v['dt']} s, "
                                f"{v['clock_mode']}, {v['integrator']}")
 
