@@ -132,9 +132,9 @@ def bench_dds() -> None:
     print(f"lockstep paper scenario (sim + controller + disturbance + hic run monitor): {rate:6.0f} steps/s")
     print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong "
           f"(best of 2 runs each)")
-    for label, params in (("paper scenario (step force)", ()),
-                          ("paper arm holding its pose", ("hic_disturbance.profile:=none",)),
-                          ("paper scenario, realtime_priority 50", ("hic_sim.realtime_priority:=50",))):
+    for label, params in (("paper scenario (step force), SCHED_FIFO 50 (default)", ()),
+                          ("paper arm holding its pose, SCHED_FIFO 50", ("hic_disturbance.profile:=none",)),
+                          ("paper scenario, normal scheduling", ("hic_sim.realtime_priority:=0",))):
         print(f"realtime 1 kHz, {label} (3 s): {realtime_misses(3.0, *params)}")
 
 

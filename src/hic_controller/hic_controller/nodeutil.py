@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from typing import Callable
 
@@ -25,6 +26,11 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
         rclpy.try_shutdown()
         return 2
     executor = LeanExecutor(node)
+    # Everything built so far (modules, the model, the node) lives until exit: take it out of the
+    # garbage collector's sight, so that a full collection in the loop costs microseconds, not
+    # the milliseconds that make a 1 kHz node miss its deadlines.
+    gc.collect()
+    gc.freeze()
     next_deadline = getattr(node, "next_deadline", None)  # a node paced on the wall clock (hic_sim realtime)
     code = 0
     try:

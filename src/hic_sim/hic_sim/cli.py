@@ -147,6 +147,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     listeners = 1 + sum(1 for n in extra_nodes if n == "hic_recorder")
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
+    overrides["hic_sim"].insert(0, "start_nodes:=['hic_run_monitor']")  # its discovery: before step 0
     if "hic_recorder" in extra_nodes:
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.

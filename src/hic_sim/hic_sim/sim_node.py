@@ -63,10 +63,12 @@ SCHEMA: tuple[Param, ...] = (
     Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
     Param("start_subscribers", "int", 1, "", "Start once /joint_states has this many subscribers "
           "(the controller, plus any recorder that must see step 0)", min=0, max=100),
+    Param("start_nodes", "string[]", [], "", "Start once these nodes are in the ROS graph too (e.g. a monitor: "
+          "discovered before step 0, not in the middle of a realtime run)", read_only=True),
     Param("start_delay", "double", 0.0, "s", "Extra wall time to wait once the subscribers are there "
           "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
-    Param("realtime_priority", "int", 0, "", "realtime: SCHED_FIFO priority of the stepping thread, as a "
-          "ros2_control loop would run (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
+    Param("realtime_priority", "int", 50, "", "realtime: SCHED_FIFO priority of the stepping thread, as "
+          "ros2_control's update loop takes (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
           min=0, max=99, read_only=True),
     Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
           min=0.01, max=60.0),
@@ -127,6 +129,7 @@ class HicSimNode(Node):
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
         # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
         self._rt_next = time.monotonic()
+        self._worst_late = 0.0  # [s]
         if not self.lockstep and v["realtime_priority"] > 0:
             try:  # this thread spins the node: it steps and publishes
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(v["realtime_priority"]))
@@ -242,7 +245,8 @@ class HicSimNode(Node):
         """A controller answers (sub on /joint_states, pub on commands), listeners are there, delay over."""
         # matched counts as this process's endpoints see them (not just graph discovery)
         if (self.js_pub.get_subscription_count() >= self.values["start_subscribers"]
-                and self.cmd_sub.get_publisher_count() > 0):
+                and self.cmd_sub.get_publisher_count() > 0
+                and all(name in self.get_node_names() for name in self.values["start_nodes"])):
             if self._ready_wall is None:
                 self._ready_wall = now
             return now - self._ready_wall >= self.values["start_delay"]
@@ -288,7 +292,8 @@ class HicSimNode(Node):
     # ------------------------------------------------------------------ realtime
     def _miss_report(self) -> str:
         n = max(self.k, 1)
-        return f"; realtime: {self.missed} of {n} steps missed their deadline ({100.0 * self.missed / n:.2f} %)"
+        return (f"; realtime: {self.missed} of {n} steps missed their deadline ({100.0 * self.missed / n:.2f} %), "
+                f"latest start {self._worst_late * 1e3:.2f} ms after its deadline")
 
     def next_deadline(self) -> float | None:
         """realtime: when (time.monotonic() [s]) the next step is due; None in lockstep."""
@@ -315,7 +320,9 @@ class HicSimNode(Node):
             self._publish_clock()
             self._publish_state()
             return
-        if now - self._rt_next > dt:
+        late = now - self._rt_next
+        self._worst_late = max(self._worst_late, late)
+        if late > dt:
             self.missed += 1
             self._rt_next = now
         self._rt_next += dt
