@@ -92,8 +92,10 @@ def stamp(m) -> float:
     return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
 
-@pytest.mark.parametrize("mode", ["hic", "impedance"])
-def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, mode):
+@pytest.mark.parametrize("mode,preview", [("hic", 0.001), ("impedance", 0.001), ("hic", 0.0)])
+def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, mode, preview):
+    """Whether the disturbance previews F(t_k+1) (the default) or answers each tick only with F(t_k)
+    (the sim then waits for it at every step), the run is the offline loop's, step for step."""
     from hic_controller.law import HicGains, HicLaw, HicOptions
     from hic_controller.model import load_robot
     from hic_sim.disturbance import Disturbance
@@ -101,7 +103,7 @@ def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, m
 
     duration = 0.4
     spawn(node_cmd("hic_controller", "hic_controller", CONFIG, f"mode:={mode}"))
-    spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG))
+    spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG, f"preview:={preview}"))
     sim = spawn(node_cmd("hic_sim", "hic_sim", CONFIG, f"duration:={duration}", "start_subscribers:=2"))
     n = int(round(duration / 1e-3)) + 1
     listener.wait(lambda: sim.poll() is not None, timeout=120, what="the simulator to finish")
@@ -119,6 +121,8 @@ def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, m
         np.testing.assert_allclose(m.velocity, off.v[k], rtol=0, atol=1e-10, err_msg=f"step {k}")
     # the disturbance really acted: the end-effector moved toward F/K
     assert np.abs(off.dX[-1]).min() > 0.05
+    log = sim.stdout.read()
+    assert "re-sending" not in log and "no /external_wrench stamped" not in log, log  # never stalled
 
 
 def test_live_stiffness_change_moves_steady_state_and_bad_values_are_refused(spawn, latest, tmp_path):

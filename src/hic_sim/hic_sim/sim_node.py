@@ -279,7 +279,9 @@ class HicSimNode(Node):
         elif self.finished == 0:  # the last state: do not wait for a wrench any more
             self._take_wrench(self.k, wait=False)
             self._publish_state_and_clock()
-        else:  # F(t_k+1) still to come: _on_wrench publishes the state when it arrives
+        else:  # F(t_k+1) still to come: announce t_k+1 (a disturbance without preview answers
+            # the tick); _on_wrench publishes the state when the wrench arrives
+            self._publish_clock()
             self.awaiting_wrench = True
             self.sent_wall = self._now_wall()
 
