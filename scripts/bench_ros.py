@@ -121,17 +121,19 @@ def realtime_misses(duration: float = 3.0, *params: str) -> str:
 
 def bench_dds() -> None:
     print("== dds: lockstep closed loop vs bare ping-pong (same run, interleaved) ==")
-    pp_std, pp_lean, ls = [], [], []
+    pp_std, pp_lean, floor, ls = [], [], [], []
     for _ in range(2):
         pp_std.append(ping_pong("standard"))
         ls.append(lockstep_rate())
         pp_lean.append(ping_pong("lean"))
-    std, lean, rate = max(pp_std), max(pp_lean), max(ls)
+        floor.append(messaging_floor())
+    std, lean, fl, rate = max(pp_std), max(pp_lean), max(floor), max(ls)
     print(f"bare JointState<->Float64MultiArray ping-pong, rclpy SingleThreadedExecutor: {std:6.0f} round trips/s")
     print(f"the same ping-pong, both sides on hic's LeanExecutor:                      {lean:6.0f} round trips/s")
+    print(f"the lockstep loop's six topics over three processes, no computation:       {fl:6.0f} steps/s")
     print(f"lockstep paper scenario (sim + controller + disturbance + hic run monitor): {rate:6.0f} steps/s")
-    print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong "
-          f"(best of 2 runs each)")
+    print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong, "
+          f"{rate / fl:.0%} of its own messaging floor (best of 2 runs each)")
     for label, params in (("paper scenario (step force), SCHED_FIFO 50 (default)", ()),
                           ("paper arm holding its pose, SCHED_FIFO 50", ("hic_disturbance.profile:=none",)),
                           ("paper scenario, normal scheduling", ("hic_sim.realtime_priority:=0",))):
@@ -194,3 +196,117 @@ def bench_recorder() -> None:
 
         meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         print(f"{meta['message_count']} messages, {size / 2.0 / 1024:.1f} KiB per s of sim time (zstd chunks)")
+
+
+FLOOR_NODE = textwrap.dedent("""
+    # One of the three processes of the lockstep loop's messaging pattern, with no computation:
+    # the same topics, types, QoS and order as hic_sim / hic_controller / hic_disturbance.
+    import sys
+    import rclpy
+    import rclpy.executors
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from hic_msgs.msg import HicStatus
+    from hic_controller.nodeutil import LeanExecutor
+    role = sys.argv[1]
+    rclpy.init()
+    n = Node("floor_" + role)
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    if role == "ctrl":
+        cmd = n.create_publisher(Float64MultiArray, "/floor/cmd", qos)
+        st = n.create_publisher(HicStatus, "/floor/status", QoSProfile(depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        out = Float64MultiArray()
+        status = HicStatus(joint_names=["joint1", "joint2", "joint3", "joint4"], mode="hic", task="planar")
+        def on_js(m):
+            out.data = m.position
+            cmd.publish(out)
+            for f in ("tau", "tau_effector", "tau_comp", "tau_add_star", "tau_add", "max_joint_motion"):
+                setattr(status, f, m.position)
+            status.ee_error = status.ee_error_rate = status.f_ext = m.position[:2]
+            status.header.stamp = m.header.stamp
+            st.publish(status)
+        n.create_subscription(JointState, "/floor/js", on_js, 1)
+        n.create_subscription(WrenchStamped, "/floor/ft", lambda m: None, 1)
+        n.create_subscription(Clock, "/floor/clock", lambda m: None, QoSProfile(depth=1,
+            reliability=ReliabilityPolicy.BEST_EFFORT))
+    else:  # dist
+        pub = n.create_publisher(WrenchStamped, "/floor/ext", qos)
+        w = WrenchStamped()
+        def on_clock(m):
+            w.header.stamp = m.clock
+            pub.publish(w)
+        n.create_subscription(Clock, "/floor/clock", on_clock, qos)
+    ex = LeanExecutor(n)
+    try:
+        while True:
+            ex.spin_once(1.0)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+""")
+
+
+def messaging_floor(count: int = 3000) -> float:
+    """Steps/s of the lockstep loop's messages alone: per step the sim publishes wrench, state and
+    clock and takes command and disturbance; the controller takes three and publishes command and
+    a HicStatus; the disturbance answers the clock. No law, no integration, no monitor."""
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from hic_controller.nodeutil import LeanExecutor
+
+    procs = [subprocess.Popen([sys.executable, "-c", FLOOR_NODE, role]) for role in ("ctrl", "dist")]
+    rclpy.init()
+    node = Node("floor_sim")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    js_pub = node.create_publisher(JointState, "/floor/js", qos)
+    ft_pub = node.create_publisher(WrenchStamped, "/floor/ft", qos)
+    clock_pub = node.create_publisher(Clock, "/floor/clock", qos)
+    got = {"cmd": 0, "ext": 0}
+    node.create_subscription(Float64MultiArray, "/floor/cmd", lambda m: got.__setitem__("cmd", got["cmd"] + 1), qos)
+    node.create_subscription(WrenchStamped, "/floor/ext", lambda m: got.__setitem__("ext", got["ext"] + 1), qos)
+    ex = LeanExecutor(node)
+    js = JointState(name=[f"joint{i + 1}" for i in range(4)], position=[0.1] * 4, velocity=[0.0] * 4, effort=[0.0] * 4)
+    ft, clk = WrenchStamped(), Clock()
+    while js_pub.get_subscription_count() < 1 or clock_pub.get_subscription_count() < 2 or \
+            node.count_publishers("/floor/cmd") < 1 or node.count_publishers("/floor/ext") < 1:
+        ex.spin_once(0.05)
+    time.sleep(1.0)
+
+    def one_step(k: int) -> None:
+        stamp = Time(sec=0, nanosec=k * 1000)
+        ft.header.stamp = js.header.stamp = clk.clock = stamp
+        want = got["cmd"] + 1
+        ft_pub.publish(ft)
+        js_pub.publish(js)
+        clock_pub.publish(clk)
+        t_sent = time.monotonic()
+        while got["cmd"] < want:
+            ex.spin_once(0.5)
+            if time.monotonic() - t_sent > 0.5:  # still matching: send again
+                js_pub.publish(js)
+                t_sent = time.monotonic()
+
+    for k in range(50):
+        one_step(k)
+    t0 = time.perf_counter()
+    for k in range(count):
+        one_step(50 + k)
+    rate = count / (time.perf_counter() - t0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    for p in procs:
+        p.send_signal(2)
+        p.wait(timeout=10)
+    return rate

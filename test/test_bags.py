@@ -40,10 +40,10 @@ def test_bag_opens_with_rosbags_and_decodes_the_published_values(recorded):
     with AnyReader([recorded]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         # no message lost: the sim published n states, clocks, wrenches; the controller answered each;
-        # the disturbance answered each of the n ticks t_k with F(t_k+1) and the first also with F(t_0)
+        # the disturbance answered each of the n ticks t_k with F(t_k+2), the first also with F(t_0), F(t_1)
         for topic in ("/joint_states", "/clock", "/ft_sensor/wrench"):
             assert counts[topic] == n, (topic, counts)
-        assert counts["/external_wrench"] == n + 1, counts
+        assert counts["/external_wrench"] == n + 2, counts
         assert counts["/effort_controller/commands"] >= n and counts["/hic_controller/status"] >= n
         js = [reader.deserialize(raw, c.msgtype) for c, _, raw in
               reader.messages(connections=[c for c in reader.connections if c.topic == "/joint_states"])]
@@ -215,7 +215,7 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
     n = 10001  # states 0 .. 10 s at 1 kHz
     for topic in ("/clock", "/joint_states", "/ft_sensor/wrench"):
         assert counts[topic] == n, (topic, counts)
-    assert counts["/external_wrench"] == n + 1, counts  # F(t_0) .. F(t_n + dt): one step of preview
+    assert counts["/external_wrench"] == n + 2, counts  # F(t_0) .. F(t_n + 2 dt): two steps of preview
     # the controller answers every state; after the sim's end its watchdog may add a zero command
     assert n <= counts["/effort_controller/commands"] <= n + 1, counts
     assert n <= counts["/hic_controller/status"] <= n + 1, counts

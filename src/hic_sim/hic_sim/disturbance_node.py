@@ -1,11 +1,13 @@
 """The ``hic_disturbance`` node: publishes ``/external_wrench`` (world frame) on sim time.
 
-It answers every ``/clock`` tick t with the wrench F(t + preview) stamped t + preview, and with
-F(t) first when it has not published that one yet (``time_source: clock``, the default; its own
-reliable /clock subscription, so ``use_sim_time`` is not needed and would only add rclpy's). With ``preview`` = the simulator's dt, a
-lockstep simulator applies F(t_k) over step k and finds it already in when it needs it (the
-wrench for the next step is computed while the controller works). With ``time_source: wall`` it
-publishes F(now) at ``rate`` on the node clock. Profiles: see :class:`hic_sim.disturbance.Disturbance`.
+With ``time_source: clock`` (the default) it answers every ``/clock`` tick t with F(t) if that one
+is new and with the wrenches F(t + j·preview), j = 1 … ``preview_steps``, it has not published
+yet, each stamped with its time. It reads /clock on a reliable subscription of its own (no tick
+lost in lockstep), so ``use_sim_time`` is not needed (it would only add rclpy's best-effort one).
+With ``preview`` = the simulator's dt, a lockstep simulator applies F(t_k) over step k and finds
+it already in when it needs it: the disturbance works ahead while the controller computes. With
+``time_source: wall`` it publishes F(now) at ``rate`` on the node clock. Profiles: see
+:class:`hic_sim.disturbance.Disturbance`.
 """
 
 from __future__ import annotations
@@ -39,8 +41,10 @@ SCHEMA: tuple[Param, ...] = (
           "use_sim_time is not needed); wall: publish F(now) at rate on the node clock", choices=("clock", "wall"),
           read_only=True),
     Param("rate", "double", 1000.0, "Hz", "Publishing rate with time_source wall", min=0.1, max=1e5),
-    Param("preview", "double", 0.001, "s", "On each /clock tick t also publish F(t + preview): set it to the "
-          "simulator's dt so a lockstep step never waits for the wrench (0 = only F(t))", min=0.0, max=10.0),
+    Param("preview", "double", 0.001, "s", "The simulator's dt: on each /clock tick t also publish F(t + j preview), "
+          "j = 1 .. preview_steps, so a lockstep step does not wait for its wrench (0 = only F(t))", min=0.0,
+          max=10.0),
+    Param("preview_steps", "int", 2, "", "How many steps ahead the preview reaches (0 = only F(t))", min=0, max=1000),
 )
 
 
@@ -86,9 +90,11 @@ class HicDisturbanceNode(Node):
         if ns > self._last_ns:
             self.publish_at(msg.clock)
         preview = int(round(self.values["preview"] * 1e9))
-        if preview > 0 and ns + preview > self._last_ns:
-            t = ns + preview
-            self.publish_at(Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000))
+        if preview > 0:
+            for j in range(1, self.values["preview_steps"] + 1):
+                t = ns + j * preview
+                if t > self._last_ns:
+                    self.publish_at(Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000))
 
     def publish_at(self, stamp: Time) -> None:
         """Publish F(t) stamped t."""

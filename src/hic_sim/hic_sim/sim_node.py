@@ -108,6 +108,7 @@ class HicSimNode(Node):
         self._rt_published = False
         self.got_command = False
         self.missed = 0
+        self.waited_wrench = 0  # lockstep: steps whose wrench was not in when the command came
         self.finished: int | None = None  # exit code once the run ended
         self.commands_rejected = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -283,6 +284,7 @@ class HicSimNode(Node):
             # the tick); _on_wrench publishes the state when the wrench arrives
             self._publish_clock()
             self.awaiting_wrench = True
+            self.waited_wrench += 1
             self.sent_wall = self._now_wall()
 
     def _publish_state_and_clock(self) -> None:
@@ -364,7 +366,8 @@ class HicSimNode(Node):
                 self._publish_clock()
                 self._publish_state()
             self._stop(0, f"reached duration {v['duration']} s after {self.k} steps"
-                          + (self._miss_report() if not self.lockstep else ""))
+                          + (self._miss_report() if not self.lockstep else
+                             f"; lockstep: {self.waited_wrench} steps waited for their /external_wrench"))
 
     def _stop(self, code: int, text: str) -> None:
         self.finished = code
