@@ -112,6 +112,12 @@ class LeanExecutor:
         self._ws = self._rclpy.WaitSet(len(self._subs), len(self._guards), len(self._timers), len(self._clients),
                                        len(self._services), 0, self.context.handle)
         self._since_refresh = 0
+        self._counted = self._counts()
+
+    def _counts(self) -> tuple[int, ...]:
+        n = self.node
+        return (sum(1 for _ in n.subscriptions), sum(1 for _ in n.timers), sum(1 for _ in n.services),
+                sum(1 for _ in n.clients), sum(1 for _ in n.guards))
 
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
@@ -143,11 +149,15 @@ class LeanExecutor:
                     sub.callback(info[0])
                 else:
                     sub.callback(*info)
+        ran_timer = False
         for ptr in ws.get_ready_entities("timer"):
             tmr = self._timer_by_ptr.get(ptr)
             if tmr is not None and tmr.handle.is_timer_ready():  # (a cancelled timer shows ready)
                 tmr.handle.call_timer()
                 tmr.callback()
+                ran_timer = True
+        if ran_timer and self._counts() != self._counted:  # e.g. a recorder subscribing to a new topic
+            self._refresh()
         if (ws.get_ready_entities("service") or ws.get_ready_entities("client")
                 or ws.get_ready_entities("guard_condition")):
             self.fallback.spin_once(timeout_sec=0.0)
