@@ -107,7 +107,8 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
     rec.wait()
     got = [m.position[0] for topic, _t, _lt, m in read_messages(bag)]
     assert len(got) > 50
-    assert got == [float(k) for k in range(len(got))]  # an unbroken prefix
+    # an unbroken prefix of what was recorded (the first few may precede the recorder's reader matching)
+    assert got == [got[0] + k for k in range(len(got))] and got[0] < 50, got[:5]
     assert (bag / "metadata.yaml").is_file()
     node.destroy_node()
 
@@ -187,8 +188,8 @@ def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn
                              lambda m: got.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)),
                              qos)
     rate = 0.5
+    expected = [m for _t, _ty, _lt, m in read_messages(recorded, ["/joint_states"])]  # first: then spin throughout
     rep = spawn([PYTHON, "-m", "hic_sim.cli", "replay", str(recorded), "--topics", "/joint_states", "--rate", str(rate)])
-    expected = [m for _t, _ty, _lt, m in read_messages(recorded, ["/joint_states"])]
     wait_for(lambda: len(got) >= len(expected) or rep.poll() is not None, timeout=120,
              spin=lambda: ex.spin_once(timeout_sec=0.01), what="the replayed messages")
     wait_for(lambda: len(got) >= len(expected), timeout=10, spin=lambda: ex.spin_once(timeout_sec=0.01),

@@ -104,7 +104,10 @@ def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, m
     duration = 0.4
     spawn(node_cmd("hic_controller", "hic_controller", CONFIG, f"mode:={mode}"))
     spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG, f"preview:={preview}"))
-    sim = spawn(node_cmd("hic_sim", "hic_sim", CONFIG, f"duration:={duration}", "start_subscribers:=2"))
+    # the listener must see step 0: its reader matches a little after the sim's writer sees it (start_delay);
+    # the disturbance acts from the first step: wait_for_wrench always
+    sim = spawn(node_cmd("hic_sim", "hic_sim", CONFIG, f"duration:={duration}", "start_subscribers:=2",
+                         "start_delay:=1.0", "wait_for_wrench:=always"))
     n = int(round(duration / 1e-3)) + 1
     listener.wait(lambda: sim.poll() is not None, timeout=120, what="the simulator to finish")
     assert sim.returncode == 0, sim.stdout.read()

@@ -148,6 +148,10 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     overrides["hic_sim"].insert(0, "start_nodes:=['hic_run_monitor']")  # its discovery: before step 0
+    cfg = yaml.safe_load(config.read_text()) or {}
+    if "hic_disturbance" in cfg or "hic_disturbance" in overrides:
+        # lockstep applies F(t_k) from the first step: start only once the disturbance is matched
+        overrides["hic_sim"].insert(0, "wait_for_wrench:=always")
     if "hic_recorder" in extra_nodes:
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.

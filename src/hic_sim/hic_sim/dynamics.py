@@ -36,9 +36,7 @@ def forward_dynamics(robot: RobotModel, q: np.ndarray, v: np.ndarray, tau: np.nd
     """θ̈ = ABA(θ, θ̇, τ + J₆ᵀ F) [rad/s²] for a world-frame wrench F = [f N, n N·m] at the frame."""
     model, data = robot.model, robot.data
     if wrench is not None and np.any(wrench):
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacement(model, data, robot.frame_id)
-        J6 = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        J6 = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
         tau = tau + J6.T @ wrench
     return pin.aba(model, data, q, v, tau).copy()
 
@@ -58,6 +56,8 @@ def step(robot: RobotModel, state: SimState, tau: np.ndarray, wrench: np.ndarray
         raise InputError("substeps must be >= 1")
     h = dt / substeps
     q, v = state.q, state.v
+    if not wrench.any():
+        wrench = None  # no Jacobian to compute at the four stages
     for _ in range(substeps):
         if method == "euler":
             a = forward_dynamics(robot, q, v, tau, wrench)

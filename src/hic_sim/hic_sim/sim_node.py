@@ -56,8 +56,9 @@ SCHEMA: tuple[Param, ...] = (
     Param("clock_mode", "string", "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
           choices=("lockstep", "realtime"), read_only=True),
     Param("duration", "double", 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0, max=1e9),
-    Param("wait_for_wrench", "string", "auto", "", "lockstep: wait for /external_wrench stamped t_k "
-          "(auto = when it has a publisher)", choices=("auto", "always", "never")),
+    Param("wait_for_wrench", "string", "auto", "", "lockstep: wait for /external_wrench stamped t_k (auto = while "
+          "a publisher is matched; always = also start only once one is: what hic run sets with a disturbance)",
+          choices=("auto", "always", "never")),
     Param("wrench_noise", "double", 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0, max=1e3),
     Param("noise_seed", "int", 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
     Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
@@ -97,7 +98,6 @@ class HicSimNode(Node):
         self.tau_applied = np.zeros(self.robot.nv)
         self.wrench = np.zeros(6)  # F applied over the current step [N, N·m], world frame
         self.wrenches: dict[int, np.ndarray] = {}  # received /external_wrench by stamp [ns]
-        self._wants_cache: tuple[float, bool] = (-1.0, False)
         self.rng = np.random.default_rng(v["noise_seed"])
         self.lockstep = v["clock_mode"] == "lockstep"
         self.awaiting = False  # lockstep: a command for state k is awaited
@@ -124,7 +124,7 @@ class HicSimNode(Node):
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
         self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
-        self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
+        self.wrench_sub = self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
         if self.lockstep:
             self.create_timer(0.01, self._lockstep_tick, clock=self._wall)
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
@@ -220,10 +220,7 @@ class HicSimNode(Node):
         mode = self.values["wait_for_wrench"]
         if mode != "auto":
             return mode == "always"
-        now = self._now_wall()
-        if now - self._wants_cache[0] > 0.5:  # a graph query: not at every step
-            self._wants_cache = (now, self.count_publishers("/external_wrench") > 0)
-        return self._wants_cache[1]
+        return self.wrench_sub.get_publisher_count() > 0  # matched publishers: a counter, not a graph query
 
     def _lockstep_tick(self) -> None:
         if self.finished is not None:
@@ -247,6 +244,7 @@ class HicSimNode(Node):
         # matched counts as this process's endpoints see them (not just graph discovery)
         if (self.js_pub.get_subscription_count() >= self.values["start_subscribers"]
                 and self.cmd_sub.get_publisher_count() > 0
+                and (self.values["wait_for_wrench"] != "always" or self.wrench_sub.get_publisher_count() > 0)
                 and all(name in self.get_node_names() for name in self.values["start_nodes"])):
             if self._ready_wall is None:
                 self._ready_wall = now
