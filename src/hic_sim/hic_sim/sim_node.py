@@ -132,8 +132,14 @@ class HicSimNode(Node):
         self._rt_next = time.monotonic()
         self._worst_late = 0.0  # [s]
         if not self.lockstep and v["realtime_priority"] > 0:
-            try:  # this thread spins the node: it steps and publishes
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(v["realtime_priority"]))
+            try:  # every thread: this one steps and publishes, DDS's deliver (no priority inversion on their locks)
+                prio = os.sched_param(v["realtime_priority"])
+                os.sched_setscheduler(0, os.SCHED_FIFO, prio)
+                for tid in os.listdir("/proc/self/task"):
+                    try:
+                        os.sched_setscheduler(int(tid), os.SCHED_FIFO, prio)
+                    except OSError:  # a thread that just ended
+                        pass
                 self.get_logger().info(f"realtime: SCHED_FIFO priority {v['realtime_priority']}")
             except (PermissionError, OSError, AttributeError) as exc:
                 self.get_logger().warning(f"realtime_priority {v['realtime_priority']} refused ({exc}); "
