@@ -47,16 +47,7 @@ if AVAILABLE:
     @_jit
     def _mmt(A, B):
         """A Bᵀ."""
-        n, k = A.shape
-        p = B.shape[0]
-        C = np.empty((n, p))
-        for i in range(n):
-            for j in range(p):
-                s = 0.0
-                for r in range(k):
-                    s += A[i, r] * B[j, r]
-                C[i, j] = s
-        return C
+        return _mm(A, np.ascontiguousarray(B.T))
 
     @_jit
     def _mv(A, x):
