@@ -160,7 +160,6 @@ class HicControllerNode(Node):
         self._max_motion: np.ndarray | None = None
         self._max_leak = 0.0
         self._max_error = 0.0
-        self._faults_seen: list[str] = []
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._index: tuple[tuple[str, ...], np.ndarray] | None = None
         self._prev_v: tuple[float, np.ndarray] | None = None
@@ -425,9 +424,8 @@ class HicControllerNode(Node):
         s.max_ee_error = self._max_error
         if self._max_motion is not None:
             s.max_joint_motion = _f64(self._max_motion)
-        if len(self.faults.seen) != len(self._faults_seen):
-            self._faults_seen = list(self.faults.seen)
-            s.faults_seen = self._faults_seen
+        if len(s.faults_seen) != len(self.faults.seen):  # only grows: refilled when it does
+            s.faults_seen = list(self.faults.seen)
         self.status_pub.publish(s)
 
 

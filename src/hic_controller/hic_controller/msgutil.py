@@ -12,6 +12,18 @@ def seconds(t) -> float:
     return t.sec + t.nanosec * 1e-9
 
 
+def nanoseconds(t) -> int:
+    """A builtin_interfaces/Time in integer nanoseconds (exact: a key to match stamps by)."""
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def time_msg(ns: int):
+    """A builtin_interfaces/Time from integer nanoseconds."""
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
 def f64(x) -> array.array:
     """A ``float64[]`` field value from any float vector, without per-element conversion.
 

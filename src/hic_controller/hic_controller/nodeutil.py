@@ -94,7 +94,6 @@ class LeanExecutor:
         self.fallback.add_node(node)
         self._sigint = SignalHandlerGuardCondition(self.context)
         self._shutdown_exc = rclpy.executors.ExternalShutdownException
-        self._since_refresh = 0
         self._refresh()
 
     def _refresh(self) -> None:
@@ -119,11 +118,17 @@ class LeanExecutor:
         return (sum(1 for _ in n.subscriptions), sum(1 for _ in n.timers), sum(1 for _ in n.services),
                 sum(1 for _ in n.clients), sum(1 for _ in n.guards))
 
+    def _refresh_if_changed(self) -> None:
+        """Re-read the node's entities if it created or destroyed some (e.g. a recorder subscribing)."""
+        if self._counts() != self._counted:
+            self._refresh()
+        self._since_refresh = 0
+
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
         self._since_refresh += 1
-        if self._since_refresh > 1000:
-            self._refresh()
+        if self._since_refresh > 1000:  # entities made in a message callback
+            self._refresh_if_changed()
         ws = self._ws
         ws.clear_entities()
         for sub in self._subs:
@@ -134,8 +139,8 @@ class LeanExecutor:
             ws.add_service(srv.handle)
         for cli in self._clients:
             ws.add_client(cli.handle)
-        for gc in self._guards:
-            ws.add_guard_condition(gc.handle)
+        for guard in self._guards:
+            ws.add_guard_condition(guard.handle)
         ws.wait(int(timeout_sec * 1e9) if timeout_sec >= 0 else -1)
         if not self.context.ok():
             raise self._shutdown_exc()
@@ -156,9 +161,9 @@ class LeanExecutor:
                 tmr.handle.call_timer()
                 tmr.callback()
                 ran_timer = True
-        if ran_timer and self._counts() != self._counted:  # e.g. a recorder subscribing to a new topic
-            self._refresh()
+        if ran_timer:
+            self._refresh_if_changed()
         if (ws.get_ready_entities("service") or ws.get_ready_entities("client")
                 or ws.get_ready_entities("guard_condition")):
             self.fallback.spin_once(timeout_sec=0.0)
-            self._refresh()
+            self._refresh_if_changed()

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hic_controller.msgutil import seconds
+from hic_controller.msgutil import seconds, time_msg
 
 from .bag import read_messages
 
@@ -298,7 +298,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------- replay
 def cmd_replay(args: argparse.Namespace) -> int:
     import rclpy
-    from builtin_interfaces.msg import Time
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -336,7 +335,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 if delay > 0:
                     time.sleep(delay)
                 if clock_pub is not None and t != last_clock:
-                    clock_pub.publish(Clock(clock=Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)))
+                    clock_pub.publish(Clock(clock=time_msg(t)))
                     last_clock = t
                 pubs[topic].publish(data)
                 counts[topic] += 1

@@ -69,10 +69,16 @@ def parse_overrides(items: list[str]) -> dict[str, list[str]]:
     return out
 
 
+def configured_nodes(config: pathlib.Path, overrides: dict[str, list[str]],
+                     extra_nodes: tuple[str, ...] = ()) -> list[str]:
+    """The nodes a run starts: those the config or the overrides name, and the extra ones."""
+    cfg = yaml.safe_load(config.read_text()) or {}
+    return [n for n in NODES if n in cfg or n in overrides or n in extra_nodes]
+
+
 def start_nodes(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
                 extra_nodes: tuple[str, ...] = ()) -> list[Proc]:
-    cfg = yaml.safe_load(config.read_text()) or {}
-    names = [n for n in NODES if n in cfg or n in overrides or n in extra_nodes]
+    names = configured_nodes(config, overrides, extra_nodes)
     if "hic_sim" not in names:
         raise SystemExit(f"hic run: {config} configures no hic_sim node")
     logdir.mkdir(parents=True, exist_ok=True)
@@ -148,8 +154,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     overrides["hic_sim"].insert(0, "start_nodes:=['hic_run_monitor']")  # its discovery: before step 0
-    cfg = yaml.safe_load(config.read_text()) or {}
-    if "hic_disturbance" in cfg or "hic_disturbance" in overrides:
+    if "hic_disturbance" in configured_nodes(config, overrides, extra_nodes):
         # lockstep applies F(t_k) from the first step: start only once the disturbance is matched
         overrides["hic_sim"].insert(0, "wait_for_wrench:=always")
     if "hic_recorder" in extra_nodes:

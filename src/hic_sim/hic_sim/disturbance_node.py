@@ -22,7 +22,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hic_controller.errors import HicError
-from hic_controller.msgutil import seconds
+from hic_controller.msgutil import nanoseconds, seconds, time_msg
 from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
@@ -86,7 +86,7 @@ class HicDisturbanceNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        ns = nanoseconds(msg.clock)
         if ns > self._last_ns:
             self.publish_at(msg.clock)
         preview = int(round(self.values["preview"] * 1e9))
@@ -94,7 +94,7 @@ class HicDisturbanceNode(Node):
             for j in range(1, self.values["preview_steps"] + 1):
                 t = ns + j * preview
                 if t > self._last_ns:
-                    self.publish_at(Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000))
+                    self.publish_at(time_msg(t))
 
     def publish_at(self, stamp: Time) -> None:
         """Publish F(t) stamped t."""
@@ -105,7 +105,7 @@ class HicDisturbanceNode(Node):
         (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
          m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) = (float(x) for x in w)
         self.pub.publish(m)
-        self._last_ns = max(self._last_ns, stamp.sec * 1_000_000_000 + stamp.nanosec)
+        self._last_ns = max(self._last_ns, nanoseconds(stamp))
         self.count += 1
 
 

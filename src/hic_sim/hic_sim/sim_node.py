@@ -8,8 +8,8 @@ Clock modes:
 - ``lockstep``: step k → k+1 only once the command answering state k has arrived, so a run is
   the same whatever the CPU load. With a disturbance publisher present, the sim also waits for
   the wrench stamped t_k before it publishes state k, so F applied over [t_k, t_k+1) is F(t_k)
-  whatever order messages arrive in. The disturbance answers each /clock tick t_k with F(t_k+1)
-  too (its ``preview``), so that wrench is normally in before it is needed and the step's
+  whatever order messages arrive in. The disturbance answers each /clock tick t_k with the
+  wrenches of the next steps too (its ``preview``), so F(t_k+1) is normally in before it is needed and the step's
   critical path is one round trip: command k in → /ft_sensor/wrench for t_k+1 out → integrate →
   /joint_states for t_k+1 out → /clock t_k+1 out.
 - ``realtime``: wall-clock pacing at ``dt``; zero-order hold of the last command and of the
@@ -40,7 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from hic_controller.errors import HicError
 from hic_controller.model import ROBOTS, load_robot
 from hic_controller.msgutil import f64 as _f64
-from hic_controller.msgutil import seconds
+from hic_controller.msgutil import nanoseconds, time_msg
 from hic_controller.nodeutil import run_node
 from hic_controller.params import Param, check_value, declare
 
@@ -186,8 +186,7 @@ class HicSimNode(Node):
         if not np.isfinite(w).all():
             self._log_once("bad wrench", "external wrench rejected: NaN or inf")
             return
-        stamp = msg.header.stamp
-        self.wrenches[stamp.sec * 1_000_000_000 + stamp.nanosec] = w
+        self.wrenches[nanoseconds(msg.header.stamp)] = w
         if len(self.wrenches) > 10_000:  # a publisher far ahead of (or behind) this clock: keep the newest
             for key in sorted(self.wrenches)[:-1000]:
                 del self.wrenches[key]
@@ -383,8 +382,7 @@ class HicSimNode(Node):
         return int(round(k * self.values["dt"] * 1e9))
 
     def _stamp_at(self, k: int) -> Time:
-        ns = self._ns(k)
-        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return time_msg(self._ns(k))
 
     def _stamp(self) -> Time:
         return self._stamp_at(self.k)
