@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import sys
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -37,13 +37,15 @@ def _trajectory(robot, n: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray
 def bench_law(n: int = 3000) -> None:
     import pinocchio as pin
 
+    from hic_common.model import load_robot
     from hic_controller.law import HicGains, HicLaw, HicOptions, Reference
-    from hic_controller.model import load_robot
-    from hic_controller.reference import naive_torque
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / "src/hic_controller/test"))
+    from naive import naive_torque  # the tests' naive reference law
+
     from hic_sim.disturbance import Disturbance
     from hic_sim.offline import run_closed_loop
 
-    print("== law: one control cycle (median over %d consecutive 1 kHz states) ==" % n)
+    print(f"== law: one control cycle (median over {n} consecutive 1 kHz states) ==")
     print(f"{'robot':8} {'hic [us]':>9} {'pin floor [us]':>15} {'naive [us]':>11} {'hic/floor':>10} {'naive/hic':>10}")
     for name in ("planar4", "panda"):
         robot = load_robot(name)

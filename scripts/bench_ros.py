@@ -18,7 +18,7 @@ PONG = textwrap.dedent("""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    from hic_controller.nodeutil import LeanExecutor
+    from hic_common.executor import LeanExecutor
     rclpy.init()
     n = Node("bench_pong")
     pub = n.create_publisher(Float64MultiArray, "/bench/cmd", 10)
@@ -52,7 +52,7 @@ def ping_pong(executor: str = "standard", count: int = 3000) -> float:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from hic_controller.nodeutil import LeanExecutor
+    from hic_common.executor import LeanExecutor
 
     proc = subprocess.Popen([sys.executable, "-c", PONG, executor])
     rclpy.init()
@@ -93,7 +93,7 @@ def ping_pong(executor: str = "standard", count: int = 3000) -> float:
 
 def _sim_log(duration: float, *params: str) -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
+        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
                "--duration", str(duration), "--logdir", tmp]
         for p in params:
             cmd += ["-p", p]
@@ -149,16 +149,17 @@ def recorder_at_rate(rate: float, seconds: float = 4.0) -> tuple[int, int]:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from hic_sim.bag import read_messages
+    from hic_tools.bag import read_messages
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = pathlib.Path(tmp) / "tp"
-        rec = subprocess.Popen([str(ROOT / "install/lib/hic_sim/hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+        rec = subprocess.Popen([str(ROOT / "install/lib/hic_tools/hic_recorder"), "--ros-args", "-p", f"output:={bag}",
                                 "-p", "topics:=['/bench/rec']", "-p", "snapshot_nodes:=['none']",
                                 "-p", "snapshot_timeout:=0.0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         rclpy.init()
         node = Node("bench_rec_pub")
-        pub = node.create_publisher(JointState, "/bench/rec", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        pub = node.create_publisher(JointState, "/bench/rec", qos)
         while pub.get_subscription_count() == 0:
             rclpy.spin_once(node, timeout_sec=0.05)
         time.sleep(0.5)
@@ -189,7 +190,7 @@ def bench_recorder() -> None:
     print("== recorder: bytes per second of sim time (paper scenario, the hic topics at 1 kHz) ==")
     with tempfile.TemporaryDirectory() as tmp:
         bag = pathlib.Path(tmp) / "bag"
-        subprocess.run([sys.executable, "-m", "hic_sim.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
+        subprocess.run([sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
                         "--duration", "2.0", "--bag", str(bag), "--logdir", tmp], check=True, capture_output=True)
         size = sum(f.stat().st_size for f in bag.iterdir())
         import yaml
@@ -212,7 +213,7 @@ FLOOR_NODE = textwrap.dedent("""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from hic_msgs.msg import HicStatus
-    from hic_controller.nodeutil import LeanExecutor
+    from hic_common.executor import LeanExecutor
     role = sys.argv[1]
     rclpy.init()
     n = Node("floor_" + role)
@@ -256,15 +257,15 @@ def messaging_floor(count: int = 3000) -> float:
     clock and takes command and disturbance; the controller takes three and publishes command and
     a HicStatus; the disturbance answers the clock. No law, no integration, no monitor."""
     import rclpy
-    from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from builtin_interfaces.msg import Time
     from geometry_msgs.msg import WrenchStamped
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from hic_controller.nodeutil import LeanExecutor
+    from hic_common.executor import LeanExecutor
 
     procs = [subprocess.Popen([sys.executable, "-c", FLOOR_NODE, role]) for role in ("ctrl", "dist")]
     rclpy.init()

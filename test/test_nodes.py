@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import PYTHON, ROOT, wait_for
+from hic_common.testing import PYTHON, wait_for
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]  # the repository
 
 CONFIG = ROOT / "config" / "paper_4link.yaml"
 INSTALL = ROOT / "install" / "lib"
@@ -32,7 +34,7 @@ def node_cmd(pkg: str, name: str, config: pathlib.Path, *params: str) -> list[st
 
 
 def hic_cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([PYTHON, "-m", "hic_sim.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([PYTHON, "-m", "hic_tools.cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
 class Listener:
@@ -96,8 +98,8 @@ def stamp(m) -> float:
 def test_lockstep_over_dds_matches_offline_loop_step_for_step(spawn, listener, mode, preview):
     """Whether the disturbance previews F(t_k+1) (the default) or answers each tick only with F(t_k)
     (the sim then waits for it at every step), the run is the offline loop's, step for step."""
+    from hic_common.model import load_robot
     from hic_controller.law import HicGains, HicLaw, HicOptions
-    from hic_controller.model import load_robot
     from hic_sim.disturbance import Disturbance
     from hic_sim.offline import run_closed_loop
 
@@ -182,8 +184,8 @@ def controller(rclpy_context):
     ex.add_node(ctl)
     ex.add_node(drv)
     got = {"effort": [], "status": []}
-    drv.create_subscription(Float64MultiArray, "/effort_controller/commands", lambda m: got["effort"].append(m), 100)
-    drv.create_subscription(HicStatus, "/hic_controller/status", lambda m: got["status"].append(m), 100)
+    drv.create_subscription(Float64MultiArray, "/effort_controller/commands", got["effort"].append, 100)
+    drv.create_subscription(HicStatus, "/hic_controller/status", got["status"].append, 100)
     pub = drv.create_publisher(JointState, "/joint_states", 10)
 
     class Rig:
@@ -284,7 +286,7 @@ def test_sim_rejects_bad_command_and_stops_on_runaway(spawn, listener, tmp_path)
 def test_hic_run_names_a_killed_node_and_leaves_nothing(tmp_path):
     cfg = tmp_path / "run_kill.yaml"
     shutil.copy(CONFIG, cfg)
-    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "1000", "--quiet",
+    run = subprocess.Popen([PYTHON, "-m", "hic_tools.cli", "run", str(cfg), "--duration", "1000", "--quiet",
                             "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True)
 
@@ -322,9 +324,9 @@ def test_hic_run_ends_every_node_when_it_is_told_to_stop(tmp_path, sig):
     background job of a script is): it stops every node it started and exits non-zero."""
     cfg = tmp_path / f"run_{sig.name}.yaml"
     shutil.copy(CONFIG, cfg)
-    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "1000", "--quiet",
+    run = subprocess.Popen([PYTHON, "-m", "hic_tools.cli", "run", str(cfg), "--duration", "1000", "--quiet",
                             "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                           text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # noqa: PLW1509
 
     def children():
         out = subprocess.run(["pgrep", "-f", str(cfg)], capture_output=True, text=True).stdout.split()
@@ -344,7 +346,7 @@ def test_hic_run_ends_every_node_when_it_is_told_to_stop(tmp_path, sig):
 
 
 def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_path):
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
+    r = subprocess.run([PYTHON, "-m", "hic_tools.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
                         "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none",
                         "-p", "hic_sim.realtime_priority:=10", "--logdir", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)

@@ -7,11 +7,14 @@ import pathlib
 import subprocess
 import textwrap
 
-from conftest import PYTHON, ROOT, wait_for
+from hic_common.testing import PYTHON, wait_for
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]  # the repository
 
 EXECUTABLES = {
     "hic_controller": ["hic_controller"],
-    "hic_sim": ["hic_sim", "hic_disturbance", "hic_recorder", "hic_replay"],
+    "hic_sim": ["hic_sim", "hic_disturbance"],
+    "hic_tools": ["hic", "hic_recorder", "hic_replay"],
 }
 
 
@@ -28,7 +31,7 @@ def test_console_scripts_installed_where_ros2_run_looks() -> None:
 def test_packages_registered_in_ament_index() -> None:
     from ament_index_python.packages import get_package_share_directory
 
-    for pkg in ("hic_msgs", "hic_controller", "hic_sim"):
+    for pkg in ("hic_msgs", "hic_common", "hic_controller", "hic_sim", "hic_tools"):
         share = pathlib.Path(get_package_share_directory(pkg))
         assert (share / "package.xml").is_file()
     assert (pathlib.Path(get_package_share_directory("hic_msgs")) / "msg" / "HicStatus.json").is_file()
@@ -95,7 +98,7 @@ def test_joint_state_and_hic_status_cross_processes(spawn, rclpy_context) -> Non
 
 
 def test_readme_parameter_tables_match_the_schemas() -> None:
-    from hic_sim.cli import parameter_tables
+    from hic_tools.docs import parameter_tables
 
     readme = (ROOT / "README.md").read_text()
     block = readme.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]

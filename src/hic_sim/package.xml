@@ -3,7 +3,7 @@
 <package format="3">
   <name>hic_sim</name>
   <version>0.1.0</version>
-  <description>Simulator, disturbance, recorder and replay nodes for hic.</description>
+  <description>The plant: Pinocchio forward dynamics, the simulator and disturbance nodes, the offline closed loop.</description>
   <maintainer email="maintainers@hic.example.org">hic maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,9 +15,10 @@
   <exec_depend>hic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>hic_common</exec_depend>
+  <!-- hic_sim.offline closes the loop with the law: the one edge to the controller package -->
   <exec_depend>hic_controller</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>example-robot-data</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -14,14 +14,12 @@ setup(
     zip_safe=True,
     maintainer="hic maintainers",
     maintainer_email="maintainers@hic.example.org",
-    description="Simulator, disturbance, recorder and replay nodes for hic",
+    description="The plant: simulator and disturbance nodes, dynamics, the offline closed loop",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "hic_sim = hic_sim.sim_node:main",
             "hic_disturbance = hic_sim.disturbance_node:main",
-            "hic_recorder = hic_sim.recorder_node:main",
-            "hic_replay = hic_sim.replay:main",
         ],
     },
 )

@@ -23,10 +23,25 @@ try:
 except ImportError:  # pragma: no cover - numba is in requirements.lock
     AVAILABLE = False
 
-__all__ = ["AVAILABLE", "cycle", "log3", "eigh", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST", "TOO_FAR", "eigh_from"]
+__all__ = ["AVAILABLE", "cycle", "log3", "eigh", "eigh_from", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
+           "TOO_FAR", "TASK_PLANAR", "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED",
+           "ACCEL_NONE", "OPT_HIC", "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR",
+           "FOPT_MAX_VEL", "FOPT_MAX_ERR", "N_FOPT"]
 
-# kernel status codes (the Python side turns them into exceptions or runaway reasons)
+# The integer codes shared by the kernel and its caller (hic_controller.law), in one place.
+# status of a cycle (the Python side turns them into exceptions or runaway reasons)
 OK, BAD_INPUT, NOT_FINITE, TOO_FAST, TOO_FAR = 0, 1, 2, 3, 4
+# task kind (hic_common.model.Task) and its dimension l
+TASK_PLANAR, TASK_POSITION, TASK_POSE = 0, 1, 2
+TASK_DIM = (2, 3, 6)
+# θ̈ in the Mj term (hic_controller.law.AccelSource)
+ACCEL_MODEL, ACCEL_MEASURED, ACCEL_NONE = 0, 1, 2
+# positions in the integer options array iopt
+OPT_HIC, OPT_TASK_COMP, OPT_ACCEL, OPT_TASK = 0, 1, 2, 3
+N_IOPT = 4
+# positions in the float options array fopt
+FOPT_SINGULAR, FOPT_MAX_VEL, FOPT_MAX_ERR = 0, 1, 2
+N_FOPT = 3
 
 if AVAILABLE:
     _jit = numba.njit(cache=True, fastmath=False, nogil=True)
@@ -254,61 +269,30 @@ if AVAILABLE:
         return out
 
     @_jit
-    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, iopt, fopt, V0):
-        """One control cycle from Pinocchio's raw terms.
-
-        q, v, h (m,); M (m, m), only the upper triangle read; J6 (6, m) and a6 = J̇₆θ̇ (6,) at the
-        frame, world-aligned; p (3,), R (3, 3) frame pose; f (l,) task wrench; x_d, R_d, q_d the
-        reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured (m each)];
-        Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m); limits |τ| (inf: none);
-        iopt = [hic, task compensation, accel 0/1/2 model/measured/none, task 0/1/2 planar/position/pose];
-        fopt = [singular threshold, max joint speed, max task error]; V0 (l, l) the eigenvectors of
-        Λ⁻¹ from the previous cycle (the Jacobi start), overwritten with this cycle's.
-
-        Returns (status, out, out_l, leak, cond Λ, manipulability, singular, saturated, max |θ̇|, ‖dX‖);
-        out rows (m): τ, τ_effector, τ_comp, τ*_add, τ_add, θ̈; out_l rows (l): dX, dẊ.
-        """
-        m = q.shape[0]
-        task = iopt[3]
-        l = 2 if task == 0 else (3 if task == 1 else 6)
-        out = np.zeros((6, m))
-        out_l = np.zeros((2, l))
-        threshold, max_vel, max_err = fopt[0], fopt[1], fopt[2]
-        # input check: one reduction shows NaN or inf anywhere
-        s = 0.0
-        for i in range(m):
-            s += q[i] * q[i] + v[i] * v[i]
-        for i in range(l):
-            s += f[i] * f[i]
-        if not math.isfinite(s):
-            return BAD_INPUT, out, out_l, 0.0, 0.0, 0.0, False, False, 0.0, 0.0
-
-        Minv, ok = _spd_inverse_upper(M)
-        J = np.empty((l, m))
-        dJdq = np.empty(l)
-        for i in range(l):
-            dJdq[i] = a6[i]
-            for j in range(m):
-                J[i, j] = J6[i, j]
-        # task error dX and its rate
+    def task_error(task, p, R, x_d, R_d, l):
+        """dX = X − X_d [m]; for the pose task the orientation rows are log₃(R R_dᵀ) [rad]."""
         dX = np.empty(l)
-        if task == 2:
+        if task == TASK_POSE:
             for i in range(3):
                 dX[i] = p[i] - x_d[i]
-            Rerr = _mmt(R, R_d)
-            rot = log3(Rerr)
+            rot = log3(_mmt(R, R_d))
             for i in range(3):
                 dX[3 + i] = rot[i]
         else:
             for i in range(l):
                 dX[i] = p[i] - x_d[i]
-        Jv = _mv(J, v)
-        dX_dot = np.empty(l)
-        for i in range(l):
-            dX_dot[i] = Jv[i] - rates[i]
+        return dX
 
-        B = _mm(J, Minv)  # J M⁻¹
-        w, V = eigh_from(_mmt(B, J), V0)  # Λ⁻¹ = J M⁻¹ Jᵀ
+    @_jit
+    def task_inertia(B, J, V0, threshold):
+        """Λ = (J M⁻¹ Jᵀ)⁻¹ through the eigen-decomposition of Λ⁻¹ = B Jᵀ (B = J M⁻¹), every
+        eigenvalue clamped to ≥ threshold × the largest (a damped inverse at singular postures).
+
+        V0: last cycle's eigenvectors, the Jacobi start, overwritten with this cycle's.
+        Returns (Λ, ascending eigenvalues of Λ⁻¹, singular).
+        """
+        l = J.shape[0]
+        w, V = eigh_from(_mmt(B, J), V0)
         for i in range(l):
             for j in range(l):
                 V0[i, j] = V[i, j]  # the next cycle starts from here
@@ -323,78 +307,65 @@ if AVAILABLE:
                 vi = V[i, k] * inv
                 for j in range(l):
                     Lam[i, j] += vi * V[j, k]
-        # a = Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇;  τ_e = Jᵀ(Λ(a + Me⁻¹F) − F)
-        t1 = _mv(Ct[0], dX_dot)
-        t2 = _mv(Ct[1], dX)
-        t3 = _mv(Ct[2], f)
-        a_f = np.empty(l)
-        for i in range(l):
-            a_f[i] = rates[l + i] - t1[i] - t2[i] - dJdq[i] + t3[i]
-        La = _mv(Lam, a_f)
-        for i in range(l):
-            La[i] -= f[i]
-        tau_e = _mtv(J, La)
-        if iopt[1] != 0:
-            tau_c = _mtv(J, _mv(Lam, _mv(B, h)))
+        return Lam, w, singular
+
+    @_jit
+    def projector(B, W2inv, singular):
+        """Γ = I − W⁻² Bᵀ (B W⁻² Bᵀ)⁻¹ B (= I − W⁻² J̄ (J̄ᵀ W⁻² J̄)⁻¹ J̄ᵀ since J̄ᵀ = Λ B), the
+        minimiser map of ‖W(τ* − τ)‖ subject to J̄ᵀ τ = 0; a pseudo-inverse at singular postures."""
+        m = B.shape[1]
+        BW = _mm(B, W2inv)
+        C = _mmt(BW, B)
+        Cinv, ok_c = _spd_inverse_upper(C)
+        if singular or not ok_c:
+            Cinv = _pinv_sym(C, 1e-12)
+        Gamma = -_mm(np.ascontiguousarray(BW.T), _mm(Cinv, B))
+        for i in range(m):
+            Gamma[i, i] += 1.0
+        return Gamma
+
+    @_jit
+    def subtask_torque(accel, Gamma, Minv, h, JTf, tau_ec, base, Mj, qdd_measured):
+        """τ*_add = base − Mj θ̈ (base = Mj θ̈_d − Bj dθ̇ − Kj dθ) with θ̈ by ``accel``; ok flag.
+
+        ACCEL_MODEL solves the algebraic loop θ̈ = M⁻¹(τ − h + Jᵀf), τ = τ_ec + Γ τ*_add, exactly:
+        (I + Γ Mj M⁻¹) τ = τ_ec + Γ (Mj M⁻¹ (h − Jᵀf) + base).
+        """
+        m = base.shape[0]
+        tau_star = np.empty(m)
+        ok = True
+        if accel == ACCEL_MODEL:
+            MjMinv = _mm(Mj, Minv)
+            A = _mm(Gamma, MjMinv)
+            hf = np.empty(m)
+            for i in range(m):
+                A[i, i] += 1.0
+                hf[i] = h[i] - JTf[i]
+            inner = _mv(MjMinv, hf)
+            for i in range(m):
+                inner[i] += base[i]
+            rhs = _mv(Gamma, inner)
+            for i in range(m):
+                rhs[i] += tau_ec[i]
+            tau_loop, ok = _solve(A, rhs)
+            for i in range(m):
+                tau_loop[i] += JTf[i] - h[i]
+            qdd_loop = _mv(MjMinv, tau_loop)
+            for i in range(m):
+                tau_star[i] = base[i] - qdd_loop[i]
+        elif accel == ACCEL_MEASURED:
+            qm = _mv(Mj, qdd_measured)
+            for i in range(m):
+                tau_star[i] = base[i] - qm[i]
         else:
-            tau_c = h.copy()
-        JTf = _mtv(J, f)
-        tau_star = np.zeros(m)
-        tau_add = np.zeros(m)
-        leak = 0.0
-        if iopt[0] != 0:
-            BW = _mm(B, Cj[0])  # B W⁻²
-            C = _mmt(BW, B)  # B W⁻² Bᵀ = Λ⁻¹ (J̄ᵀ W⁻² J̄) Λ⁻¹
-            Cinv, ok_c = _spd_inverse_upper(C)
-            if singular or not ok_c:
-                Cinv = _pinv_sym(C, 1e-12)
-            Gamma = -_mm(np.ascontiguousarray(BW.T), _mm(Cinv, B))
             for i in range(m):
-                Gamma[i, i] += 1.0
-            o = 2 * l
-            base = np.empty(m)
-            b1 = _mv(Cj[1], rates[o + m:o + 2 * m])
-            dqd = np.empty(m)
-            dq = np.empty(m)
-            for i in range(m):
-                dqd[i] = v[i] - rates[o + i]
-                dq[i] = q[i] - q_d[i]
-            b2 = _mv(Cj[2], dqd)
-            b3 = _mv(Cj[3], dq)
-            for i in range(m):
-                base[i] = b1[i] - b2[i] - b3[i]
-            accel = iopt[2]
-            if accel == 0:
-                # (I + Γ Mj M⁻¹) τ = τ_e + τ_c + Γ (Mj M⁻¹ (h − Jᵀf) + base)
-                MjMinv = _mm(Cj[1], Minv)
-                A = _mm(Gamma, MjMinv)
-                hf = np.empty(m)
-                for i in range(m):
-                    A[i, i] += 1.0
-                    hf[i] = h[i] - JTf[i]
-                inner = _mv(MjMinv, hf)
-                for i in range(m):
-                    inner[i] += base[i]
-                rhs = _mv(Gamma, inner)
-                for i in range(m):
-                    rhs[i] += tau_e[i] + tau_c[i]
-                tau_loop, ok2 = _solve(A, rhs)
-                ok = ok and ok2
-                for i in range(m):
-                    tau_loop[i] += JTf[i] - h[i]
-                qdd_loop = _mv(MjMinv, tau_loop)
-                for i in range(m):
-                    tau_star[i] = base[i] - qdd_loop[i]
-            elif accel == 1:
-                qm = _mv(Cj[1], rates[o + 2 * m:o + 3 * m])
-                for i in range(m):
-                    tau_star[i] = base[i] - qm[i]
-            else:
-                for i in range(m):
-                    tau_star[i] = base[i]
-            tau_add = _mv(Gamma, tau_star)
-            jl = _mv(Lam, _mv(B, tau_add))  # J̄ᵀ τ_add = Λ B τ_add
-            leak = math.sqrt(_dot(jl, jl))
+                tau_star[i] = base[i]
+        return tau_star, ok
+
+    @_jit
+    def clip_effort(tau_e, tau_c, tau_add, limits):
+        """τ = τ_effector + τ_comp + τ_add clipped to ±limits [N·m]; saturated flag."""
+        m = tau_e.shape[0]
         tau = np.empty(m)
         saturated = False
         for i in range(m):
@@ -406,10 +377,100 @@ if AVAILABLE:
                 t = -limits[i]
                 saturated = True
             tau[i] = t
+        return tau, saturated
+
+    @_jit
+    def _inputs_finite(q, v, f):
+        s = 0.0  # one reduction shows NaN or inf anywhere
+        for i in range(q.shape[0]):
+            s += q[i] * q[i] + v[i] * v[i]
+        for i in range(f.shape[0]):
+            s += f[i] * f[i]
+        return math.isfinite(s)
+
+    @_jit
+    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, iopt, fopt, V0):
+        """One control cycle from Pinocchio's raw terms.
+
+        q, v, h (m,); M (m, m), only the upper triangle read; J6 (6, m) and a6 = J̇₆θ̇ (6,) at the
+        frame, world-aligned; p (3,), R (3, 3) frame pose; f (l,) task wrench; x_d, R_d, q_d the
+        reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured (m each)];
+        Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m); limits |τ| (inf: none);
+        iopt indexed by OPT_HIC, OPT_TASK_COMP, OPT_ACCEL (ACCEL_*), OPT_TASK (TASK_*);
+        fopt indexed by FOPT_SINGULAR, FOPT_MAX_VEL, FOPT_MAX_ERR; V0 (l, l) the eigenvectors of
+        Λ⁻¹ from the previous cycle (the Jacobi start), overwritten with this cycle's.
+
+        Returns (status, out, out_l, leak, cond Λ, manipulability, singular, saturated, max |θ̇|, ‖dX‖);
+        out rows (m): τ, τ_effector, τ_comp, τ*_add, τ_add, θ̈; out_l rows (l): dX, dẊ.
+        """
+        m = q.shape[0]
+        task = iopt[OPT_TASK]
+        l = TASK_DIM[task]
+        out = np.zeros((6, m))
+        out_l = np.zeros((2, l))
+        if not _inputs_finite(q, v, f):
+            return BAD_INPUT, out, out_l, 0.0, 0.0, 0.0, False, False, 0.0, 0.0
+        Minv, ok = _spd_inverse_upper(M)
+        J = np.empty((l, m))
+        dJdq = np.empty(l)
+        for i in range(l):
+            dJdq[i] = a6[i]
+            for j in range(m):
+                J[i, j] = J6[i, j]
+        dX = task_error(task, p, R, x_d, R_d, l)
+        Jv = _mv(J, v)
+        dX_dot = np.empty(l)
+        for i in range(l):
+            dX_dot[i] = Jv[i] - rates[i]
+        B = _mm(J, Minv)  # J M⁻¹
+        Lam, w, singular = task_inertia(B, J, V0, fopt[FOPT_SINGULAR])
+        # a = Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇;  τ_e = Jᵀ(Λ(a + Me⁻¹F) − F)
+        t1 = _mv(Ct[0], dX_dot)
+        t2 = _mv(Ct[1], dX)
+        t3 = _mv(Ct[2], f)
+        a_f = np.empty(l)
+        for i in range(l):
+            a_f[i] = rates[l + i] - t1[i] - t2[i] - dJdq[i] + t3[i]
+        La = _mv(Lam, a_f)
+        for i in range(l):
+            La[i] -= f[i]
+        tau_e = _mtv(J, La)
+        if iopt[OPT_TASK_COMP] != 0:
+            tau_c = _mtv(J, _mv(Lam, _mv(B, h)))
+        else:
+            tau_c = h.copy()
+        JTf = _mtv(J, f)
+        tau_star = np.zeros(m)
+        tau_add = np.zeros(m)
+        leak = 0.0
+        if iopt[OPT_HIC] != 0:
+            Gamma = projector(B, Cj[0], singular)
+            o = 2 * l
+            b1 = _mv(Cj[1], rates[o + m:o + 2 * m])
+            dqd = np.empty(m)
+            dq = np.empty(m)
+            tau_ec = np.empty(m)
+            for i in range(m):
+                dqd[i] = v[i] - rates[o + i]
+                dq[i] = q[i] - q_d[i]
+                tau_ec[i] = tau_e[i] + tau_c[i]
+            b2 = _mv(Cj[2], dqd)
+            b3 = _mv(Cj[3], dq)
+            base = np.empty(m)
+            for i in range(m):
+                base[i] = b1[i] - b2[i] - b3[i]
+            tau_star, ok2 = subtask_torque(iopt[OPT_ACCEL], Gamma, Minv, h, JTf, tau_ec, base, Cj[1],
+                                           rates[o + 2 * m:o + 3 * m])
+            ok = ok and ok2
+            tau_add = _mv(Gamma, tau_star)
+            jl = _mv(Lam, _mv(B, tau_add))  # J̄ᵀ τ_add = Λ B τ_add
+            leak = math.sqrt(_dot(jl, jl))
+        tau, saturated = clip_effort(tau_e, tau_c, tau_add, limits)
         acc = np.empty(m)
         for i in range(m):
             acc[i] = tau[i] - h[i] + JTf[i]
         qdd = _mv(Minv, acc)
+        wmax = w[l - 1]
         lam_cond = wmax / w[0] if w[0] > 0.0 else np.inf
         manip = 1.0
         for k in range(l):
@@ -419,15 +480,15 @@ if AVAILABLE:
         for i in range(m):
             vmax = max(vmax, abs(v[i]))
         err = math.sqrt(_dot(dX, dX))
-        status = OK
         total = 0.0
         for i in range(m):
             total += tau[i]
+        status = OK
         if not (ok and math.isfinite(total)):
             status = NOT_FINITE
-        elif vmax > max_vel:
+        elif vmax > fopt[FOPT_MAX_VEL]:
             status = TOO_FAST
-        elif err > max_err:
+        elif err > fopt[FOPT_MAX_ERR]:
             status = TOO_FAR
         for i in range(m):
             out[0, i] = 0.0 if status != OK else tau[i]
@@ -441,4 +502,5 @@ if AVAILABLE:
             out_l[1, i] = dX_dot[i]
         return status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err
 else:  # pragma: no cover
-    cycle = log3 = eigh = eigh_from = None
+    cycle = log3 = eigh = eigh_from = task_error = task_inertia = projector = subtask_torque = None
+    clip_effort = None

@@ -15,93 +15,27 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from hic_common.errors import HicError
+from hic_common.model import Task, load_robot
+from hic_common.msgutil import f64 as _f64
+from hic_common.msgutil import seconds as _stamp
+from hic_common.msgutil import wrench_to_array
+from hic_common.node import run_node
+from hic_common.qos import DEEP_RELIABLE, LATEST_RELIABLE, STATUS
+from hic_common.ros_params import NodeParameters, early_value
+from hic_common.schema import ParamValues
 from hic_msgs.msg import HicStatus
 
-from .errors import HicError
-from .law import HicGains, HicLaw, HicOptions, Reference
-from .model import ROBOTS, Task, load_robot
-from .msgutil import f64 as _f64
-from .msgutil import seconds as _stamp
-from .nodeutil import run_node
-from .params import Param, check_value, declare
+from .law import HicLaw, Reference
+from .parameters import SCHEMA, build_law, default_gains, sizes_of
 
-GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
-               "joint_damping": "Bj", "joint_stiffness": "Kj", "nullspace_weights": "W"}
-
-SCHEMA: tuple[Param, ...] = (
-    Param("robot", "string", "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
-    Param("ee_frame", "string", "", "", "End-effector frame ('' = the robot's default)", read_only=True),
-    Param("task", "string", "", "", "Task space ('' = the robot's default)", choices=("", "planar", "position", "pose"),
-          read_only=True),
-    Param("mode", "string", "hic", "", "hic: HIC (eq. 6); impedance: conventional (eq. 3)", choices=("hic", "impedance")),
-    Param("ee_inertia", "double[]", [], "kg", "Me: diagonal (l values) or full row-major (l*l)"),
-    Param("ee_damping", "double[]", [], "N·s/m", "Be: diagonal or full row-major"),
-    Param("ee_stiffness", "double[]", [], "N/m", "Ke: diagonal or full row-major"),
-    Param("joint_inertia", "double[]", [], "kg·m²", "Mj: diagonal (m values) or full row-major (m*m)"),
-    Param("joint_damping", "double[]", [], "N·m·s/rad", "Bj: diagonal or full row-major"),
-    Param("joint_stiffness", "double[]", [], "N·m/rad", "Kj: diagonal or full row-major"),
-    Param("nullspace_weights", "double[]", [], "", "W of the least-squares projection (eq. 11), SPD"),
-    Param("compensation", "string", "task", "", "task: tau_comp = J^T Jbar^T h (paper); full: h",
-          choices=("task", "full")),
-    Param("accel_source", "string", "model", "", "theta_ddot in the Mj term: model (exact loop), measured, none",
-          choices=("model", "measured", "none")),
-    Param("singular_threshold", "double", 1e-6, "", "Eigenvalue ratio of Lambda^-1 below which J is singular",
-          min=1e-12, max=0.5),
-    Param("effort_limits", "double[]", [], "N·m", "Per-joint |tau| limit ([] = none)", min=0.0),
-    Param("max_joint_velocity", "double", 50.0, "rad/s", "Runaway: safe stop above this joint speed",
-          min=0.01, max=1e4),
-    Param("max_task_error", "double", 2.0, "m", "Runaway: safe stop above this end-effector error",
-          min=1e-4, max=100.0),
-    Param("joint_targets", "double[]", [], "rad", "theta_d ([] = hold the first received posture)"),
-    Param("input_timeout", "double", 0.5, "s", "Inputs older than this are stale (node clock: sim time under "
-          "use_sim_time, so a paused lockstep sim is not stale)", min=0.001, max=60.0),
-    Param("stale_action", "string", "zero", "", "On stale input: zero the efforts or hold the last",
-          choices=("zero", "hold")),
-    Param("wrench_sync_timeout", "double", 0.05, "s",
-          "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
-)
-
-DEFAULT_GAINS = {
-    "planar4": dict(Me=[1.0, 1.0], Be=[20.0, 20.0], Ke=[100.0, 100.0], Mj=[0.1, 0.01, 0.1, 0.01],
-                    Bj=[20.0, 2.0, 20.0, 2.0], Kj=[1000.0, 100.0, 1000.0, 100.0], W=[50.0, 1.0, 50.0, 1.0]),
-}
-
-
-def default_gains(robot_name: str, dim: int, nv: int) -> dict[str, list[float]]:
-    """Per-robot defaults: the paper's for planar4; a critically damped 20 rad/s hand otherwise."""
-    if robot_name in DEFAULT_GAINS and dim == 2:
-        return DEFAULT_GAINS[robot_name]
-    ke = [400.0] * min(dim, 3) + [50.0] * max(dim - 3, 0)
-    me = [1.0] * min(dim, 3) + [0.1] * max(dim - 3, 0)
-    be = [2.0 * float(np.sqrt(k * m)) for k, m in zip(ke, me)]
-    return dict(Me=me, Be=be, Ke=ke, Mj=[0.05] * nv, Bj=[5.0] * nv, Kj=[50.0] * nv, W=[1.0] * nv)
-
-
-def build_law(robot, values: dict[str, Any]) -> HicLaw:
-    """The law for a parameter set (the node's and ``scripts/hic check``'s single recipe)."""
-    for p in SCHEMA:
-        if p.name in values:
-            reason = check_value(p, values[p.name])
-            if reason:
-                raise HicError(reason)
-    gains = HicGains.from_values(robot.dim, robot.nv, **{k: values[p] for p, k in GAIN_PARAMS.items()})
-    lim = values["effort_limits"]
-    if lim and len(lim) != robot.nv:
-        raise HicError(f"effort_limits: expected {robot.nv} values, got {len(lim)}")
-    if values["joint_targets"] and len(values["joint_targets"]) != robot.nv:
-        raise HicError(f"joint_targets: expected {robot.nv} values, got {len(values['joint_targets'])}")
-    opts = HicOptions(mode=values["mode"], compensation=values["compensation"],
-                      accel_source=values["accel_source"], singular_threshold=values["singular_threshold"],
-                      effort_limits=np.array(lim) if lim else None,
-                      max_joint_velocity=values["max_joint_velocity"], max_task_error=values["max_task_error"])
-    return HicLaw(robot, gains, opts)
+SYNC_WATCHDOG_PERIOD = 0.005  # [s] wall clock: how often a cycle waiting for its wrench is checked
+STALE_WATCHDOG_PERIOD = 0.02  # [s] node clock (sim time under use_sim_time): how often inputs are aged
 
 
 class FaultLog:
@@ -133,15 +67,16 @@ class HicControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_controller", **kwargs)
-        robot_name = self._declare_robot()
-        self.robot = load_robot(robot_name, self._early("ee_frame") or None, self._early("task") or None)
-        g = default_gains(robot_name, self.robot.dim, self.robot.nv)
-        defaults = {p: g[k] for p, k in GAIN_PARAMS.items()}
-        self.values = declare(self, [p for p in SCHEMA if p.name != "robot"], defaults)
-        self.values["robot"] = robot_name
-        self.law = self._build_law(self.values)  # raises HicError on bad initial values
-        self.parameter_revision = 0
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        robot_name = early_value(self, SCHEMA["robot"])
+        self.robot = load_robot(robot_name, early_value(self, SCHEMA["ee_frame"]) or None,
+                                early_value(self, SCHEMA["task"]) or None)
+        # declared and validated at start (HicError: exit 2) and on every set (refused: the old values stay)
+        self.params: NodeParameters[HicLaw] = NodeParameters(
+            self, SCHEMA, defaults=default_gains(robot_name, self.robot.dim, self.robot.nv),
+            sizes=sizes_of(self.robot), check=lambda values: build_law(self.robot, values),
+            on_change=self._on_parameters)
+        self.law: HicLaw = self.params.built
+        self._warm_up()
 
         self.faults = FaultLog(self.get_logger())
         self.ref: Reference | None = None
@@ -168,62 +103,43 @@ class HicControllerNode(Node):
         self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=self.robot.nv, stride=self.robot.nv)]
         self._status_msg = HicStatus(task=self.robot.task.value, joint_names=list(self.robot.joint_names))
         self._empty = array.array("d")
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
-        self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", qos)
-        # transient local: a tool that joins late (scripts/hic run's monitor) still gets the newest status
-        self.status_pub = self.create_publisher(HicStatus, "~/status", QoSProfile(
-            depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        # inputs: only the newest sample matters to a controller (a deep queue would add latency)
-        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, latest)
-        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, latest)
-        self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, qos)
-        self.create_timer(0.005, self._sync_watchdog, clock=self._wall)
-        self.create_timer(0.02, self._stale_watchdog)  # node clock: sim time under use_sim_time
+        self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", DEEP_RELIABLE)
+        self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, LATEST_RELIABLE)
+        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, LATEST_RELIABLE)
+        self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
+        self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
+        self.create_timer(STALE_WATCHDOG_PERIOD, self._stale_watchdog)  # node clock
         self.get_logger().info(
             f"robot {robot_name} ({self.robot.nv} joints), frame {self.robot.ee_frame}, task "
-            f"{self.robot.task.value}, mode {self.values['mode']}")
+            f"{self.robot.task.value}, mode {self.values.mode}")
+
+    def _warm_up(self) -> None:
+        """Run the law once before subscribing: the compiled kernel (numba, cached per machine) is
+        loaded or compiled now, not while a lockstep simulator waits for the first command (it
+        re-sends state 0 after ``resend_after``: the bag would hold copies of it)."""
+        q = self.robot.default_q
+        self.law.compute(q, np.zeros(self.robot.nv), np.zeros(self.robot.dim), Reference.hold(self.robot, q))
 
     # ------------------------------------------------------------------ parameters
-    def _declare_robot(self) -> str:
-        robot_param = SCHEMA[0]
-        declare(self, [robot_param])
-        return self.get_parameter("robot").value
+    @property
+    def values(self) -> ParamValues:
+        """The parameters in force (validated, frozen)."""
+        return self.params.values
 
-    def _early(self, name: str) -> str:
-        """Value of a read-only string parameter before the whole schema is declared."""
-        overrides = self._parameter_overrides
-        return overrides[name].value if name in overrides else ""
+    @property
+    def parameter_revision(self) -> int:
+        """Accepted parameter changes since start (HicStatus.parameter_revision: ``hic check`` replays them)."""
+        return self.params.revision
 
-    def _build_law(self, values: dict[str, Any]) -> HicLaw:
-        return build_law(self.robot, values)
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        candidate = dict(self.values)
-        for prm in params:
-            if prm.name not in candidate:
-                continue  # use_sim_time and other rclpy parameters
-            value = prm.value
-            if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
-                value = [float(x) for x in value]
-            candidate[prm.name] = value
-        try:
-            law = self._build_law(candidate)
-        except (HicError, ValueError) as exc:
-            self.get_logger().warning(f"parameter change refused: {exc}")
-            return SetParametersResult(successful=False, reason=str(exc))
+    def _on_parameters(self, old: ParamValues, new: ParamValues, law: HicLaw) -> None:
         self.law = law
-        self.parameter_revision += 1
-        targets_changed = candidate["joint_targets"] != self.values["joint_targets"]
-        self.values = candidate
-        if targets_changed and self.ref is not None and candidate["joint_targets"]:
-            self.ref.q_d = np.array(candidate["joint_targets"])
-        return SetParametersResult(successful=True)
+        if new.joint_targets != old.joint_targets and self.ref is not None and new.joint_targets:
+            self.ref.q_d = np.array(new.joint_targets)
 
     # ------------------------------------------------------------------ inputs
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        f, t = msg.wrench.force, msg.wrench.torque
-        w = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        w = wrench_to_array(msg.wrench)
         if not np.isfinite(w).all():
             self.faults.set("input rejected", True, "wrench contains NaN or inf")
             self.rejected = True
@@ -247,7 +163,7 @@ class HicControllerNode(Node):
             return
         import pinocchio as pin
 
-        self.ref.x_d = pos[:2] if self.robot.task is Task.PLANAR else pos
+        self.ref.x_d = pos[:self.robot.dim] if self.robot.task is Task.PLANAR else pos
         self.ref.R_d = pin.Quaternion(quat / np.linalg.norm(quat)).toRotationMatrix()
 
     def _map_joints(self, msg: JointState) -> tuple[np.ndarray, np.ndarray] | str:
@@ -271,7 +187,7 @@ class HicControllerNode(Node):
     def _on_joint_state(self, msg: JointState) -> None:
         self.state_recv = self._now_node()
         stamp = _stamp(msg.header.stamp)
-        sync = self.values["wrench_sync_timeout"]
+        sync = self.values.wrench_sync_timeout
         if (self.use_sim_time_active() and sync > 0 and self.wrench_stamp is not None
                 and self.wrench_stamp < stamp):
             self.pending, self.pending_wall = msg, self._now_wall()
@@ -294,14 +210,14 @@ class HicControllerNode(Node):
         q, v = mapped
         if self.ref is None:
             self.ref = Reference.hold(self.robot, q)
-            if self.values["joint_targets"]:
-                self.ref.q_d = np.array(self.values["joint_targets"])
+            if self.values.joint_targets:
+                self.ref.q_d = np.array(self.values.joint_targets)
         qdd_meas = None
         t = _stamp(msg.header.stamp)
         if self._prev_v is not None and t > self._prev_v[0]:
             qdd_meas = (v - self._prev_v[1]) / (t - self._prev_v[0])
         self._prev_v = (t, v)
-        f_task = _task_wrench(self.robot.task, self.wrench)
+        f_task = self.robot.task.wrench(self.wrench)
         if self.runaway_stopped:
             tau, result = np.zeros(self.robot.nv), None
         else:
@@ -327,7 +243,7 @@ class HicControllerNode(Node):
             self.faults.set("torque saturated", result.saturated, "efforts clipped to effort_limits")
         stale_now = self._input_stale()
         if stale_now:
-            tau = np.zeros(self.robot.nv) if self.values["stale_action"] == "zero" else self.last_tau
+            tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.last_tau
         self._publish_effort(tau)
         self.cycles += 1
         self._publish_status(msg, result, tau)
@@ -344,7 +260,7 @@ class HicControllerNode(Node):
 
     def _input_stale(self) -> bool:
         now = self._now_node()
-        timeout = self.values["input_timeout"]
+        timeout = self.values.input_timeout
         wrench_age = None if self.wrench_recv is None else now - self.wrench_recv
         stale = wrench_age is not None and wrench_age > timeout
         self.stale = stale
@@ -352,7 +268,7 @@ class HicControllerNode(Node):
         return stale
 
     def _sync_watchdog(self) -> None:
-        if self.pending is not None and self._now_wall() - self.pending_wall > self.values["wrench_sync_timeout"]:
+        if self.pending is not None and self._now_wall() - self.pending_wall > self.values.wrench_sync_timeout:
             pending, self.pending = self.pending, None
             self._cycle(pending)  # the wrench did not come: run with the latest one
 
@@ -361,12 +277,12 @@ class HicControllerNode(Node):
         now = self._now_node()
         if self.state_recv is None:
             return
-        timeout = self.values["input_timeout"]
+        timeout = self.values.input_timeout
         if now - self.state_recv > timeout:
             if not self.stale:
                 self.stale = True
                 self.faults.set("input stale", True, f"no joint state for more than input_timeout {timeout} s")
-                if self.values["stale_action"] == "zero":
+                if self.values.stale_action == "zero":
                     self._publish_effort(np.zeros(self.robot.nv))
                 stale_msg = JointState()
                 stale_msg.header.stamp = self.get_clock().now().to_msg()
@@ -391,7 +307,7 @@ class HicControllerNode(Node):
     def _publish_status(self, state: JointState, r, tau: np.ndarray | None = None) -> None:
         s = self._status_msg
         s.header.stamp = state.header.stamp
-        s.mode = self.values["mode"]
+        s.mode = self.values.mode
         empty = self._empty
         if r is not None:
             s.tau = _f64(r.tau if tau is None else tau)
@@ -427,10 +343,6 @@ class HicControllerNode(Node):
         if len(s.faults_seen) != len(self.faults.seen):  # only grows: refilled when it does
             s.faults_seen = list(self.faults.seen)
         self.status_pub.publish(s)
-
-
-def _task_wrench(task: Task, w: np.ndarray) -> np.ndarray:
-    return w[:2] if task is Task.PLANAR else (w[:3] if task is Task.POSITION else w)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -38,13 +38,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hic_common.errors import ConfigError, GainError, InputError
+from hic_common.model import RobotModel, Task
+
 from . import _kernel
-from .errors import GainError, InputError
-from .model import RobotModel, Task
 
 __all__ = [
     "Mode", "Compensation", "AccelSource", "HicGains", "HicOptions", "Reference", "HicResult",
-    "HicLaw", "as_gain_matrix", "projector",
+    "HicLaw", "as_gain_matrix", "projector", "PAPER_GAINS",
 ]
 
 
@@ -95,6 +96,14 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
     return a
 
 
+PAPER_GAINS: dict[str, tuple[float, ...]] = {
+    "Me": (1.0, 1.0), "Be": (20.0, 20.0), "Ke": (100.0, 100.0),
+    "Mj": (0.1, 0.01, 0.1, 0.01), "Bj": (20.0, 2.0, 20.0, 2.0), "Kj": (1000.0, 100.0, 1000.0, 100.0),
+    "W": (50.0, 1.0, 50.0, 1.0),
+}
+"""Section 4 of the paper (planar 4-link arm), diagonals: the one source of the paper's gains."""
+
+
 @dataclass(frozen=True)
 class HicGains:
     """Impedance gains. Task space (l×l): Me [kg], Be [N·s/m], Ke [N/m] (rotation rows: N·m/rad...).
@@ -113,7 +122,7 @@ class HicGains:
     W: np.ndarray
 
     @classmethod
-    def from_values(cls, dim: int, nv: int, *, Me, Be, Ke, Mj, Bj, Kj, W) -> "HicGains":
+    def from_values(cls, dim: int, nv: int, *, Me, Be, Ke, Mj, Bj, Kj, W) -> HicGains:
         """Validated gains from diagonals or full matrices (see :func:`as_gain_matrix`)."""
         return cls(
             Me=as_gain_matrix("ee_inertia", Me, dim, True),
@@ -126,10 +135,9 @@ class HicGains:
         )
 
     @classmethod
-    def paper(cls) -> "HicGains":
-        """Section 4 of the paper: planar 4-link arm."""
-        return cls.from_values(2, 4, Me=[1, 1], Be=[20, 20], Ke=[100, 100], Mj=[0.1, 0.01, 0.1, 0.01],
-                               Bj=[20, 2, 20, 2], Kj=[1000, 100, 1000, 100], W=[50, 1, 50, 1])
+    def paper(cls) -> HicGains:
+        """Section 4 of the paper: planar 4-link arm (:data:`PAPER_GAINS`)."""
+        return cls.from_values(2, 4, **PAPER_GAINS)
 
 
 @dataclass(frozen=True)
@@ -152,22 +160,22 @@ class HicOptions:
                 object.__setattr__(self, name, enum_type(getattr(self, name)))
             except ValueError:
                 allowed = [e.value for e in enum_type]
-                raise GainError(name, f"'{getattr(self, name)}' is not one of {allowed}") from None
+                raise ConfigError(name, f"'{getattr(self, name)}' is not one of {allowed}") from None
         if not (0.0 < self.singular_threshold < 1.0):
-            raise GainError("singular_threshold", "must be in (0, 1)")
+            raise ConfigError("singular_threshold", "must be in (0, 1)")
         for name in ("max_joint_velocity", "max_task_error"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise GainError(name, "must be a positive finite number")
+                raise ConfigError(name, "must be a positive finite number")
         if self.backend not in ("auto", "numba", "numpy"):
-            raise GainError("backend", f"'{self.backend}' is not one of ['auto', 'numba', 'numpy']")
+            raise ConfigError("backend", f"'{self.backend}' is not one of ['auto', 'numba', 'numpy']")
         if self.backend == "numba" and not _kernel.AVAILABLE:
-            raise GainError("backend", "numba is not installed")
+            raise ConfigError("backend", "numba is not installed")
         if self.backend == "auto":
             object.__setattr__(self, "backend", "numba" if _kernel.AVAILABLE else "numpy")
         if self.effort_limits is not None:
             lim = np.asarray(self.effort_limits, dtype=float)
             if not (np.isfinite(lim).all() and (lim > 0).all()):
-                raise GainError("effort_limits", "must be positive and finite")
+                raise ConfigError("effort_limits", "must be positive and finite")
             object.__setattr__(self, "effort_limits", lim)
 
 
@@ -188,7 +196,7 @@ class Reference:
     qd_ddot: np.ndarray | None = None
 
     @classmethod
-    def hold(cls, robot: RobotModel, q: np.ndarray) -> "Reference":
+    def hold(cls, robot: RobotModel, q: np.ndarray) -> Reference:
         """Hold the pose and posture at q: X_d = X(q), θ_d = q, all rates zero."""
         p, R = robot.frame_pose(q)
         x = p[:2].copy() if robot.task is Task.PLANAR else p
@@ -232,12 +240,19 @@ class HicLaw:
         self.set_gains(gains)
         lim = self.options.effort_limits
         if lim is not None and lim.shape != (robot.nv,):
-            raise GainError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
+            raise ConfigError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
         self._limits = np.full(robot.nv, np.inf) if lim is None else np.ascontiguousarray(lim, dtype=float)
         opt = self.options
-        self._iopt = np.array([opt.mode is Mode.HIC, opt.compensation is Compensation.TASK,
-                               _ACCEL_CODE[opt.accel_source], _TASK_CODE[robot.task]], dtype=np.int64)
-        self._fopt = np.array([opt.singular_threshold, opt.max_joint_velocity, opt.max_task_error])
+        k = _kernel
+        self._iopt = np.zeros(k.N_IOPT, dtype=np.int64)
+        self._iopt[k.OPT_HIC] = opt.mode is Mode.HIC
+        self._iopt[k.OPT_TASK_COMP] = opt.compensation is Compensation.TASK
+        self._iopt[k.OPT_ACCEL] = _ACCEL_CODE[opt.accel_source]
+        self._iopt[k.OPT_TASK] = _TASK_CODE[robot.task]
+        self._fopt = np.zeros(k.N_FOPT)
+        self._fopt[k.FOPT_SINGULAR] = opt.singular_threshold
+        self._fopt[k.FOPT_MAX_VEL] = opt.max_joint_velocity
+        self._fopt[k.FOPT_MAX_ERR] = opt.max_task_error
         self._rates = np.zeros(2 * robot.dim + 3 * robot.nv)  # [Ẋ_d, Ẍ_d, θ̇_d, θ̈_d, θ̈_measured]
         self._eye3 = np.eye(3)
         self._V = np.eye(robot.dim)  # eigenvectors of Λ⁻¹ from the last cycle: the kernel's Jacobi start
@@ -406,8 +421,9 @@ class HicLaw:
                          compute_time_us=(time.perf_counter() - t0) * 1e6)
 
 
-_ACCEL_CODE = {AccelSource.MODEL: 0, AccelSource.MEASURED: 1, AccelSource.NONE: 2}
-_TASK_CODE = {Task.PLANAR: 0, Task.POSITION: 1, Task.POSE: 2}
+_ACCEL_CODE = {AccelSource.MODEL: _kernel.ACCEL_MODEL, AccelSource.MEASURED: _kernel.ACCEL_MEASURED,
+               AccelSource.NONE: _kernel.ACCEL_NONE}
+_TASK_CODE = {Task.PLANAR: _kernel.TASK_PLANAR, Task.POSITION: _kernel.TASK_POSITION, Task.POSE: _kernel.TASK_POSE}
 
 
 # -------------------------------------------------------------------------- linear algebra

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from naive import gamma_pinv, naive_torque
 
-from hic_controller.errors import GainError, InputError
+from hic_common.errors import ConfigError, GainError, InputError
+from hic_common.model import ROBOTS, load_robot
 from hic_controller.law import HicGains, HicLaw, HicOptions, Reference, as_gain_matrix, projector
-from hic_controller.model import ROBOTS, load_robot
-from hic_controller.reference import gamma_pinv, naive_torque
 
 SEEDS = range(8)
 
@@ -156,9 +156,9 @@ def test_full_matrix_gains_accepted_row_major():
 def test_gains_of_wrong_robot_rejected_at_construction():
     with pytest.raises(GainError, match="ee_inertia.*6x6"):
         HicLaw(load_robot("panda"), HicGains.paper())
-    with pytest.raises(GainError, match="mode"):
+    with pytest.raises(ConfigError, match="mode: 'bogus' is not one of"):
         HicOptions(mode="bogus")
-    with pytest.raises(GainError, match="effort_limits"):
+    with pytest.raises(ConfigError, match="effort_limits: expected 4 values, got 3"):
         HicLaw(load_robot("planar4"), HicGains.paper(), HicOptions(effort_limits=np.ones(3)))
 
 

@@ -31,7 +31,7 @@ bool input_rejected             # last input message malformed (NaN, missing nam
 bool singular                   # J near singular: regularised inverse used
 bool torque_saturated           # at least one joint clipped to effort_limits
 bool runaway_stopped            # runaway detected: controller in safe stop
-string fault_message            # human-readable reason of the first active fault, "" if none
+string fault_message            # human-readable reason of the most recently raised active fault, "" if none
 
 # Since the controller started: what `scripts/hic run` summarises from the newest status
 uint64 cycles                   # control cycles run so far

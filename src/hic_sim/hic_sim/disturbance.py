@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hic_controller.errors import GainError
+from hic_common.errors import ConfigError
 
 __all__ = ["PROFILES", "Disturbance"]
 
@@ -35,15 +35,15 @@ class Disturbance:
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
-            raise GainError("profile", f"'{self.profile}' is not one of {PROFILES}")
+            raise ConfigError("profile", f"'{self.profile}' is not one of {PROFILES}")
         for name in ("force", "torque"):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (3,) or not np.isfinite(value).all():
-                raise GainError(name, "must be 3 finite values (world frame)")
+                raise ConfigError(name, "must be 3 finite values (world frame)")
         if self.duration < 0 or self.frequency < 0 or self.dt <= 0:
-            raise GainError("duration", "duration and frequency must be >= 0 and dt > 0")
+            raise ConfigError("duration", "duration and frequency must be >= 0 and dt > 0")
         if self.profile in ("pulse", "ramp") and self.duration <= 0:
-            raise GainError("duration", f"profile '{self.profile}' needs duration > 0")
+            raise ConfigError("duration", f"profile '{self.profile}' needs duration > 0")
 
     @property
     def amplitude(self) -> np.ndarray:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hic_controller.errors import InputError
-from hic_controller.model import RobotModel
+from hic_common.errors import InputError
+from hic_common.model import RobotModel
 
 __all__ = ["SimState", "forward_dynamics", "step", "INTEGRATORS"]
 

@@ -3,30 +3,24 @@
 Cycle k at t_k = k·dt: the controller reads (θ_k, θ̇_k) and F(t_k) (an ideal force sensor),
 computes τ_k; the plant integrates [t_k, t_{k+1}) with τ_k and F(t_k) held. The ROS nodes in
 lockstep run exactly this sequence over DDS.
+
+This module is hic_sim's one dependency on hic_controller (the law it closes the loop with);
+the simulator and disturbance nodes depend on hic_common only.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
+from hic_common.model import RobotModel
 from hic_controller.law import HicLaw, Reference
-from hic_controller.model import RobotModel, Task
 
 from .dynamics import SimState, step
 
-__all__ = ["ClosedLoopResult", "task_wrench", "run_closed_loop", "target_step_response"]
-
-
-def task_wrench(robot: RobotModel, wrench: np.ndarray) -> np.ndarray:
-    """The task-space part of a world wrench [f; n]: planar [fx, fy], position f, pose [f; n]."""
-    if robot.task is Task.PLANAR:
-        return wrench[:2]
-    if robot.task is Task.POSITION:
-        return wrench[:3]
-    return wrench[:6]
+__all__ = ["ClosedLoopResult", "run_closed_loop"]
 
 
 @dataclass
@@ -69,7 +63,7 @@ def run_closed_loop(law: HicLaw, plant: RobotModel, q0: np.ndarray, duration: fl
     for k in range(n):
         t = k * dt
         wrench = np.asarray(disturbance(t), dtype=float)
-        r = law.compute(state.q, state.v, task_wrench(robot, wrench), ref)
+        r = law.compute(state.q, state.v, robot.task.wrench(wrench), ref)
         if r.runaway:
             result.runaway, result.runaway_time, result.runaway_reason = True, t, r.runaway_reason
             break
@@ -94,24 +88,3 @@ def run_closed_loop(law: HicLaw, plant: RobotModel, q0: np.ndarray, duration: fl
     for key, values in rows.items():
         setattr(result, key, np.array(values))
     return result
-
-
-def target_step_response(t: np.ndarray, t0: float, force: np.ndarray, Me: float, Be: float,
-                         Ke: float) -> np.ndarray:
-    """Exact response of Me ẍ + Be ẋ + Ke x = F·1(t − t0) from rest, per axis [m].
-
-    Handles under-, critically and over-damped axes (scalar Me, Be, Ke per call).
-    """
-    s = np.clip(np.asarray(t, dtype=float) - t0, 0.0, None)
-    wn = np.sqrt(Ke / Me)
-    zeta = Be / (2.0 * np.sqrt(Ke * Me))
-    if abs(zeta - 1.0) < 1e-9:
-        shape = 1.0 - np.exp(-wn * s) * (1.0 + wn * s)
-    elif zeta < 1.0:
-        wd = wn * np.sqrt(1.0 - zeta**2)
-        shape = 1.0 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta * wn / wd * np.sin(wd * s))
-    else:
-        r1 = -wn * (zeta - np.sqrt(zeta**2 - 1.0))
-        r2 = -wn * (zeta + np.sqrt(zeta**2 - 1.0))
-        shape = 1.0 + (r2 * np.exp(r1 * s) - r1 * np.exp(r2 * s)) / (r1 - r2)
-    return np.outer(shape, np.asarray(force, dtype=float) / Ke)

@@ -22,58 +22,36 @@ simulation with a clear message and exit code 3; reaching ``duration`` ends it w
 
 from __future__ import annotations
 
-from typing import Any
-
 import os
 import time
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hic_controller.errors import HicError
-from hic_controller.model import ROBOTS, load_robot
-from hic_controller.msgutil import f64 as _f64
-from hic_controller.msgutil import nanoseconds, time_msg
-from hic_controller.nodeutil import run_node
-from hic_controller.params import Param, check_value, declare
+from hic_common.errors import HicError
+from hic_common.model import load_robot
+from hic_common.msgutil import f64 as _f64
+from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
+from hic_common.node import run_node
+from hic_common.qos import DEEP_RELIABLE
+from hic_common.ros_params import NodeParameters, early_value
+from hic_common.schema import ParamValues
 
-from .dynamics import INTEGRATORS, SimState, step
+from .dynamics import SimState, step
+from .parameters import SIM_SCHEMA
 
-SCHEMA: tuple[Param, ...] = (
-    Param("robot", "string", "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
-    Param("ee_frame", "string", "", "", "Frame the external wrench acts at ('' = robot default)", read_only=True),
-    Param("initial_positions", "double[]", [], "rad", "theta(0) ([] = the robot's default posture)", read_only=True),
-    Param("dt", "double", 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
-    Param("integrator", "string", "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
-    Param("substeps", "int", 1, "", "Integrator substeps per dt", min=1, max=1000),
-    Param("clock_mode", "string", "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
-          choices=("lockstep", "realtime"), read_only=True),
-    Param("duration", "double", 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0, max=1e9),
-    Param("wait_for_wrench", "string", "auto", "", "lockstep: wait for /external_wrench stamped t_k (auto = while "
-          "a publisher is matched; always = also start only once one is: what hic run sets with a disturbance)",
-          choices=("auto", "always", "never")),
-    Param("wrench_noise", "double", 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0, max=1e3),
-    Param("noise_seed", "int", 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
-    Param("max_joint_velocity", "double", 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01, max=1e5),
-    Param("start_subscribers", "int", 1, "", "Start once /joint_states has this many subscribers "
-          "(the controller, plus any recorder that must see step 0)", min=0, max=100),
-    Param("start_nodes", "string[]", [], "", "Start once these nodes are in the ROS graph too (e.g. a monitor: "
-          "discovered before step 0, not in the middle of a realtime run)", read_only=True),
-    Param("start_delay", "double", 0.0, "s", "Extra wall time to wait once the subscribers are there "
-          "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
-    Param("realtime_priority", "int", 50, "", "realtime: SCHED_FIFO priority of the stepping thread, as "
-          "ros2_control's update loop takes (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
-          min=0, max=99, read_only=True),
-    Param("resend_after", "double", 1.0, "s", "lockstep: re-send the state if no command came for this long (wall)",
-          min=0.01, max=60.0),
-)
+SCHEMA = SIM_SCHEMA
+
+RESEND_CHECK_PERIOD = 0.01  # [s] wall clock: lockstep start and re-send checks
+WRENCH_BUFFER_MAX = 10_000  # received wrenches kept by stamp before the oldest are dropped
+WRENCH_BUFFER_KEEP = 1_000  # ... down to this many (a publisher far ahead of or behind this clock)
 
 
 class HicSimNode(Node):
@@ -81,25 +59,18 @@ class HicSimNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_sim", **kwargs)
-        self.values = declare(self, SCHEMA)
-        for p in SCHEMA:
-            reason = check_value(p, self.values[p.name])
-            if reason:
-                raise HicError(reason)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.robot = load_robot(early_value(self, SCHEMA["robot"]), early_value(self, SCHEMA["ee_frame"]) or None)
+        self.params = NodeParameters(self, SCHEMA, sizes={"nv": self.robot.nv})  # ConfigError: exit 2
         v = self.values
-        self.robot = load_robot(v["robot"], v["ee_frame"] or None)
-        q0 = np.array(v["initial_positions"]) if v["initial_positions"] else self.robot.default_q
-        if q0.shape != (self.robot.nv,):
-            raise HicError(f"initial_positions: expected {self.robot.nv} values, got {q0.size}")
+        q0 = np.array(v.initial_positions) if v.initial_positions else self.robot.default_q
         self.state = SimState(0.0, q0.astype(float), np.zeros(self.robot.nv))
         self.k = 0
         self.tau = np.zeros(self.robot.nv)
         self.tau_applied = np.zeros(self.robot.nv)
         self.wrench = np.zeros(6)  # F applied over the current step [N, N·m], world frame
         self.wrenches: dict[int, np.ndarray] = {}  # received /external_wrench by stamp [ns]
-        self.rng = np.random.default_rng(v["noise_seed"])
-        self.lockstep = v["clock_mode"] == "lockstep"
+        self.rng = np.random.default_rng(v.noise_seed)
+        self.lockstep = v.clock_mode == "lockstep"
         self.awaiting = False  # lockstep: a command for state k is awaited
         self.awaiting_wrench = False
         self.sent_wall = 0.0
@@ -119,48 +90,39 @@ class HicSimNode(Node):
         self._ft_msg.header.frame_id = "world"
         self._clock_msg = ClockMsg()
         self._clock_k = -1  # step of the newest /clock published
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # deep: slow readers (recorders) lose nothing
+        qos = DEEP_RELIABLE
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
         self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
         self.wrench_sub = self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
         if self.lockstep:
-            self.create_timer(0.01, self._lockstep_tick, clock=self._wall)
+            self.create_timer(RESEND_CHECK_PERIOD, self._lockstep_tick, clock=self._wall)
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
         # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
         self._rt_next = time.monotonic()
         self._worst_late = 0.0  # [s]
-        if not self.lockstep and v["realtime_priority"] > 0:
+        if not self.lockstep and v.realtime_priority > 0:
             try:  # every thread: this one steps and publishes, DDS's deliver (no priority inversion on their locks)
-                prio = os.sched_param(v["realtime_priority"])
+                prio = os.sched_param(v.realtime_priority)
                 os.sched_setscheduler(0, os.SCHED_FIFO, prio)
                 for tid in os.listdir("/proc/self/task"):
                     try:
                         os.sched_setscheduler(int(tid), os.SCHED_FIFO, prio)
                     except OSError:  # a thread that just ended
                         pass
-                self.get_logger().info(f"realtime: SCHED_FIFO priority {v['realtime_priority']}")
+                self.get_logger().info(f"realtime: SCHED_FIFO priority {v.realtime_priority}")
             except (PermissionError, OSError, AttributeError) as exc:
-                self.get_logger().warning(f"realtime_priority {v['realtime_priority']} refused ({exc}); "
+                self.get_logger().warning(f"realtime_priority {v.realtime_priority} refused ({exc}); "
                                           "normal scheduling")
-        self.get_logger().info(f"robot {v['robot']} ({self.robot.nv} joints), dt {v['dt']} s, "
-                               f"{v['clock_mode']}, {v['integrator']}")
+        self.get_logger().info(f"robot {v.robot} ({self.robot.nv} joints), dt {v.dt} s, "
+                               f"{v.clock_mode}, {v.integrator}")
 
     # ------------------------------------------------------------------ parameters
-    def _on_set_parameters(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-
-        by_name = {p.name: p for p in SCHEMA}
-        for prm in params:
-            if prm.name in by_name:
-                reason = check_value(by_name[prm.name], prm.value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-        for prm in params:
-            if prm.name in by_name:
-                self.values[prm.name] = prm.value
-        return SetParametersResult(successful=True)
+    @property
+    def values(self) -> ParamValues:
+        """The parameters in force (validated, frozen)."""
+        return self.params.values
 
     def _log_once(self, key: str, text: str, error: bool = False) -> None:
         if key not in self._logged:
@@ -181,14 +143,13 @@ class HicSimNode(Node):
             self._advance()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        f, t = msg.wrench.force, msg.wrench.torque
-        w = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        w = wrench_to_array(msg.wrench)
         if not np.isfinite(w).all():
             self._log_once("bad wrench", "external wrench rejected: NaN or inf")
             return
         self.wrenches[nanoseconds(msg.header.stamp)] = w
-        if len(self.wrenches) > 10_000:  # a publisher far ahead of (or behind) this clock: keep the newest
-            for key in sorted(self.wrenches)[:-1000]:
+        if len(self.wrenches) > WRENCH_BUFFER_MAX:  # a publisher far ahead of (or behind) this clock: keep the newest
+            for key in sorted(self.wrenches)[:-WRENCH_BUFFER_KEEP]:
                 del self.wrenches[key]
         if self.lockstep and self.awaiting_wrench and self._take_wrench(self.k):
             self.awaiting_wrench = False
@@ -222,7 +183,7 @@ class HicSimNode(Node):
 
     # ------------------------------------------------------------------ lockstep
     def _wants_wrench(self) -> bool:
-        mode = self.values["wait_for_wrench"]
+        mode = self.values.wait_for_wrench
         if mode != "auto":
             return mode == "always"
         return self.wrench_sub.get_publisher_count() > 0  # matched publishers: a counter, not a graph query
@@ -237,8 +198,8 @@ class HicSimNode(Node):
                 self.get_logger().info("lockstep: controller and listeners present, step 0")
                 self._begin_step()
             return
-        if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values["resend_after"]:
-            self._log_once("resend", f"lockstep: nothing received {self.values['resend_after']} s after state "
+        if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values.resend_after:
+            self._log_once("resend", f"lockstep: nothing received {self.values.resend_after} s after state "
                                      f"{self.k} (t = {self.state.t:.4f} s); re-sending it (logged once)")
             self._publish_clock()  # a disturbance answers a tick; a controller the state
             if not self.awaiting_wrench:
@@ -247,13 +208,13 @@ class HicSimNode(Node):
     def _ready(self, now: float) -> bool:
         """A controller answers (sub on /joint_states, pub on commands), listeners are there, delay over."""
         # matched counts as this process's endpoints see them (not just graph discovery)
-        if (self.js_pub.get_subscription_count() >= self.values["start_subscribers"]
+        if (self.js_pub.get_subscription_count() >= self.values.start_subscribers
                 and self.cmd_sub.get_publisher_count() > 0
-                and (self.values["wait_for_wrench"] != "always" or self.wrench_sub.get_publisher_count() > 0)
-                and all(name in self.get_node_names() for name in self.values["start_nodes"])):
+                and (self.values.wait_for_wrench != "always" or self.wrench_sub.get_publisher_count() > 0)
+                and all(name in self.get_node_names() for name in self.values.start_nodes)):
             if self._ready_wall is None:
                 self._ready_wall = now
-            return now - self._ready_wall >= self.values["start_delay"]
+            return now - self._ready_wall >= self.values.start_delay
         return False
 
     def _begin_step(self) -> None:
@@ -315,7 +276,7 @@ class HicSimNode(Node):
         if self.finished is not None:
             return
         now = time.monotonic()
-        dt = self.values["dt"]
+        dt = self.values.dt
         if not self.started:  # as in lockstep: start once the controller (and listeners) are there
             if not self._ready(self._now_wall()):
                 self._rt_next = now + 0.01
@@ -350,25 +311,25 @@ class HicSimNode(Node):
         v = self.values
         self.tau_applied = self.tau.copy()
         try:
-            nxt = step(self.robot, self.state, self.tau_applied, self.wrench, v["dt"], v["integrator"], v["substeps"])
+            nxt = step(self.robot, self.state, self.tau_applied, self.wrench, v.dt, v.integrator, v.substeps)
         except HicError as exc:
             self._stop(3, f"step failed: {exc}")
             return
         vmax = float(np.abs(nxt.v).max()) if np.isfinite(nxt.v).all() else float("inf")
-        if not (np.isfinite(nxt.q).all() and vmax <= v["max_joint_velocity"]):
+        if not (np.isfinite(nxt.q).all() and vmax <= v.max_joint_velocity):
             self._stop(3, f"runaway at t = {nxt.t:.4f} s: joint speed {vmax:.3g} rad/s exceeds "
-                          f"max_joint_velocity {v['max_joint_velocity']} (or the state is not finite); "
+                          f"max_joint_velocity {v.max_joint_velocity} (or the state is not finite); "
                           "simulation stopped")
             return
         self.state = nxt
         self.k += 1
-        self.state = SimState(self.k * v["dt"], nxt.q, nxt.v)  # no drift from summing dt
-        if v["duration"] > 0 and self.state.t >= v["duration"] - 1e-9:
+        self.state = SimState(self.k * v.dt, nxt.q, nxt.v)  # no drift from summing dt
+        if v.duration > 0 and self.state.t >= v.duration - 1e-9:
             if not self.lockstep:  # (lockstep: _advance publishes the last state)
                 self._take_wrench(self.k, wait=False)
                 self._publish_clock()
                 self._publish_state()
-            self._stop(0, f"reached duration {v['duration']} s after {self.k} steps"
+            self._stop(0, f"reached duration {v.duration} s after {self.k} steps"
                           + (self._miss_report() if not self.lockstep else
                              f"; lockstep: {self.waited_wrench} steps waited for their /external_wrench"))
 
@@ -379,7 +340,7 @@ class HicSimNode(Node):
     # ------------------------------------------------------------------ outputs
     def _ns(self, k: int) -> int:
         """t_k = k dt in integer nanoseconds (no drift from summing dt)."""
-        return int(round(k * self.values["dt"] * 1e9))
+        return int(round(k * self.values.dt * 1e9))
 
     def _stamp_at(self, k: int) -> Time:
         return time_msg(self._ns(k))
@@ -402,10 +363,9 @@ class HicSimNode(Node):
         w = self._ft_msg
         w.header.stamp = self._stamp_at(k)
         meas = self.wrench
-        if self.values["wrench_noise"] > 0:
-            meas = meas + self.rng.normal(0.0, self.values["wrench_noise"], 6)
-        (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
-         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = meas.tolist()
+        if self.values.wrench_noise > 0:
+            meas = meas + self.rng.normal(0.0, self.values.wrench_noise, 6)
+        fill_wrench(w.wrench, meas)
         self.ft_pub.publish(w)
 
     def _publish_js(self) -> None:

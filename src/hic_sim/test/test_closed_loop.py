@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hic_common.model import load_robot
 from hic_controller.law import HicGains, HicLaw, HicOptions, Reference
-from hic_controller.model import load_robot
+from hic_controller.target import target_step_response
 from hic_sim.disturbance import Disturbance
 from hic_sim.dynamics import SimState, forward_dynamics, step
-from hic_sim.offline import run_closed_loop, target_step_response
+from hic_sim.offline import run_closed_loop
 
 PAPER_Q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
 PAPER_F = np.array([-15.0, 15.0])
@@ -63,7 +64,7 @@ def test_diverging_posture_reports_runaway_not_nan(q0):
 def panda_gains(dim: int) -> HicGains:
     me = [1.0] * dim
     ke = [400.0] * 3 + [50.0] * (dim - 3)
-    be = [2.0 * np.sqrt(k * m) for k, m in zip(ke, me)]
+    be = [2.0 * np.sqrt(k * m) for k, m in zip(ke, me, strict=True)]
     return HicGains.from_values(dim, 7, Me=me, Be=be, Ke=ke, Mj=[0.05] * 7, Bj=[5.0] * 7, Kj=[50.0] * 7,
                                 W=[1.0] * 7)
 

@@ -1,8 +1,11 @@
 """The ``hic_recorder`` node: records topics into a rosbag2-compatible MCAP bag folder.
 
-Subscriptions are raw (serialized CDR): no decode/encode per message. Log time is the node's
-clock at receipt (sim time with ``use_sim_time``). SIGINT/SIGTERM finalise the file (summary,
-footer, metadata.yaml); after a SIGKILL every completed chunk is readable (see hic_sim.bag).
+Subscriptions are raw (serialized CDR): no decode/encode per message. Log time (``log_time``):
+``header`` (default) is the message's header stamp, read from the CDR bytes, so sim time whatever
+the recorder's clock (unstamped types take the latest stamp seen); ``receipt`` is the node clock
+on arrival. The publish time is always the receipt time. SIGINT/SIGTERM finalise the file
+(summary, footer, metadata.yaml); after a SIGKILL every completed chunk is readable (see
+:mod:`hic_tools.bag`).
 """
 
 from __future__ import annotations
@@ -16,85 +19,48 @@ import rclpy
 import rclpy.executors
 import rclpy.signals
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from hic_controller.errors import HicError
-from hic_controller.params import Param, declare
+from hic_common.errors import ConfigError, HicError
+from hic_common.qos import RECORDER
+from hic_common.ros_params import NodeParameters
 
-from .bag import BagWriter
-
-HIC_TOPICS = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
-    "/ft_sensor/wrench": "geometry_msgs/msg/WrenchStamped",
-    "/external_wrench": "geometry_msgs/msg/WrenchStamped",
-    "/hic_controller/status": "hic_msgs/msg/HicStatus",
-    "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
-    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
-}
-
-def starts_with_stamp(type_name: str) -> bool:
-    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
-    from .bag import message_definition
-
-    for raw in message_definition(type_name).splitlines():
-        parts = raw.split("#", 1)[0].split()
-        if len(parts) >= 2:
-            return parts[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
-    return False
-
-
-def get_message(type_name: str):
-    """The Python class of ``pkg/msg/Type``."""
-    import importlib
-
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
+from .bag import BagWriter, get_message, starts_with_stamp
+from .parameters import HIC_TOPICS, RECORDER_SCHEMA
 
 # A lockstep hic_sim starts once /joint_states has its subscribers; the recorder subscribes to it
 # last, when every other recorded topic has a matched publisher, so step 0 of every topic is kept.
 GATE_TOPIC = "/joint_states"
+DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots are looked for
+GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
+SPIN_TIMEOUT = 0.05  # [s]
+DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long ...
+DRAIN_MAX = 60.0  # [s] ... but at most this long
 
-SCHEMA: tuple[Param, ...] = (
-    Param("output", "string", "", "", "Bag folder to create (must not exist or be empty)", read_only=True),
-    Param("topics", "string[]", list(HIC_TOPICS), "", "Topics to record ([] = the hic topics); others are "
-          "typed by discovery", read_only=True),
-    Param("chunk_size", "int", 256 * 1024, "B", "MCAP chunk size", min=1024, max=1 << 30, read_only=True),
-    Param("compression", "string", "zstd", "", "Chunk compression", choices=("zstd", "lz4", "none"), read_only=True),
-    Param("log_time", "string", "header", "", "Log time of a message: header = its header stamp (or, for types "
-          "without one, the latest stamp seen), i.e. sim time; receipt = the node clock on arrival",
-          choices=("header", "receipt"), read_only=True),
-    Param("snapshot_nodes", "string[]", ["hic_controller"], "", "Nodes whose parameters are stored in the bag "
-          "(MCAP metadata 'ros_parameters/<node>') before recording starts; live changes come from "
-          "/parameter_events", read_only=True),
-    Param("snapshot_timeout", "double", 10.0, "s", "Give up waiting for a snapshot node after this long", min=0.0,
-          max=600.0, read_only=True),
-)
+SCHEMA = RECORDER_SCHEMA
 
 
 class HicRecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_recorder", **kwargs)
-        v = declare(self, SCHEMA)
-        if not v["output"]:
-            raise HicError("output: a bag folder is required (-p output:=DIR)")
-        self.bag = BagWriter(v["output"], chunk_size=v["chunk_size"], compression=v["compression"])
-        self.wanted = list(v["topics"] or HIC_TOPICS)
-        # KEEP_ALL + reliable: samples wait in the reader's history however far Python lags
-        self.qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        v = NodeParameters(self, SCHEMA).values  # all read-only: no live changes
+        if not v.output:
+            raise ConfigError("output", "a bag folder is required (-p output:=DIR)")
+        self.bag = BagWriter(v.output, chunk_size=v.chunk_size, compression=v.compression)
+        self.wanted = list(v.topics or HIC_TOPICS)
+        self.qos = RECORDER
         self.subscribed: set[str] = set()
         self.subs: dict[str, Any] = {}
         self.stamped: dict[str, bool] = {}
-        self.by_header = v["log_time"] == "header"
+        self.by_header = v.log_time == "header"
         self.latest_stamp = 0
+        self._last: dict[str, bytes] = {}  # newest sample of each stamped topic (to drop exact re-sends)
+        self.duplicates = 0
         self.started = time.monotonic()
-        self.snapshot_timeout = v["snapshot_timeout"]
-        self.snapshots: dict[str, object] = {n: None for n in v["snapshot_nodes"]}  # None: not taken yet
+        self.snapshot_timeout = v.snapshot_timeout
+        self.snapshots: dict[str, object] = {n: None for n in v.snapshot_nodes}  # None: not taken yet
         self._subscribe_known()
-        self.create_timer(0.1, self._subscribe_known)  # topics typed by discovery come later
-        self.get_logger().info(f"recording {len(self.wanted)} topics into {v['output']}")
+        self.create_timer(DISCOVERY_PERIOD, self._subscribe_known)  # topics typed by discovery come later
+        self.get_logger().info(f"recording {len(self.wanted)} topics into {v.output}")
 
     def _subscribe_known(self) -> None:
         discovered = dict((n, t[0]) for n, t in self.get_topic_names_and_types() if t)
@@ -103,7 +69,7 @@ class HicRecorderNode(Node):
                              if t not in (GATE_TOPIC, "/hic_controller/target_pose"))
         snapshots_done = all(s is True for s in self.snapshots.values())
         waited = time.monotonic() - self.started
-        gate_open = (others_matched and snapshots_done) or waited > max(10.0, self.snapshot_timeout)
+        gate_open = (others_matched and snapshots_done) or waited > max(GATE_TIMEOUT, self.snapshot_timeout)
         for topic in self.wanted:
             if topic in self.subscribed:
                 continue
@@ -142,7 +108,8 @@ class HicRecorderNode(Node):
 
                 from rclpy.parameter import parameter_value_to_python
 
-                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], state[1].result().values)}
+                answers = state[1].result().values
+                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], answers, strict=True)}
                 self.bag.add_metadata(f"ros_parameters/{name}",
                                       {n: json.dumps(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist")
                                                      else v) for n, v in values.items()})
@@ -150,6 +117,13 @@ class HicRecorderNode(Node):
                 self.get_logger().info(f"stored the parameters of /{name} ({len(values)})")
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        if self.stamped[topic]:
+            if self._last.get(topic) == data:
+                # the same stamped sample again (a lockstep simulator re-sends a state nobody answered):
+                # one copy in the bag, as one state was simulated
+                self.duplicates += 1
+                return
+            self._last[topic] = data
         now = self.get_clock().now().nanoseconds
         log_time = now
         if self.by_header:
@@ -167,7 +141,8 @@ class HicRecorderNode(Node):
     def close(self) -> None:
         self.bag.close()
         counts = {t.name: t.count for t in self.bag.topics.values()}
-        self.get_logger().info(f"bag closed: {counts}")
+        self.get_logger().info(f"bag closed: {counts}" + (f"; {self.duplicates} exact re-sends of a stamped sample "
+                                                          "dropped" if self.duplicates else ""))
 
 
 def main(args: list[str] | None = None) -> None:
@@ -189,12 +164,12 @@ def main(args: list[str] | None = None) -> None:
     executor.add_node(node)
     try:
         while not stop["now"] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-        # drain what is already queued: until nothing new came for 0.5 s (at most 60 s)
-        quiet_since, deadline = time.monotonic(), time.monotonic() + 60.0
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        # drain what is already queued: until nothing new came for DRAIN_QUIET (at most DRAIN_MAX)
+        quiet_since, deadline = time.monotonic(), time.monotonic() + DRAIN_MAX
         count = node.message_count()
-        while time.monotonic() - quiet_since < 0.5 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        while time.monotonic() - quiet_since < DRAIN_QUIET and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
             if node.message_count() != count:
                 count, quiet_since = node.message_count(), time.monotonic()
     finally:

@@ -1,4 +1,6 @@
-"""Shared pytest helpers for all of hic's tests (repo root, so every test dir sees them)."""
+"""Test helpers shared by every hic package's tests: ``wait_for``, the ``spawn`` and
+``rclpy_context`` fixtures. Each package's ``test/conftest.py`` imports the fixtures from here,
+so that its tests run on their own (``colcon test``, ``pytest src/<pkg>/test``)."""
 
 from __future__ import annotations
 
@@ -7,12 +9,16 @@ import pathlib
 import subprocess
 import sys
 import time
-from typing import Callable, Iterator, TypeVar
+from collections.abc import Callable, Iterator
+from typing import TypeVar
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parent
+__all__ = ["wait_for", "spawn", "rclpy_context", "PYTHON", "share"]
+
 T = TypeVar("T")
+PYTHON = sys.executable
+"""The interpreter the tests run with (the project's .venv): child processes use it too."""
 
 
 def wait_for(predicate: Callable[[], T], timeout: float = 10.0, spin: Callable[[], None] | None = None,
@@ -69,4 +75,8 @@ def rclpy_context():
     ctx.try_shutdown()
 
 
-PYTHON = sys.executable
+def share(pkg: str) -> pathlib.Path:
+    """The installed ``share/<pkg>`` folder (the configs: ``share('hic_tools') / 'config'``)."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return pathlib.Path(get_package_share_directory(pkg))

@@ -11,17 +11,28 @@ import time
 import numpy as np
 import pytest
 
-from conftest import PYTHON, ROOT, wait_for
+from hic_common.msgutil import seconds
+from hic_common.testing import PYTHON, share, wait_for
 
-CONFIG = ROOT / "config" / "paper_4link.yaml"
+CONFIG = share("hic_tools") / "config" / "paper_4link.yaml"  # installed with the package
 PAPER_Q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
 DURATION = 0.5
+
+
+HIC = [PYTHON, "-m", "hic_tools.cli"]  # what scripts/hic runs
+
+
+def executable(pkg: str, name: str) -> str:
+    """Where ``ros2 run PKG NAME`` finds a node."""
+    from ament_index_python.packages import get_package_prefix
+
+    return str(pathlib.Path(get_package_prefix(pkg)) / "lib" / pkg / name)
 
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> pathlib.Path:
     bag = tmp_path_factory.mktemp("bags") / "paper_hic"
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", str(DURATION), "--quiet",
+    r = subprocess.run([*HIC, "run", str(CONFIG), "--duration", str(DURATION), "--quiet",
                         "--bag", str(bag), "--logdir", str(bag.parent / "logs")], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -31,8 +42,8 @@ def recorded(tmp_path_factory) -> pathlib.Path:
 def test_bag_opens_with_rosbags_and_decodes_the_published_values(recorded):
     from rosbags.highlevel import AnyReader
 
+    from hic_common.model import load_robot
     from hic_controller.law import HicGains, HicLaw
-    from hic_controller.model import load_robot
     from hic_sim.disturbance import Disturbance
     from hic_sim.offline import run_closed_loop
 
@@ -73,7 +84,7 @@ def test_bag_opens_with_mcap_reader_validating_crcs(recorded):
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
             assert "reliability" in ch.metadata["offered_qos_profiles"]
         n = 0
-        for _schema, channel, _msg, decoded in reader.iter_decoded_messages(topics=["/hic_controller/status"]):
+        for _schema, _channel, _msg, decoded in reader.iter_decoded_messages(topics=["/hic_controller/status"]):
             if decoded.ee_error:
                 assert decoded.nullspace_leak < 1e-9
                 n += 1
@@ -84,10 +95,10 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from hic_sim.bag import read_messages
+    from hic_tools.bag import read_messages
 
     bag = tmp_path / "killed"
-    rec = spawn([str(ROOT / "install/lib/hic_sim/hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+    rec = spawn([executable("hic_tools", "hic_recorder"), "--ros-args", "-p", f"output:={bag}",
                  "-p", "chunk_size:=4096", "-p", "topics:=['/joint_states']"])
     node = Node("kill_test_pub", context=rclpy_context)
     pub = node.create_publisher(JointState, "/joint_states", 1000)
@@ -114,7 +125,7 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
 
 
 def test_plot_writes_the_paper_panels(recorded, tmp_path):
-    from hic_sim.bagtools import load_run, plot_runs
+    from hic_tools.plot import load_run, plot_runs
 
     out = tmp_path / "fig.png"
     run = load_run(recorded)
@@ -122,16 +133,16 @@ def test_plot_writes_the_paper_panels(recorded, tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20000
     assert any("posture" in t for t in titles) and any("displacement" in t for t in titles)
     assert any("joint angles" in t for t in titles)
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "plot", str(recorded), "--out", str(tmp_path / "cli.png")],
+    r = subprocess.run([*HIC, "plot", str(recorded), "--out", str(tmp_path / "cli.png")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and (tmp_path / "cli.png").is_file(), r.stderr
 
 
 def test_check_is_zero_on_an_untouched_bag_and_flags_a_changed_stiffness(recorded):
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(recorded)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([*HIC, "check", str(recorded)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "= 0 N·m" in r.stdout and f"checked {int(round(DURATION / 1e-3)) + 1} cycles" in r.stdout, r.stdout
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(recorded), "-p", "ee_stiffness:=[150, 150]"],
+    r = subprocess.run([*HIC, "check", str(recorded), "-p", "ee_stiffness:=[150, 150]"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and "at t = " in r.stdout and "joint" in r.stdout, r.stdout
 
@@ -141,7 +152,7 @@ def test_check_follows_a_live_parameter_change(tmp_path):
     cfg = tmp_path / "live.yaml"
     cfg.write_text(CONFIG.read_text())
     # long enough (sim time) that the change lands mid-run however fast the loop runs here
-    run = subprocess.Popen([PYTHON, "-m", "hic_sim.cli", "run", str(cfg), "--duration", "8.0", "--quiet", "--bag",
+    run = subprocess.Popen([*HIC, "run", str(cfg), "--duration", "8.0", "--quiet", "--bag",
                             str(bag), "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
     try:
@@ -155,7 +166,7 @@ def test_check_follows_a_live_parameter_change(tmp_path):
             return info["message_count"]
 
         wait_for(lambda: recorded_steps() > 3000, timeout=120, what="the run to be under way")
-        r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "param", "set", "hic_controller", "ee_stiffness",
+        r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness",
                             "[250, 250]"], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         out, _ = run.communicate(timeout=180)
@@ -163,11 +174,11 @@ def test_check_follows_a_live_parameter_change(tmp_path):
     finally:
         if run.poll() is None:
             run.kill()
-    from hic_sim.bag import read_messages
+    from hic_tools.bag import read_messages
 
     revisions = {m.parameter_revision for _t, _ty, _lt, m in read_messages(bag, ["/hic_controller/status"])}
     assert revisions == {0, 1}  # the change happened mid-run
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "check", str(bag)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "= 0 N·m" in r.stdout, r.stdout + r.stderr
 
 
@@ -177,7 +188,7 @@ def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from hic_sim.bag import read_messages
+    from hic_tools.bag import read_messages
 
     node = Node("replay_listener", context=rclpy_context)
     ex = SingleThreadedExecutor(context=rclpy_context)
@@ -185,11 +196,11 @@ def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn
     got: list[tuple[float, float]] = []
     qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(JointState, "/joint_states",
-                             lambda m: got.append((time.monotonic(), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)),
+                             lambda m: got.append((time.monotonic(), seconds(m.header.stamp))),
                              qos)
     rate = 0.5
     expected = [m for _t, _ty, _lt, m in read_messages(recorded, ["/joint_states"])]  # first: then spin throughout
-    rep = spawn([PYTHON, "-m", "hic_sim.cli", "replay", str(recorded), "--topics", "/joint_states", "--rate", str(rate)])
+    rep = spawn([*HIC, "replay", str(recorded), "--topics", "/joint_states", "--rate", str(rate)])
     wait_for(lambda: len(got) >= len(expected) or rep.poll() is not None, timeout=120,
              spin=lambda: ex.spin_once(timeout_sec=0.01), what="the replayed messages")
     wait_for(lambda: len(got) >= len(expected), timeout=10, spin=lambda: ex.spin_once(timeout_sec=0.01),
@@ -208,7 +219,7 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "ten"
-    r = subprocess.run([PYTHON, "-m", "hic_sim.cli", "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
+    r = subprocess.run([*HIC, "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
                         str(bag), "--logdir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
     with AnyReader([bag]) as reader:

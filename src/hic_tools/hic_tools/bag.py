@@ -18,12 +18,13 @@ from __future__ import annotations
 import json
 import pathlib
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import yaml
 
-__all__ = ["message_definition", "type_hash", "BagWriter", "read_messages", "read_metadata", "DEFAULT_QOS"]
+__all__ = ["message_definition", "type_hash", "starts_with_stamp", "get_message", "BagWriter", "read_messages",
+           "read_metadata", "DEFAULT_QOS"]
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
@@ -87,6 +88,23 @@ def type_hash(type_name: str) -> str:
     raise KeyError(f"no type hash for {type_name}")
 
 
+def starts_with_stamp(type_name: str) -> bool:
+    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
+    for raw in message_definition(type_name).splitlines():
+        parts = raw.split("#", 1)[0].split()
+        if len(parts) >= 2:
+            return parts[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
+    return False
+
+
+def get_message(type_name: str):
+    """The Python class of ``pkg/msg/Type``."""
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
 _INF = {"sec": 9223372036, "nsec": 854775807}
 DEFAULT_QOS = [{"history": 1, "depth": 1000, "reliability": 1, "durability": 2, "deadline": _INF, "lifespan": _INF,
                 "liveliness": 1, "liveliness_lease_duration": _INF, "avoid_ros_namespace_conventions": False}]
@@ -119,7 +137,8 @@ class BagWriter:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{self.folder.name}_0.mcap"
         self._stream = open(self.folder / self.file_name, "wb")
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[self.compression]
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}[self.compression]
         self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=comp)
         self._writer.start(profile="ros2", library="hic")
         self._schemas: dict[str, int] = {}
@@ -138,7 +157,8 @@ class BagWriter:
         qos = qos or DEFAULT_QOS
         cid = self._writer.register_channel(
             topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False), "topic_type_hash": type_hash(type_name)})
+            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False),
+                      "topic_type_hash": type_hash(type_name)})
         self.topics[name] = _Topic(name, type_name, cid, qos)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:

@@ -1,72 +1,10 @@
-"""The thin ``main()`` every hic node shares: init, build, spin, shut down, exit code."""
+"""LeanExecutor: one long-lived wait set for a node in a 1 kHz loop (see the class)."""
 
 from __future__ import annotations
 
-import gc
-import time
-from typing import Callable
+__all__ = ["LeanExecutor"]
 
-from .errors import HicError
-
-
-def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = None,
-             until: Callable[[object], int | None] | None = None) -> int:
-    """Run a node until shutdown (or until ``until(node)`` returns an exit code); return the code.
-
-    A construction error (a bad parameter) prints ``prog: reason`` and returns 2.
-    """
-    import rclpy
-    import rclpy.executors
-
-    rclpy.init(args=args)
-    try:
-        node = factory()
-    except HicError as exc:
-        print(f"{prog}: {exc}", flush=True)
-        rclpy.try_shutdown()
-        return 2
-    executor = LeanExecutor(node)
-    # Everything built so far (modules, the model, the node) lives until exit: take it out of the
-    # garbage collector's sight, so that a full collection in the loop costs microseconds, not
-    # the milliseconds that make a 1 kHz node miss its deadlines.
-    gc.collect()
-    gc.freeze()
-    next_deadline = getattr(node, "next_deadline", None)  # a node paced on the wall clock (hic_sim realtime)
-    code = 0
-    try:
-        while rclpy.ok():
-            timeout = 0.1
-            due = next_deadline() if next_deadline is not None else None
-            if due is not None:
-                timeout = min(timeout, max(0.0, due - time.monotonic()))
-            executor.spin_once(timeout)
-            if due is not None and time.monotonic() >= due:
-                node.on_deadline()
-            if until is not None and (done := until(node)) is not None:
-                code = done
-                break
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        flush_publishers(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
-
-def flush_publishers(node, timeout_s: float = 3.0) -> None:
-    """Wait until every reliable subscriber acknowledged what ``node`` published (bounded).
-
-    A writer destroyed with samples still unacknowledged loses them for slow readers (a
-    recorder catching up): the simulator's last state would be missing from the bag.
-    """
-    from rclpy.duration import Duration
-
-    for pub in list(getattr(node, "publishers", [])):
-        try:
-            pub.wait_for_all_acked(Duration(seconds=timeout_s))
-        except Exception:  # noqa: BLE001 - best effort at shutdown (context already gone, ...)
-            pass
+REFRESH_EVERY = 1000  # spins between checks for entities created in a message callback
 
 
 class LeanExecutor:
@@ -127,7 +65,7 @@ class LeanExecutor:
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
         self._since_refresh += 1
-        if self._since_refresh > 1000:  # entities made in a message callback
+        if self._since_refresh > REFRESH_EVERY:  # entities made in a message callback
             self._refresh_if_changed()
         ws = self._ws
         ws.clear_entities()

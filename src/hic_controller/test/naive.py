@@ -1,16 +1,16 @@
 """A naive, literal transcription of the law (``inv`` and ``pinv`` every cycle).
 
 Independent of :mod:`hic_controller.law`'s fast path: it uses the paper's pseudo-inverse form
-of Γ (eq. 12) and explicit inverses. Used by the tests as a cross-check and by
-``scripts/bench`` as the naive baseline. No singularity handling: do not ship it.
+of Γ (eq. 12) and explicit inverses. A test helper: the tests' cross-check and
+``scripts/bench``'s naive baseline. No singularity handling: do not ship it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .law import AccelSource, Compensation, HicGains, HicOptions, Mode, Reference
-from .model import RobotModel
+from hic_common.model import RobotModel
+from hic_controller.law import AccelSource, Compensation, HicGains, HicOptions, Mode, Reference
 
 __all__ = ["naive_torque", "gamma_pinv"]
 

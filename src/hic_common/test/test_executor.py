@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import rclpy.executors
-from conftest import wait_for
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from hic_controller.nodeutil import LeanExecutor
+from hic_common.executor import LeanExecutor
+from hic_common.testing import wait_for
 
 
 def test_lean_executor_delivers_messages_runs_timers_and_answers_services(rclpy_context):

@@ -1,4 +1,9 @@
-"""``scripts/hic``: the user's commands (run, param, record, replay, check, plot, demo)."""
+"""``hic run``: start the nodes of a config as separate processes (what ``ros2 run`` starts), watch, summarise.
+
+The supervisor ends every process when the simulator reaches its duration, when a node dies
+(naming it, exit 1), on Ctrl-C, ``kill`` (SIGTERM) or a closed terminal (SIGHUP). Its summary
+comes from the newest ``HicStatus``, which carries the controller's running statistics.
+"""
 
 from __future__ import annotations
 
@@ -13,11 +18,23 @@ from dataclasses import dataclass, field
 
 import yaml
 
+__all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
+           "print_summary", "register"]
+
+MONITOR_PERIOD = 0.05  # [s] how often the supervisor looks at its processes and the newest status
+PROGRESS_TTY = 0.5  # [s] progress line period on a terminal
+PROGRESS_LOG = 5.0  # [s] ... and into a log (stdout not a terminal)
+DRAIN = 0.3  # [s] after the simulator ended: what is still in flight reaches the monitor
+DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and status must reach the bag
+DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
+RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
+STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
+
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
     "hic_controller": ("hic_controller", "hic_controller"),
     "hic_disturbance": ("hic_sim", "hic_disturbance"),
-    "hic_recorder": ("hic_sim", "hic_recorder"),
+    "hic_recorder": ("hic_tools", "hic_recorder"),
 }
 
 
@@ -35,7 +52,6 @@ def executable(node: str) -> pathlib.Path:
     return install_prefix() / "lib" / pkg / exe
 
 
-# ---------------------------------------------------------------------------- run
 @dataclass
 class Proc:
     name: str
@@ -93,7 +109,7 @@ def start_nodes(config: pathlib.Path, overrides: dict[str, list[str]], logdir: p
     return procs
 
 
-def stop_all(procs: list[Proc], timeout: float = 5.0) -> None:
+def stop_all(procs: list[Proc], timeout: float = STOP_TIMEOUT) -> None:
     """SIGINT every live process, wait, then SIGKILL what is left: nothing stays behind."""
     for p in procs:
         if p.popen.poll() is None:
@@ -141,11 +157,11 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     """Start the nodes, watch them until the simulator ends; end every process. Returns (code, summary)."""
     import rclpy
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
 
-    from hic_controller.msgutil import seconds
-    from hic_controller.nodeutil import LeanExecutor
+    from hic_common.executor import LeanExecutor
+    from hic_common.msgutil import seconds
+    from hic_common.qos import STATUS_LATEST
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
@@ -160,7 +176,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     if "hic_recorder" in extra_nodes:
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.
-        overrides["hic_sim"].insert(0, "start_delay:=2.0")
+        overrides["hic_sim"].insert(0, f"start_delay:={RECORDER_START_DELAY}")
     # Ctrl-C, kill (SIGTERM) and a closed terminal (SIGHUP) all end every node: the nodes run in
     # sessions of their own, so nothing but this process would stop them. (Set before the nodes
     # start, and also when this process was started with SIGINT ignored, e.g. in the background.)
@@ -193,8 +209,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     # Only the newest status matters (depth 1), taken a few times a second: the monitor costs the
     # 1 kHz loop nothing but the samples DDS hands over, and no Python callback per cycle. The
     # status is transient local, so the newest one arrives however late discovery matches us.
-    status_sub = node.create_subscription(HicStatus, "/hic_controller/status", on_status, QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    status_sub = node.create_subscription(HicStatus, "/hic_controller/status", on_status, STATUS_LATEST)
     executor = LeanExecutor(node)  # takes every ready message at each call
     code = 0
     last_print = 0.0
@@ -203,7 +218,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     tty = sys.stdout.isatty()
     try:
         while True:
-            time.sleep(0.05)
+            time.sleep(MONITOR_PERIOD)
             executor.spin_once(timeout_sec=0.0)
             dead = [p for p in procs if p is not sim and p.popen.poll() is not None]
             if dead:
@@ -223,7 +238,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
                 print(f"\nhic run: timed out after {timeout} s", file=sys.stderr)
                 code = 1
                 break
-            if progress and time.monotonic() - last_print > (0.5 if tty else 5.0):
+            if progress and time.monotonic() - last_print > (PROGRESS_TTY if tty else PROGRESS_LOG):
                 last_print = time.monotonic()
                 line = f"  sim time {summary.sim_time:7.3f} s   cycles {summary.cycles:6d}"
                 print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
@@ -235,9 +250,9 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     finally:
         # drain what is still in flight from the simulator's last step (longer when recording:
         # the last command and status must reach the recorder before their writers go away)
-        end = time.monotonic() + (1.0 if "hic_recorder" in extra_nodes else 0.3)
+        end = time.monotonic() + (DRAIN_RECORDING if "hic_recorder" in extra_nodes else DRAIN)
         if status_sub.get_publisher_count() == 0 and not interrupted:
-            end = time.monotonic() + 10.0  # discovery has not matched the controller yet: give it time
+            end = time.monotonic() + DRAIN_UNMATCHED  # discovery has not matched the controller yet: give it time
         seen = summary.cycles
         while time.monotonic() < end and not interrupted:
             executor.spin_once(timeout_sec=0.05)
@@ -270,113 +285,7 @@ def print_summary(s: RunSummary, code: int) -> None:
     print(f"  result                {'ok' if code == 0 else f'FAILED (exit {code})'}")
 
 
-# ---------------------------------------------------------------------------- param
-def _parse_value(text: str):
-    value = yaml.safe_load(text)
-    return value
-
-
-def cmd_param(args: argparse.Namespace) -> int:
-    import rclpy
-    from rcl_interfaces.msg import Parameter as ParameterMsg
-    from rcl_interfaces.msg import ParameterType
-    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter, parameter_value_to_python
-
-    target = args.node.lstrip("/")
-    rclpy.init()
-    node = Node("hic_param_client")
-    try:
-        def call(srv_type, name, request):
-            client = node.create_client(srv_type, f"/{target}/{name}")
-            if not client.wait_for_service(timeout_sec=args.timeout):
-                raise SystemExit(f"hic param: node '/{target}' is not running (no /{target}/{name} service)")
-            future = client.call_async(request)
-            rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-            if future.result() is None:
-                raise SystemExit(f"hic param: /{target}/{name} did not answer")
-            return future.result()
-
-        if args.action == "list":
-            res = call(ListParameters, "list_parameters", ListParameters.Request())
-            names = sorted(res.result.names)
-            desc = call(DescribeParameters, "describe_parameters", DescribeParameters.Request(names=names))
-            for d in desc.descriptors:
-                print(f"  {d.name}: {d.description}" if d.description else f"  {d.name}")
-            return 0
-        if not args.name:
-            raise SystemExit("hic param: get/set need a parameter name")
-        if args.action == "get":
-            res = call(GetParameters, "get_parameters", GetParameters.Request(names=[args.name]))
-            if not res.values or res.values[0].type == ParameterType.PARAMETER_NOT_SET:
-                print(f"hic param: node '/{target}' has no parameter '{args.name}'", file=sys.stderr)
-                return 1
-            print(parameter_value_to_python(res.values[0]))
-            return 0
-        if args.value is None:
-            raise SystemExit("hic param: set needs a value")
-        desc = call(DescribeParameters, "describe_parameters", DescribeParameters.Request(names=[args.name]))
-        if not desc.descriptors:
-            print(f"hic param: node '/{target}' has no parameter '{args.name}'", file=sys.stderr)
-            return 1
-        ptype = desc.descriptors[0].type
-        value = _parse_value(args.value)
-        try:
-            if ptype == ParameterType.PARAMETER_DOUBLE:
-                value = float(value)
-            elif ptype == ParameterType.PARAMETER_DOUBLE_ARRAY:
-                value = [float(x) for x in (value if isinstance(value, list) else [value])]
-            elif ptype == ParameterType.PARAMETER_INTEGER:
-                value = int(value)
-            elif ptype == ParameterType.PARAMETER_STRING:
-                value = str(value)
-        except (TypeError, ValueError):
-            print(f"hic param: '{args.value}' does not fit parameter '{args.name}'", file=sys.stderr)
-            return 1
-        try:
-            msg: ParameterMsg = Parameter(args.name, Parameter.Type(ptype), value).to_parameter_msg()
-        except (TypeError, ValueError):
-            msg = Parameter(args.name, value=value).to_parameter_msg()
-        res = call(SetParameters, "set_parameters", SetParameters.Request(parameters=[msg]))
-        r = res.results[0]
-        if not r.successful:
-            print(f"hic param: '{args.name}' refused by /{target}: {r.reason}", file=sys.stderr)
-            return 1
-        print(f"Set parameter successful: {args.name} = {value}")
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-
-
-# ---------------------------------------------------------------------------- docs
-def parameter_tables() -> str:
-    """The README's parameter tables, generated from the nodes' schemas."""
-    from hic_controller.controller_node import SCHEMA as CONTROLLER
-    from hic_controller.params import markdown_table
-
-    from .disturbance_node import SCHEMA as DISTURBANCE
-    from .recorder_node import SCHEMA as RECORDER
-    from .sim_node import SCHEMA as SIM
-
-    parts = []
-    for name, schema in (("hic_sim", SIM), ("hic_controller", CONTROLLER), ("hic_disturbance", DISTURBANCE),
-                         ("hic_recorder", RECORDER)):
-        parts.append(f"### `{name}`\n\n{markdown_table(schema)}\n")
-    return "\n".join(parts)
-
-
-def cmd_docs(args: argparse.Namespace) -> int:
-    print(parameter_tables(), end="")
-    return 0
-
-
-# ---------------------------------------------------------------------------- main
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hic", description="hic: Hierarchical Impedance Control on ROS 2")
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def register(sub) -> None:
     p = sub.add_parser("run", help="start the nodes of CONFIG as separate processes and run")
     p.add_argument("config")
     p.add_argument("--duration", type=float, help="sim time to run [s] (overrides hic_sim.duration)")
@@ -385,28 +294,3 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--logdir", help="where the nodes' logs go (default log/run/<time>)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_run)
-
-    p = sub.add_parser("param", help="list/get/set a running node's parameters")
-    p.add_argument("action", choices=("list", "get", "set"))
-    p.add_argument("node")
-    p.add_argument("name", nargs="?")
-    p.add_argument("value", nargs="?")
-    p.add_argument("--timeout", type=float, default=10.0)
-    p.set_defaults(func=cmd_param)
-
-    p = sub.add_parser("docs", help="print the parameter tables (the README's, from the schemas)")
-    p.set_defaults(func=cmd_docs)
-
-    try:
-        from . import bagtools
-
-        bagtools.add_commands(sub)
-    except ImportError:
-        pass
-
-    args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,4 +1,4 @@
-"""Small helpers for filling ROS messages fast."""
+"""Small helpers for ROS messages: stamps, float arrays and wrenches, filled fast (no rclpy import)."""
 
 from __future__ import annotations
 
@@ -31,3 +31,14 @@ def f64(x) -> array.array:
     which at 1 kHz costs more than the control law.
     """
     return array.array("d", np.ascontiguousarray(x, dtype=float).tobytes())
+
+
+def wrench_to_array(w) -> np.ndarray:
+    """A geometry_msgs/Wrench as [fx, fy, fz, nx, ny, nz] [N, N·m]."""
+    f, n = w.force, w.torque
+    return np.array([f.x, f.y, f.z, n.x, n.y, n.z])
+
+
+def fill_wrench(w, values) -> None:
+    """Set a geometry_msgs/Wrench in place from six values [N, N·m] (a message refilled each cycle)."""
+    (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) = (float(x) for x in values)

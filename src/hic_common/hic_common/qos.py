@@ -1,0 +1,27 @@
+"""The QoS profiles of hic's topics, in one place."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "RECORDER", "DEEP_DEPTH"]
+
+DEEP_DEPTH = 1000
+"""Samples a writer keeps for a slow reader: 1 s of a 1 kHz loop."""
+
+DEEP_RELIABLE = QoSProfile(depth=DEEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+"""Outputs of the loop: reliable and deep, so that a slow reader (a recorder) loses nothing."""
+
+LATEST_RELIABLE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+"""A controller's inputs: only the newest sample matters (a deep queue would add latency)."""
+
+STATUS = QoSProfile(depth=DEEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""HicStatus: deep and transient local, so that a tool joining late still gets the newest one."""
+
+STATUS_LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A monitor of HicStatus that reads only the newest one (hic run's summary)."""
+
+RECORDER = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+"""A recorder's readers: every sample waits in the reader's history however far Python lags."""

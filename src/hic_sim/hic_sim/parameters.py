@@ -1,0 +1,66 @@
+"""The parameters of the ``hic_sim`` and ``hic_disturbance`` nodes (rclpy-free schemas)."""
+
+from __future__ import annotations
+
+from hic_common.model import ROBOTS
+from hic_common.schema import Param, PType, Schema
+
+from .disturbance import PROFILES
+from .dynamics import INTEGRATORS
+
+__all__ = ["SIM_SCHEMA", "DISTURBANCE_SCHEMA"]
+
+SIM_SCHEMA = Schema("hic_sim", (
+    Param("robot", PType.STRING, "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
+    Param("ee_frame", PType.STRING, "", "", "Frame the external wrench acts at ('' = robot default)", read_only=True),
+    Param("initial_positions", PType.DOUBLE_ARRAY, [], "rad", "theta(0), one per joint in /joint_states order",
+          size="0|nv", read_only=True, default_doc="[] = the robot's default posture"),
+    Param("dt", PType.DOUBLE, 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
+    Param("integrator", PType.STRING, "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
+    Param("substeps", PType.INT, 1, "", "Integrator substeps per dt", min=1, max=1000),
+    Param("clock_mode", PType.STRING, "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
+          choices=("lockstep", "realtime"), read_only=True),
+    Param("duration", PType.DOUBLE, 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0,
+          max=1e9),
+    Param("wait_for_wrench", PType.STRING, "auto", "", "lockstep: wait for /external_wrench stamped t_k (auto = while "
+          "a publisher is matched; always = also start only once one is: what hic run sets with a disturbance)",
+          choices=("auto", "always", "never")),
+    Param("wrench_noise", PType.DOUBLE, 0.0, "N", "Std. dev. of Gaussian noise on /ft_sensor/wrench", min=0.0,
+          max=1e3),
+    Param("noise_seed", PType.INT, 0, "", "Seed of the wrench noise", min=0, max=2**31 - 1),
+    Param("max_joint_velocity", PType.DOUBLE, 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01,
+          max=1e5),
+    Param("start_subscribers", PType.INT, 1, "", "Start once /joint_states has this many subscribers "
+          "(the controller, plus any recorder that must see step 0)", min=0, max=100),
+    Param("start_nodes", PType.STRING_ARRAY, [], "", "Start once these nodes are in the ROS graph too (e.g. a "
+          "monitor: discovered before step 0, not in the middle of a realtime run)", read_only=True,
+          default_doc="[] = none"),
+    Param("start_delay", PType.DOUBLE, 0.0, "s", "Extra wall time to wait once the subscribers are there "
+          "(lets every endpoint of a recorder match before step 0)", min=0.0, max=60.0),
+    Param("realtime_priority", PType.INT, 50, "", "realtime: SCHED_FIFO priority of the stepping thread, as "
+          "ros2_control's update loop takes (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
+          min=0, max=99, read_only=True),
+    Param("resend_after", PType.DOUBLE, 1.0, "s", "lockstep: re-send the state if no command came for this long "
+          "(wall)", min=0.01, max=60.0),
+))
+
+DISTURBANCE_SCHEMA = Schema("hic_disturbance", (
+    Param("profile", PType.STRING, "step", "", "Shape of F(t)", choices=PROFILES),
+    Param("force", PType.DOUBLE_ARRAY, [0.0, 0.0, 0.0], "N", "Force amplitude, world frame [fx, fy, fz]", size="3"),
+    Param("torque", PType.DOUBLE_ARRAY, [0.0, 0.0, 0.0], "N·m", "Torque amplitude, world frame [nx, ny, nz]",
+          size="3"),
+    Param("start_time", PType.DOUBLE, 0.0, "s", "When the profile starts (sim time)", min=0.0, max=1e9),
+    Param("duration", PType.DOUBLE, 0.0, "s", "Length of a pulse or ramp (sine: 0 = for ever)", min=0.0, max=1e9),
+    Param("frequency", PType.DOUBLE, 1.0, "Hz", "Sine frequency", min=0.0, max=1e4),
+    Param("impulse_width", PType.DOUBLE, 0.001, "s", "Width of an impulse (one sim step)", min=1e-6, max=10.0),
+    Param("frame_id", PType.STRING, "world", "", "header.frame_id of the published wrench"),
+    Param("time_source", PType.STRING, "clock", "", "clock: answer every /clock tick (its own reliable subscription: "
+          "use_sim_time is not needed); wall: publish F(now) at rate on the node clock", choices=("clock", "wall"),
+          read_only=True),
+    Param("rate", PType.DOUBLE, 1000.0, "Hz", "Publishing rate with time_source wall", min=0.1, max=1e5),
+    Param("preview", PType.DOUBLE, 0.001, "s", "The simulator's dt: on each /clock tick t also publish "
+          "F(t + j preview), j = 1 .. preview_steps, so a lockstep step does not wait for its wrench (0 = only F(t))",
+          min=0.0, max=10.0),
+    Param("preview_steps", PType.INT, 2, "", "How many steps ahead the preview reaches (0 = only F(t))", min=0,
+          max=1000),
+))

@@ -1,0 +1,119 @@
+"""``hic check BAG``: recompute every recorded cycle with the recorded parameters; compare with the recorded τ.
+
+Parameters: the controller's snapshot in the bag and the changes on ``/parameter_events``,
+applied in order; each HicStatus says how many changes were in force (``parameter_revision``).
+``-p NAME:=VALUE`` replaces a recorded value: "what would this gain have commanded, and where".
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from hic_common.errors import HicError
+from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
+
+from .bag import read_messages
+from .recorded import parameter_change, recorded_controller
+
+__all__ = ["CheckResult", "check_bag", "register"]
+
+
+@dataclass
+class CheckResult:
+    cycles: int
+    max_diff: float  # [N·m]
+    where: str  # "" when max_diff is 0
+    skipped: int
+
+
+def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None) -> CheckResult:
+    """Recompute every recorded cycle (see the module docstring); HicError if the bag cannot be checked."""
+    from hic_controller.law import Reference
+
+    changes: list[dict[str, object]] = []
+    states: dict[int, object] = {}
+    wrenches: dict[int, np.ndarray] = {}
+    statuses = []
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", "/ft_sensor/wrench", "/hic_controller/status",
+                                                   "/parameter_events"]):
+        if topic == "/joint_states":
+            states[nanoseconds(m.header.stamp)] = m
+        elif topic == "/ft_sensor/wrench":
+            wrenches[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
+        elif topic == "/hic_controller/status":
+            statuses.append(m)
+        elif (change := parameter_change(m)) is not None:
+            changes.append(change)
+    recorded = recorded_controller(bag, changes)
+    robot = recorded.robot()
+    laws: dict[int, object] = {}
+    ref = None
+    prev = None
+    worst, where, cycles, skipped = 0.0, "", 0, 0
+    zero = np.zeros(6)
+    for s in statuses:
+        key = nanoseconds(s.header.stamp)
+        st = states.get(key)
+        if not s.tau_effector or st is None or s.runaway_stopped or s.input_stale:
+            skipped += 1
+            continue
+        idx = {n: i for i, n in enumerate(st.name)}
+        q = np.array([st.position[idx[n]] for n in robot.joint_names])
+        v = np.array([st.velocity[idx[n]] for n in robot.joint_names])
+        if ref is None:
+            ref = Reference.hold(robot, q)
+            if recorded.values.get("joint_targets"):
+                ref.q_d = np.array(recorded.values["joint_targets"])
+        rev = s.parameter_revision
+        if rev not in laws:
+            if rev > len(changes):
+                raise HicError(f"status at t = {seconds(s.header.stamp):.4f} s has parameter revision {rev} but "
+                               f"the bag holds {len(changes)} parameter events")
+            laws[rev] = recorded.law(robot, rev, overrides)
+        t = seconds(s.header.stamp)
+        qdd = None if prev is None or t <= prev[0] else (v - prev[1]) / (t - prev[0])
+        prev = (t, v)
+        r = laws[rev].compute(q, v, robot.task.wrench(wrenches.get(key, zero)), ref, qdd)
+        diff = np.abs(r.tau - np.array(s.tau))
+        cycles += 1
+        j = int(np.argmax(diff))
+        if diff[j] > worst:
+            worst = float(diff[j])
+            where = f"t = {t:.4f} s, joint {robot.joint_names[j]}: recorded {s.tau[j]:.6g}, recomputed {r.tau[j]:.6g}"
+    return CheckResult(cycles, worst, where, skipped)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    overrides = {}
+    for item in args.param or []:
+        if ":=" not in item:
+            raise SystemExit(f"hic check: -p takes NAME:=VALUE, got '{item}'")
+        name, value = item.split(":=", 1)
+        overrides[name] = yaml.safe_load(value)
+    try:
+        res = check_bag(pathlib.Path(args.bag), overrides)
+    except HicError as exc:
+        print(f"hic check: {exc}", file=sys.stderr)
+        return 2
+    print(f"checked {res.cycles} cycles ({res.skipped} skipped: faults or no state)")
+    where = f" at {res.where}" if res.where else ""
+    print(f"largest |tau recomputed - tau recorded| = {res.max_diff:.3g} N·m{where}")
+    if res.cycles == 0:
+        print("hic check: nothing to check", file=sys.stderr)
+        return 1
+    return 0 if res.max_diff <= args.tolerance else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("check", help="recompute the recorded cycles with the recorded parameters")
+    p.add_argument("bag")
+    p.add_argument("-p", "--param", action="append", metavar="NAME:=VALUE",
+                   help="replace a recorded controller parameter")
+    p.add_argument("--tolerance", type=float, default=1e-9, help="exit 1 above this difference [N·m]")
+    p.set_defaults(func=cmd_check)

@@ -1,0 +1,47 @@
+"""``hic demo``: the main job. The paper's scenario over ROS in both modes, two bags, the figure, the table."""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shutil
+
+from .plot import load_run, plot_runs, table
+from .run import print_summary, run_system
+
+__all__ = ["register"]
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    config = pathlib.Path(args.config).resolve()
+    out = pathlib.Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    bags = []
+    for i, mode in enumerate(("impedance", "hic")):
+        bag = out / f"paper_{mode}"
+        if bag.exists():
+            shutil.rmtree(bag)
+        print(f"[demo {i + 1}/3] running the paper's scenario under {mode} control for {args.duration} s of sim "
+              f"time over ROS, recording {bag}", flush=True)
+        overrides = {"hic_controller": [f"mode:={mode}"], "hic_sim": [f"duration:={args.duration}"],
+                     "hic_recorder": [f"output:={bag}"]}
+        code, summary = run_system(config, overrides, out / "logs" / mode, ("hic_recorder",), progress=True)
+        if code != 0:
+            print_summary(summary, code)
+            return code
+        bags.append(bag)
+    print("[demo 3/3] plotting", flush=True)
+    runs = [load_run(b) for b in bags]
+    fig = out / "paper_figures.png"
+    plot_runs(runs, fig)
+    print(table(runs))
+    print(f"bags: {', '.join(str(b) for b in bags)}\nfigure: {fig}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="the main job: the paper's scenario in both modes, bags, figure, table")
+    p.add_argument("--config", default=str(pathlib.Path.cwd() / "config" / "paper_4link.yaml"))
+    p.add_argument("--out", default=str(pathlib.Path.cwd() / "out" / "demo"))
+    p.add_argument("--duration", type=float, default=1.5)
+    p.set_defaults(func=cmd_demo)

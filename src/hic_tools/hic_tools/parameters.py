@@ -1,0 +1,37 @@
+"""The ``hic_recorder`` node's parameters (rclpy-free schema) and the topics it records by default."""
+
+from __future__ import annotations
+
+from hic_common.schema import Param, PType, Schema
+
+__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA"]
+
+HIC_TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
+    "/ft_sensor/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/external_wrench": "geometry_msgs/msg/WrenchStamped",
+    "/hic_controller/status": "hic_msgs/msg/HicStatus",
+    "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
+    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+}
+"""Every topic of a hic system and its type: what a recorder takes by default."""
+
+RECORDER_SCHEMA = Schema("hic_recorder", (
+    Param("output", PType.STRING, "", "", "Bag folder to create (must not exist or be empty)", read_only=True,
+          default_doc="(required)"),
+    Param("topics", PType.STRING_ARRAY, list(HIC_TOPICS), "", "Topics to record ([] = the hic topics); others are "
+          "typed by discovery", read_only=True),
+    Param("chunk_size", PType.INT, 256 * 1024, "B", "MCAP chunk size", min=1024, max=1 << 30, read_only=True),
+    Param("compression", PType.STRING, "zstd", "", "Chunk compression", choices=("zstd", "lz4", "none"),
+          read_only=True),
+    Param("log_time", PType.STRING, "header", "", "Log time of a message: header = its header stamp (or, for types "
+          "without one, the latest stamp seen), i.e. sim time; receipt = the node clock on arrival",
+          choices=("header", "receipt"), read_only=True),
+    Param("snapshot_nodes", PType.STRING_ARRAY, ["hic_controller"], "", "Nodes whose parameters are stored in the bag "
+          "(MCAP metadata 'ros_parameters/<node>') before recording starts; live changes come from "
+          "/parameter_events", read_only=True),
+    Param("snapshot_timeout", PType.DOUBLE, 10.0, "s", "Give up waiting for a snapshot node after this long", min=0.0,
+          max=600.0, read_only=True),
+))

@@ -1,0 +1,181 @@
+"""``hic plot BAG [BAG ...] --out FIG.png``: per run (a) posture snapshots, (b) dX against the target
+impedance's own step response, (c) joint angles — the paper's Figs. 3 and 4 for its bags.
+
+The robot, the task and the target impedance (Me, Be, Ke in force when the step came) are the
+bag's own recorded controller parameters, so any robot's bag plots; without them (a bag not
+made by hic_recorder) the run is drawn without the target curve, and the page says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from hic_common.errors import HicError
+from hic_common.model import RobotModel, Task
+from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
+
+from .bag import read_messages
+from .recorded import RecordedController, recorded_controller
+
+__all__ = ["Run", "load_run", "analytic", "plot_runs", "table", "register"]
+
+AXES = {Task.PLANAR: ("x", "y"), Task.POSITION: ("x", "y", "z"), Task.POSE: ("x", "y", "z", "rx", "ry", "rz")}
+
+
+@dataclass
+class Run:
+    """The time series of one recorded run."""
+
+    name: str
+    mode: str
+    joint_names: list[str]
+    t: np.ndarray  # JointState stamps [s]
+    q: np.ndarray
+    t_status: np.ndarray
+    dX: np.ndarray
+    leak: np.ndarray
+    force: np.ndarray  # applied task wrench per JointState step (from /external_wrench, by stamp) [N, N·m]
+    robot: RobotModel | None = None
+    controller: RecordedController | None = None
+    note: str = ""  # why something is not drawn
+
+
+def load_run(bag: pathlib.Path) -> Run:
+    js, st, wr = [], [], {}
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", "/hic_controller/status", "/external_wrench"]):
+        if topic == "/joint_states":
+            js.append(m)
+        elif topic == "/hic_controller/status":
+            if m.ee_error:
+                st.append(m)
+        else:
+            wr[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
+    if not js:
+        raise HicError(f"bag {bag} has no /joint_states")
+    robot, controller, note = None, None, ""
+    try:
+        controller = recorded_controller(bag)
+        robot = controller.robot()
+    except HicError as exc:
+        note = str(exc)
+    task = robot.task if robot is not None else Task.PLANAR
+    zero = np.zeros(6)
+    force = np.array([task.wrench(wr.get(nanoseconds(m.header.stamp), zero)) for m in js])
+    return Run(name=pathlib.Path(bag).name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
+               t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
+               t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
+               leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
+               note=note)
+
+
+def _step_onset(run: Run) -> tuple[float, np.ndarray] | None:
+    nz = np.flatnonzero(np.abs(run.force).sum(axis=1) > 0)
+    if nz.size == 0:
+        return None
+    return float(run.t[nz[0]]), run.force[nz[0]]
+
+
+def analytic(run: Run) -> np.ndarray | None:
+    """The target impedance's response to the run's first force step, per task axis [m]; None when the
+    bag has no step, no recorded parameters, or gains that couple the axes (not diagonal)."""
+    from hic_controller.target import target_step_response
+
+    onset = _step_onset(run)
+    if onset is None or run.t_status.size == 0 or run.controller is None or run.robot is None:
+        return None
+    gains = run.controller.target_impedance(run.robot)
+    if gains is None:
+        return None
+    Me, Be, Ke = gains
+    return target_step_response(run.t_status, onset[0], onset[1], Me, Be, Ke)
+
+
+def _column(axes, run: Run, plt) -> None:
+    title = {"hic": "Hierarchical impedance control (Fig. 4)",
+             "impedance": "Conventional impedance control (Fig. 3)"}.get(run.mode, run.name)
+    ax = axes[0]
+    if run.robot is not None:
+        order = [run.joint_names.index(n) for n in run.robot.joint_names]
+        snaps = np.linspace(0, len(run.t) - 1, 8).astype(int)
+        for i, k in enumerate(snaps):
+            pts = run.robot.joint_positions(run.q[k][order])
+            ax.plot(pts[:, 0], pts[:, 1], "-o", ms=3, color=plt.cm.viridis(i / (len(snaps) - 1)),
+                    label=f"t = {run.t[k]:.2f} s" if i in (0, len(snaps) - 1) else None)
+        ax.set_aspect("equal")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no robot model in the bag:\n" + run.note, ha="center", va="center", fontsize=7, wrap=True,
+                transform=ax.transAxes)
+    ax.set_title(f"{title}\n(a) posture (x-y)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax = axes[1]
+    target = analytic(run)
+    labels = AXES[run.robot.task] if run.robot is not None else tuple(f"{i}" for i in range(run.dX.shape[1]))
+    for j in range(run.dX.shape[1] if run.dX.size else 0):
+        line, = ax.plot(run.t_status, run.dX[:, j] * 1e3, label=f"d{labels[j]} (simulated)")
+        if target is not None and np.any(target[:, j]):
+            ax.plot(run.t_status, target[:, j] * 1e3, "--", lw=1, color=line.get_color(),
+                    label=f"d{labels[j]} target impedance")
+    ax.set_title("(b) end-effector displacement" + ("" if target is not None else " (no target: see the log)"))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("dX [mm, mrad]")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    for j, name in enumerate(run.joint_names):
+        ax.plot(run.t, run.q[:, j] - run.q[0, j], label=f"{name}")
+    ax.set_title("(c) joint angles (change from theta(0))")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("theta - theta(0) [rad]")
+    ax.legend(fontsize=8)
+
+
+def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
+    """One column per run (see the module docstring); returns the panels' titles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(runs), figsize=(5.5 * len(runs), 12), squeeze=False)
+    for col, run in enumerate(runs):
+        _column([axes[row][col] for row in range(3)], run, plt)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    titles = [ax.get_title() for row in axes for ax in row]
+    plt.close(fig)
+    return titles
+
+
+def table(runs: list[Run]) -> str:
+    lines = [f"{'mode':10} {'max |dX - target| [mm]':>23} {'max joint motion [rad]':>40} {'max |Jbar^T tau_add|':>21}"]
+    for r in runs:
+        target = analytic(r)
+        dev = float(np.abs(r.dX - target).max() * 1e3) if target is not None else float("nan")
+        motion = np.abs(r.q - r.q[0]).max(axis=0)
+        lines.append(f"{r.mode:10} {dev:23.3f} {str(np.round(motion, 4).tolist()):>40} {r.leak.max():21.3g}")
+    return "\n".join(lines)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    runs = [load_run(pathlib.Path(b)) for b in args.bags]
+    order = {"impedance": 0, "hic": 1}
+    runs.sort(key=lambda r: order.get(r.mode, 2))
+    for r in runs:
+        if r.note:
+            print(f"hic plot: {r.name}: drawn without the target impedance: {r.note}")
+    plot_runs(runs, pathlib.Path(args.out))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plot", help="posture, dX against the target impedance, joint angles, from bags")
+    p.add_argument("bags", nargs="+")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_plot)

@@ -1,0 +1,5 @@
+"""The system tests (several packages at once, the workspace, the README): the shared fixtures."""
+
+from __future__ import annotations
+
+from hic_common.testing import rclpy_context, spawn  # noqa: F401 - fixtures
