@@ -21,7 +21,7 @@ from typing import Any, Generic, TypeVar
 from .errors import ConfigError, HicError
 from .schema import Param, ParamValues, PType, Schema, closest
 
-__all__ = ["NodeParameters", "early_value", "ROS_OWN_PARAMETERS"]
+__all__ = ["NodeParameters", "ParameterizedNode", "early_value", "ROS_OWN_PARAMETERS"]
 
 T = TypeVar("T")
 
@@ -172,3 +172,14 @@ class NodeParameters(Generic[T]):
         if self.on_change is not None:
             self.on_change(old, candidate, built)
         return SetParametersResult(successful=True)
+
+
+class ParameterizedNode:
+    """Mixin of a node whose parameters are a :class:`NodeParameters` in ``self.params``."""
+
+    params: NodeParameters
+
+    @property
+    def values(self) -> ParamValues:
+        """The parameters in force (validated, frozen)."""
+        return self.params.values

@@ -45,6 +45,8 @@ N_FOPT = 3
 
 if AVAILABLE:
     _jit = numba.njit(cache=True, fastmath=False, nogil=True)
+    # the parts of one cycle: inlined into it (numba IR), so splitting the cycle costs no calls
+    _part = numba.njit(cache=True, fastmath=False, nogil=True, inline="always")
 
     @_jit
     def _mm(A, B):
@@ -268,7 +270,7 @@ if AVAILABLE:
                 out[i] = sgn * theta * u[i] / norm
         return out
 
-    @_jit
+    @_part
     def task_error(task, p, R, x_d, R_d, l):
         """dX = X − X_d [m]; for the pose task the orientation rows are log₃(R R_dᵀ) [rad]."""
         dX = np.empty(l)
@@ -283,7 +285,7 @@ if AVAILABLE:
                 dX[i] = p[i] - x_d[i]
         return dX
 
-    @_jit
+    @_part
     def task_inertia(B, J, V0, threshold):
         """Λ = (J M⁻¹ Jᵀ)⁻¹ through the eigen-decomposition of Λ⁻¹ = B Jᵀ (B = J M⁻¹), every
         eigenvalue clamped to ≥ threshold × the largest (a damped inverse at singular postures).
@@ -309,7 +311,7 @@ if AVAILABLE:
                     Lam[i, j] += vi * V[j, k]
         return Lam, w, singular
 
-    @_jit
+    @_part
     def projector(B, W2inv, singular):
         """Γ = I − W⁻² Bᵀ (B W⁻² Bᵀ)⁻¹ B (= I − W⁻² J̄ (J̄ᵀ W⁻² J̄)⁻¹ J̄ᵀ since J̄ᵀ = Λ B), the
         minimiser map of ‖W(τ* − τ)‖ subject to J̄ᵀ τ = 0; a pseudo-inverse at singular postures."""
@@ -324,7 +326,7 @@ if AVAILABLE:
             Gamma[i, i] += 1.0
         return Gamma
 
-    @_jit
+    @_part
     def subtask_torque(accel, Gamma, Minv, h, JTf, tau_ec, base, Mj, qdd_measured):
         """τ*_add = base − Mj θ̈ (base = Mj θ̈_d − Bj dθ̇ − Kj dθ) with θ̈ by ``accel``; ok flag.
 
@@ -362,7 +364,7 @@ if AVAILABLE:
                 tau_star[i] = base[i]
         return tau_star, ok
 
-    @_jit
+    @_part
     def clip_effort(tau_e, tau_c, tau_add, limits):
         """τ = τ_effector + τ_comp + τ_add clipped to ±limits [N·m]; saturated flag."""
         m = tau_e.shape[0]
@@ -379,7 +381,7 @@ if AVAILABLE:
             tau[i] = t
         return tau, saturated
 
-    @_jit
+    @_part
     def _inputs_finite(q, v, f):
         s = 0.0  # one reduction shows NaN or inf anywhere
         for i in range(q.shape[0]):

@@ -27,7 +27,7 @@ from hic_common.msgutil import seconds as _stamp
 from hic_common.msgutil import wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATEST_RELIABLE, STATUS
-from hic_common.ros_params import NodeParameters, early_value
+from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
 from hic_common.schema import ParamValues
 from hic_msgs.msg import HicStatus
 
@@ -62,7 +62,7 @@ class FaultLog:
         return next(reversed(self._active.values()), "")
 
 
-class HicControllerNode(Node):
+class HicControllerNode(ParameterizedNode, Node):
     """Hierarchical Impedance Controller as a ROS 2 node (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -122,11 +122,6 @@ class HicControllerNode(Node):
         self.law.compute(q, np.zeros(self.robot.nv), np.zeros(self.robot.dim), Reference.hold(self.robot, q))
 
     # ------------------------------------------------------------------ parameters
-    @property
-    def values(self) -> ParamValues:
-        """The parameters in force (validated, frozen)."""
-        return self.params.values
-
     @property
     def parameter_revision(self) -> int:
         """Accepted parameter changes since start (HicStatus.parameter_revision: ``hic check`` replays them)."""

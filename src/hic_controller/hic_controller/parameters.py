@@ -24,6 +24,16 @@ GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "jo
 """Parameter name → :class:`~hic_controller.law.HicGains` field."""
 
 _ROBOT_GAINS = "per robot: the paper's for planar4"
+_GAINS = (  # name, unit, description, size symbol: l = dim task coordinates, m = nv joints
+    ("ee_inertia", "kg", "Me: diagonal (l values) or full row-major (l*l); positive definite", "dim"),
+    ("ee_damping", "N·s/m", "Be: diagonal or full row-major; positive semi-definite", "dim"),
+    ("ee_stiffness", "N/m", "Ke: diagonal or full row-major; positive semi-definite", "dim"),
+    ("joint_inertia", "kg·m²", "Mj: diagonal (m values) or full row-major (m*m); positive semi-definite", "nv"),
+    ("joint_damping", "N·m·s/rad", "Bj: diagonal or full row-major; positive semi-definite", "nv"),
+    ("joint_stiffness", "N·m/rad", "Kj: diagonal or full row-major; positive semi-definite", "nv"),
+    ("nullspace_weights", "", "W of the least-squares projection (eq. 11); positive definite (identity for "
+     "robots other than planar4)", "nv"),
+)
 
 SCHEMA = Schema("hic_controller", (
     Param("robot", PType.STRING, "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
@@ -32,20 +42,8 @@ SCHEMA = Schema("hic_controller", (
           choices=("", "planar", "position", "pose"), read_only=True),
     Param("mode", PType.STRING, "hic", "", "hic: HIC (eq. 6); impedance: conventional (eq. 3)",
           choices=("hic", "impedance")),
-    Param("ee_inertia", PType.DOUBLE_ARRAY, (), "kg", "Me: diagonal (l values) or full row-major (l*l)",
-          size="dim|dim^2", default_doc=_ROBOT_GAINS),
-    Param("ee_damping", PType.DOUBLE_ARRAY, (), "N·s/m", "Be: diagonal or full row-major", size="dim|dim^2",
-          default_doc=_ROBOT_GAINS),
-    Param("ee_stiffness", PType.DOUBLE_ARRAY, (), "N/m", "Ke: diagonal or full row-major", size="dim|dim^2",
-          default_doc=_ROBOT_GAINS),
-    Param("joint_inertia", PType.DOUBLE_ARRAY, (), "kg·m²", "Mj: diagonal (m values) or full row-major (m*m)",
-          size="nv|nv^2", default_doc=_ROBOT_GAINS),
-    Param("joint_damping", PType.DOUBLE_ARRAY, (), "N·m·s/rad", "Bj: diagonal or full row-major", size="nv|nv^2",
-          default_doc=_ROBOT_GAINS),
-    Param("joint_stiffness", PType.DOUBLE_ARRAY, (), "N·m/rad", "Kj: diagonal or full row-major", size="nv|nv^2",
-          default_doc=_ROBOT_GAINS),
-    Param("nullspace_weights", PType.DOUBLE_ARRAY, (), "", "W of the least-squares projection (eq. 11), SPD",
-          size="nv|nv^2", default_doc="per robot: the paper's for planar4, else I"),
+    *(Param(name, PType.DOUBLE_ARRAY, (), unit, text, size=f"{n}|{n}^2", default_doc=_ROBOT_GAINS)
+      for name, unit, text, n in _GAINS),
     Param("compensation", PType.STRING, "task", "", "task: tau_comp = J^T Jbar^T h (paper); full: h",
           choices=("task", "full")),
     Param("accel_source", PType.STRING, "model", "", "theta_ddot in the Mj term: model (exact loop), measured, none",

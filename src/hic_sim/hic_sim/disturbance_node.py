@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from hic_common.msgutil import fill_wrench, nanoseconds, seconds, time_msg
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE
-from hic_common.ros_params import NodeParameters
+from hic_common.ros_params import NodeParameters, ParameterizedNode
 from hic_common.schema import ParamValues
 
 from .disturbance import Disturbance
@@ -37,7 +37,7 @@ def profile_of(values: ParamValues) -> Disturbance:
                        values.frequency, values.impulse_width)
 
 
-class HicDisturbanceNode(Node):
+class HicDisturbanceNode(ParameterizedNode, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_disturbance", **kwargs)
         # declared and validated at start (ConfigError: exit 2) and on every set
@@ -51,11 +51,6 @@ class HicDisturbanceNode(Node):
             self.create_subscription(ClockMsg, "/clock", self._on_clock, qos)
         else:
             self.create_timer(1.0 / self.values.rate, lambda: self.publish_at(self.get_clock().now().to_msg()))
-
-    @property
-    def values(self) -> ParamValues:
-        """The parameters in force (validated, frozen)."""
-        return self.params.values
 
     @property
     def profile(self) -> Disturbance:

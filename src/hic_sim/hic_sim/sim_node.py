@@ -41,8 +41,7 @@ from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE
-from hic_common.ros_params import NodeParameters, early_value
-from hic_common.schema import ParamValues
+from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
 
 from .dynamics import SimState, step
 from .parameters import SIM_SCHEMA
@@ -54,7 +53,7 @@ WRENCH_BUFFER_MAX = 10_000  # received wrenches kept by stamp before the oldest 
 WRENCH_BUFFER_KEEP = 1_000  # ... down to this many (a publisher far ahead of or behind this clock)
 
 
-class HicSimNode(Node):
+class HicSimNode(ParameterizedNode, Node):
     """Simulator node (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -118,12 +117,7 @@ class HicSimNode(Node):
         self.get_logger().info(f"robot {v.robot} ({self.robot.nv} joints), dt {v.dt} s, "
                                f"{v.clock_mode}, {v.integrator}")
 
-    # ------------------------------------------------------------------ parameters
-    @property
-    def values(self) -> ParamValues:
-        """The parameters in force (validated, frozen)."""
-        return self.params.values
-
+    # ------------------------------------------------------------------ logging
     def _log_once(self, key: str, text: str, error: bool = False) -> None:
         if key not in self._logged:
             self._logged.add(key)
