@@ -14,6 +14,8 @@ _hic_prepend() {  # _hic_prepend VAR DIR: put DIR first in the colon list VAR, o
   case ":$cur:" in *":$2:"*) ;; *) export "$1=$2${cur:+:$cur}" ;; esac
 }
 _hic_prepend AMENT_PREFIX_PATH "$VIRTUAL_ENV"
+# example-robot-data and pinocchio register in an ament index of their own: package://example-robot-data/... resolves
+_hic_prepend AMENT_PREFIX_PATH "$VIRTUAL_ENV/lib/$_hic_pyver/site-packages/cmeel.prefix"
 _hic_prepend AMENT_PREFIX_PATH "$HIC_INSTALL"
 _hic_prepend CMAKE_PREFIX_PATH "$VIRTUAL_ENV"
 _hic_prepend LD_LIBRARY_PATH "$VIRTUAL_ENV/lib"

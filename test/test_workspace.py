@@ -102,4 +102,4 @@ def test_readme_parameter_tables_match_the_schemas() -> None:
 
     readme = (ROOT / "README.md").read_text()
     block = readme.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]
-    assert block == parameter_tables(), "README parameter tables are stale: regenerate with scripts/hic docs"
+    assert block == parameter_tables(), "README parameter tables are stale: scripts/hic docs --write README.md"

@@ -6,9 +6,11 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["robots/*.urdf"]},  # the built-in robots' URDFs, beside model.py
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/urdf", ["hic_common/robots/planar4.urdf"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

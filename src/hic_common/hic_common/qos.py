@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "RECORDER", "DEEP_DEPTH"]
+__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "LATCHED", "RECORDER", "DEEP_DEPTH"]
 
 DEEP_DEPTH = 1000
 """Samples a writer keeps for a slow reader: 1 s of a 1 kHz loop."""
@@ -22,6 +22,9 @@ STATUS = QoSProfile(depth=DEEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
 STATUS_LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """A monitor of HicStatus that reads only the newest one (hic run's summary)."""
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A value that late joiners must still get (/robot_description, as robot_state_publisher offers it)."""
 
 RECORDER = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 """A recorder's readers: every sample waits in the reader's history however far Python lags."""

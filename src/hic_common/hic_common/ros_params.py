@@ -21,7 +21,7 @@ from typing import Any, Generic, TypeVar
 from .errors import ConfigError, HicError
 from .schema import Param, ParamValues, PType, Schema, closest
 
-__all__ = ["NodeParameters", "ParameterizedNode", "early_value", "ROS_OWN_PARAMETERS"]
+__all__ = ["NodeParameters", "ParameterizedNode", "early_value", "early_values", "ROS_OWN_PARAMETERS"]
 
 T = TypeVar("T")
 
@@ -79,13 +79,26 @@ def _fix_override_type(node, p: Param) -> None:
                                                       [float(x) for x in ov.value])
 
 
+def _map_overrides(node, p: Param) -> dict[str, Any]:
+    """The overrides ``NAME.<key>`` of a map parameter, by key."""
+    prefix = p.name + "."
+    return {k[len(prefix):]: ov.value for k, ov in node._parameter_overrides.items() if k.startswith(prefix)}
+
+
 def early_value(node, p: Param) -> Any:
     """A parameter's value from the node's overrides (or its default) before it is declared.
 
     For the read-only parameters that decide the rest (the robot decides the gains' defaults).
     """
+    if p.type.is_map:
+        return p.check({**p.default, **_map_overrides(node, p)})
     ov = node._parameter_overrides.get(p.name)
     return p.check(p.default if ov is None else ov.value)
+
+
+def early_values(node, schema: Schema) -> ParamValues:
+    """The validated values of a (sub-)schema from the node's overrides, before declaration."""
+    return schema.validate({p.name: early_value(node, p) for p in schema})
 
 
 class NodeParameters(Generic[T]):
@@ -108,9 +121,13 @@ class NodeParameters(Generic[T]):
         self._check = check
         self.on_change = on_change
         self.revision = 0  # accepted sets since start (HicStatus.parameter_revision)
+        self._maps: dict[str, tuple[str, ...]] = {}  # map parameter -> its keys (read-only sub-parameters)
         self._refuse_unknown_overrides()
         defaults = dict(defaults or {})
         for p in schema:
+            if p.type.is_map:
+                self._declare_map(p, defaults.get(p.name, p.default))
+                continue
             _fix_override_type(node, p)
             default = defaults.get(p.name, p.default)
             try:
@@ -125,19 +142,33 @@ class NodeParameters(Generic[T]):
                     _ = node.get_parameter(p.name).value
                 except ParameterUninitializedException:
                     # An empty array cannot be a declared default (rclpy infers bytes): declare it typed,
-                    # then set it to [] so that every parameter service (get, list, ros2 param) answers.
+                    # then make it [] so that every parameter service (get, list, ros2 param) answers. Set
+                    # directly: set_parameters refuses a read-only one, which would stay unset (and a
+                    # get_parameters naming it would answer nothing at all).
                     empty = Parameter.Type.DOUBLE_ARRAY if p.type is PType.DOUBLE_ARRAY else Parameter.Type.STRING_ARRAY
-                    node.set_parameters([Parameter(p.name, empty, [])])
+                    node._parameters[p.name] = Parameter(p.name, empty, [])
         self.defaults = defaults
         self.values: ParamValues = schema.validate(self._read(), self.sizes)
         self.built: T | None = check(self.values) if check is not None else None
         node.add_on_set_parameters_callback(self._on_set)
+
+    def _declare_map(self, p: Param, default: Mapping[str, Any]) -> None:
+        """A map parameter: one read-only sub-parameter ``NAME.<key>`` of the item type per key given."""
+        values = p.check({**default, **_map_overrides(self.node, p)}, self.sizes)  # ConfigError naming the map
+        for key, value in values.items():
+            item = Param(f"{p.name}.{key}", p.type.item, value, p.unit, p.description, read_only=True)
+            _fix_override_type(self.node, item)
+            self.node.declare_parameter(item.name, _ros_value(item, value), _descriptor(item))
+        self._maps[p.name] = tuple(values)
 
     def _read(self) -> dict[str, Any]:
         from rclpy.exceptions import ParameterUninitializedException
 
         out = {}
         for p in self.schema:
+            if p.type.is_map:
+                out[p.name] = {k: self.node.get_parameter(f"{p.name}.{k}").value for k in self._maps[p.name]}
+                continue
             try:
                 v = self.node.get_parameter(p.name).value
             except ParameterUninitializedException:
@@ -147,8 +178,9 @@ class NodeParameters(Generic[T]):
 
     def _refuse_unknown_overrides(self) -> None:
         known = set(self.schema.names) | set(ROS_OWN_PARAMETERS)
+        prefixes = ("qos_overrides.",) + tuple(p.name + "." for p in self.schema if p.type.is_map)
         for name in self.node._parameter_overrides:
-            if name in known or name.startswith("qos_overrides."):
+            if name in known or name.startswith(prefixes):
                 continue
             hint = closest(name, self.schema.names)
             raise ConfigError(name, f"node '{self.node.get_name()}' has no parameter '{name}' "

@@ -13,7 +13,8 @@ read-only flag and description. It is the single source for
 ``size`` is a small expression over run-time sizes (``nv`` joints, ``dim`` task dimension)
 checked once they are known: ``"3"``, ``"nv"``, ``"0|nv"`` (empty or one per joint),
 ``"dim|dim^2"`` (a diagonal or a full row-major matrix). Integers given for a double (or a
-double array) are accepted as the double they mean.
+double array) are accepted as the double they mean. A ``map<double>`` parameter NAME is the
+set of sub-parameters ``NAME.<key>`` (YAML: a mapping under NAME), e.g. a position per joint name.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import enum
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 from .errors import ConfigError
@@ -40,11 +42,27 @@ class PType(str, enum.Enum):
     STRING = "string"
     DOUBLE_ARRAY = "double[]"
     STRING_ARRAY = "string[]"
+    # maps: sub-parameters NAME.<key>, one value of the item type each (YAML: a mapping under NAME)
+    DOUBLE_MAP = "map<double>"
+    STRING_MAP = "map<string>"
+    STRING_ARRAY_MAP = "map<string[]>"
 
     @property
     def is_array(self) -> bool:
         return self in (PType.DOUBLE_ARRAY, PType.STRING_ARRAY)
 
+    @property
+    def is_map(self) -> bool:
+        return self in _MAP_ITEM
+
+    @property
+    def item(self) -> PType:
+        """The type of a map's values."""
+        return _MAP_ITEM[self]
+
+
+_MAP_ITEM = {PType.DOUBLE_MAP: PType.DOUBLE, PType.STRING_MAP: PType.STRING,
+             PType.STRING_ARRAY_MAP: PType.STRING_ARRAY}
 
 Validator = Callable[[Any], "str | None"]
 """A per-parameter rule: the reason a (type-checked) value is refused, or None."""
@@ -72,6 +90,8 @@ class Param:
         object.__setattr__(self, "type", PType(self.type))
         if self.type.is_array:
             object.__setattr__(self, "default", tuple(self.default))
+        if self.type.is_map:
+            object.__setattr__(self, "default", MappingProxyType(dict(self.default)))
 
     # ---------------------------------------------------------------- one value
     def coerce(self, value: Any) -> Any:
@@ -99,6 +119,12 @@ class Param:
             if not isinstance(value, str):
                 raise ConfigError(self.name, f"expected a string, got {value!r}")
             return value
+        if t.is_map:
+            if not isinstance(value, Mapping):
+                raise ConfigError(self.name, f"expected a mapping ({self.name}.<name>: value), got {value!r}")
+            empty = () if t.item.is_array else None
+            return MappingProxyType({str(k): Param(f"{self.name}.{k}", t.item, empty).coerce(x)
+                                     for k, x in value.items()})
         if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
             raise ConfigError(self.name, f"expected a list, got {value!r}")
         items = list(value)
@@ -119,6 +145,8 @@ class Param:
             numbers = (value,)
         elif self.type is PType.DOUBLE_ARRAY:
             numbers = value
+        elif self.type is PType.DOUBLE_MAP:
+            numbers = tuple(value.values())
         for x in numbers:
             if not math.isfinite(x):
                 raise ConfigError(self.name, "contains NaN or inf" if self.type.is_array else "must be finite")
@@ -164,6 +192,8 @@ class Param:
             return self.default_doc
         if self.type.is_array:
             return "[" + ", ".join(_fmt(x) for x in self.default) + "]"
+        if self.type.is_map:
+            return "{" + ", ".join(f"{k}: {_fmt(x)}" for k, x in self.default.items()) + "}"
         return f"{_fmt(self.default)}"
 
     def doc_range(self) -> str:
@@ -201,7 +231,9 @@ class ParamValues:
 
 
 _PY_TYPES = {PType.DOUBLE: float, PType.INT: int, PType.BOOL: bool, PType.STRING: str,
-             PType.DOUBLE_ARRAY: "tuple[float, ...]", PType.STRING_ARRAY: "tuple[str, ...]"}
+             PType.DOUBLE_ARRAY: "tuple[float, ...]", PType.STRING_ARRAY: "tuple[str, ...]",
+             PType.DOUBLE_MAP: "Mapping[str, float]", PType.STRING_MAP: "Mapping[str, str]",
+             PType.STRING_ARRAY_MAP: "Mapping[str, tuple[str, ...]]"}
 
 
 class Schema:

@@ -14,7 +14,7 @@ from typing import TypeVar
 
 import pytest
 
-__all__ = ["wait_for", "spawn", "rclpy_context", "PYTHON", "share"]
+__all__ = ["wait_for", "spawn", "rclpy_context", "PYTHON", "share", "small_arm_urdf"]
 
 T = TypeVar("T")
 PYTHON = sys.executable
@@ -80,3 +80,30 @@ def share(pkg: str) -> pathlib.Path:
     from ament_index_python.packages import get_package_share_directory
 
     return pathlib.Path(get_package_share_directory(pkg))
+
+
+def small_arm_urdf(continuous: bool = True) -> str:
+    """A small serial arm no built-in knows, for tests of "your own URDF": a base yaw joint (continuous
+    when ``continuous``), three pitch joints, links 0.1/0.3/0.3/0.1 m with masses and inertias, and
+    a fixed ``tool`` frame at the tip. 4 joints: a 3-D position task leaves a 1-D null space."""
+    links = [("link1", 0.1, 2.0), ("link2", 0.3, 1.5), ("link3", 0.3, 1.0), ("link4", 0.1, 0.5)]
+    axes = ["0 0 1", "0 1 0", "0 1 0", "0 1 0"]
+    out = ['<?xml version="1.0"?>', '<robot name="small_arm">', '  <link name="base_link"/>']
+    parent, offset = "base_link", 0.05
+    for i, ((name, length, mass), axis) in enumerate(zip(links, axes, strict=True)):
+        kind = "continuous" if (i == 0 and continuous) else "revolute"
+        limit = '<limit effort="500" velocity="20"/>' if kind == "continuous" else \
+            '<limit lower="-3.0" upper="3.0" effort="500" velocity="20"/>'
+        c = length / 2
+        ixx = mass * length**2 / 12 + 1e-3
+        out += [f'  <joint name="joint{i + 1}" type="{kind}">', f'    <parent link="{parent}"/>',
+                f'    <child link="{name}"/>', f'    <origin xyz="0 0 {offset}" rpy="0 0 0"/>',
+                f'    <axis xyz="{axis}"/>', f'    {limit}', '  </joint>',
+                f'  <link name="{name}">', '    <inertial>', f'      <origin xyz="0 0 {c}" rpy="0 0 0"/>',
+                f'      <mass value="{mass}"/>',
+                f'      <inertia ixx="{ixx:.6g}" ixy="0" ixz="0" iyy="{ixx:.6g}" iyz="0" izz="2e-3"/>',
+                '    </inertial>', '  </link>']
+        parent, offset = name, length
+    out += ['  <joint name="tool_joint" type="fixed">', f'    <parent link="{parent}"/>', '    <child link="tool"/>',
+            f'    <origin xyz="0 0 {offset}" rpy="0 0 0"/>', '  </joint>', '  <link name="tool"/>', '</robot>', '']
+    return "\n".join(out)

@@ -19,6 +19,8 @@ SCHEMA = Schema("demo_node", (
           validator=lambda v: "every limit must be > 0" if any(x <= 0 for x in v) else None),
     Param("names", PType.STRING_ARRAY, ("x",), "", "names"),
     Param("flag", PType.BOOL, False, "", "a flag"),
+    Param("tags", PType.STRING_ARRAY, (), "", "read-only and empty", read_only=True),
+    Param("offsets", PType.DOUBLE_MAP, {}, "rad", "by name", read_only=True),
 ))
 
 
@@ -99,6 +101,7 @@ def test_node_declares_validates_and_refuses_a_bad_set(rclpy_context):
                                 on_change=lambda old, new, built: changes.append((old.gain, new.gain, built)))
         assert params.values.gain == 2.0 and params.values.weights == (1.0, 2.0, 3.0) and params.built == 4.0
         assert node.get_parameter("limits").value == []  # an empty array answers get_parameter
+        assert node.get_parameter("tags").value == []  # a read-only one too (get_parameters would fail whole)
         bad = node.set_parameters([Parameter("gain", value=20.0)])[0]
         assert not bad.successful and "out of range" in bad.reason  # rclpy's own check of the descriptor's range
         assert params.values.gain == 2.0 and params.revision == 0
@@ -137,3 +140,19 @@ def test_node_refuses_a_wrong_initial_value(rclpy_context, overrides, message):
             NodeParameters(node, SCHEMA)
     finally:
         node.destroy_node()
+
+
+def test_map_parameters_are_sub_parameters_by_name(rclpy_context):
+    from hic_common.ros_params import NodeParameters
+
+    node = _node(rclpy_context, {"offsets.joint1": 0.5, "offsets.joint2": 1})  # an integer: the double it means
+    try:
+        params = NodeParameters(node, SCHEMA)
+        assert dict(params.values.offsets) == {"joint1": 0.5, "joint2": 1.0}
+        assert node.get_parameter("offsets.joint2").value == 1.0
+    finally:
+        node.destroy_node()
+    with pytest.raises(ConfigError, match="expected a mapping"):
+        SCHEMA.validate({"offsets": [1.0]})
+    with pytest.raises(ConfigError, match="offsets.joint1: expected a number"):
+        SCHEMA.validate({"offsets": {"joint1": "far"}})

@@ -26,7 +26,7 @@ except ImportError:  # pragma: no cover - numba is in requirements.lock
 __all__ = ["AVAILABLE", "cycle", "log3", "eigh", "eigh_from", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
            "TOO_FAR", "TASK_PLANAR", "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED",
            "ACCEL_NONE", "OPT_HIC", "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR",
-           "FOPT_MAX_VEL", "FOPT_MAX_ERR", "N_FOPT"]
+           "FOPT_MAX_ERR", "N_FOPT"]
 
 # The integer codes shared by the kernel and its caller (hic_controller.law), in one place.
 # status of a cycle (the Python side turns them into exceptions or runaway reasons)
@@ -40,8 +40,8 @@ ACCEL_MODEL, ACCEL_MEASURED, ACCEL_NONE = 0, 1, 2
 OPT_HIC, OPT_TASK_COMP, OPT_ACCEL, OPT_TASK = 0, 1, 2, 3
 N_IOPT = 4
 # positions in the float options array fopt
-FOPT_SINGULAR, FOPT_MAX_VEL, FOPT_MAX_ERR = 0, 1, 2
-N_FOPT = 3
+FOPT_SINGULAR, FOPT_MAX_ERR = 0, 1
+N_FOPT = 2
 
 if AVAILABLE:
     _jit = numba.njit(cache=True, fastmath=False, nogil=True)
@@ -391,15 +391,16 @@ if AVAILABLE:
         return math.isfinite(s)
 
     @_jit
-    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, iopt, fopt, V0):
+    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, vlimits, iopt, fopt, V0):
         """One control cycle from Pinocchio's raw terms.
 
         q, v, h (m,); M (m, m), only the upper triangle read; J6 (6, m) and a6 = J̇₆θ̇ (6,) at the
         frame, world-aligned; p (3,), R (3, 3) frame pose; f (l,) task wrench; x_d, R_d, q_d the
         reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured (m each)];
         Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m); limits |τ| (inf: none);
+        vlimits |θ̇| per joint above which the loop is a runaway (inf: none);
         iopt indexed by OPT_HIC, OPT_TASK_COMP, OPT_ACCEL (ACCEL_*), OPT_TASK (TASK_*);
-        fopt indexed by FOPT_SINGULAR, FOPT_MAX_VEL, FOPT_MAX_ERR; V0 (l, l) the eigenvectors of
+        fopt indexed by FOPT_SINGULAR, FOPT_MAX_ERR; V0 (l, l) the eigenvectors of
         Λ⁻¹ from the previous cycle (the Jacobi start), overwritten with this cycle's.
 
         Returns (status, out, out_l, leak, cond Λ, manipulability, singular, saturated, max |θ̇|, ‖dX‖);
@@ -479,8 +480,10 @@ if AVAILABLE:
             manip *= w[k]
         manip = math.sqrt(max(manip, 0.0))
         vmax = 0.0
+        too_fast = False
         for i in range(m):
             vmax = max(vmax, abs(v[i]))
+            too_fast = too_fast or abs(v[i]) > vlimits[i]
         err = math.sqrt(_dot(dX, dX))
         total = 0.0
         for i in range(m):
@@ -488,7 +491,7 @@ if AVAILABLE:
         status = OK
         if not (ok and math.isfinite(total)):
             status = NOT_FINITE
-        elif vmax > fopt[FOPT_MAX_VEL]:
+        elif too_fast:
             status = TOO_FAST
         elif err > fopt[FOPT_MAX_ERR]:
             status = TOO_FAR

@@ -21,13 +21,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hic_common.errors import HicError
-from hic_common.model import Task, load_robot
+from hic_common.model import Task
 from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import seconds as _stamp
 from hic_common.msgutil import wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATEST_RELIABLE, STATUS
-from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
+from hic_common.robot_source import ROBOT_SCHEMA, resolve_robot
+from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
 from hic_common.schema import ParamValues
 from hic_msgs.msg import HicStatus
 
@@ -67,9 +68,8 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_controller", **kwargs)
-        robot_name = early_value(self, SCHEMA["robot"])
-        self.robot = load_robot(robot_name, early_value(self, SCHEMA["ee_frame"]) or None,
-                                early_value(self, SCHEMA["task"]) or None)
+        self.robot, self.urdf = resolve_robot(self, early_values(self, ROBOT_SCHEMA))
+        robot_name = self.robot.name
         # declared and validated at start (HicError: exit 2) and on every set (refused: the old values stay)
         self.params: NodeParameters[HicLaw] = NodeParameters(
             self, SCHEMA, defaults=default_gains(robot_name, self.robot.dim, self.robot.nv),
@@ -103,10 +103,12 @@ class HicControllerNode(ParameterizedNode, Node):
         self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=self.robot.nv, stride=self.robot.nv)]
         self._status_msg = HicStatus(task=self.robot.task.value, joint_names=list(self.robot.joint_names))
         self._empty = array.array("d")
-        self.effort_pub = self.create_publisher(Float64MultiArray, "/effort_controller/commands", DEEP_RELIABLE)
+        # relative names: in a namespace (one controller per arm) /<ns>/effort_controller/commands, as two
+        # JointGroupEffortControllers; /joint_states is the robot's, shared (a joint_state_broadcaster's)
+        self.effort_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, LATEST_RELIABLE)
-        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_wrench, LATEST_RELIABLE)
+        self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, LATEST_RELIABLE)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
         self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
         self.create_timer(STALE_WATCHDOG_PERIOD, self._stale_watchdog)  # node clock
@@ -117,9 +119,11 @@ class HicControllerNode(ParameterizedNode, Node):
     def _warm_up(self) -> None:
         """Run the law once before subscribing: the compiled kernel (numba, cached per machine) is
         loaded or compiled now, not while a lockstep simulator waits for the first command (it
-        re-sends state 0 after ``resend_after``: the bag would hold copies of it)."""
+        re-sends state 0 after ``resend_after``: the bag would hold copies of it). On a law of its own:
+        the law in use keeps no trace of it (its warm-started eigenvectors stay the first cycle's)."""
         q = self.robot.default_q
-        self.law.compute(q, np.zeros(self.robot.nv), np.zeros(self.robot.dim), Reference.hold(self.robot, q))
+        law = build_law(self.robot, self.values)
+        law.compute(q, np.zeros(self.robot.nv), np.zeros(self.robot.dim), Reference.hold(self.robot, q))
 
     # ------------------------------------------------------------------ parameters
     @property
@@ -212,7 +216,7 @@ class HicControllerNode(ParameterizedNode, Node):
         if self._prev_v is not None and t > self._prev_v[0]:
             qdd_meas = (v - self._prev_v[1]) / (t - self._prev_v[0])
         self._prev_v = (t, v)
-        f_task = self.robot.task.wrench(self.wrench)
+        f_task = self.robot.task_wrench(self.wrench)
         if self.runaway_stopped:
             tau, result = np.zeros(self.robot.nv), None
         else:

@@ -148,8 +148,9 @@ class HicOptions:
     compensation: Compensation = Compensation.TASK  # (paper)
     accel_source: AccelSource = AccelSource.MODEL
     singular_threshold: float = 1e-6  # eigenvalue ratio of Λ⁻¹ below which J is singular
-    effort_limits: np.ndarray | None = None  # |τ_i| ≤ limit_i [N·m]; None: no limit
+    effort_limits: np.ndarray | None = None  # |τ_i| ≤ limit_i [N·m] (inf: none); None: no limit
     max_joint_velocity: float = 50.0  # runaway when any |θ̇_i| exceeds it [rad/s]
+    velocity_limits: np.ndarray | None = None  # per joint, lowers max_joint_velocity (inf: none) [rad/s]
     max_task_error: float = 2.0  # runaway when ‖dX‖ exceeds it [m, rad]
     backend: str = "auto"  # numba: compiled kernel (hic_controller._kernel); numpy; auto: numba if installed
 
@@ -172,11 +173,12 @@ class HicOptions:
             raise ConfigError("backend", "numba is not installed")
         if self.backend == "auto":
             object.__setattr__(self, "backend", "numba" if _kernel.AVAILABLE else "numpy")
-        if self.effort_limits is not None:
-            lim = np.asarray(self.effort_limits, dtype=float)
-            if not (np.isfinite(lim).all() and (lim > 0).all()):
-                raise ConfigError("effort_limits", "must be positive and finite")
-            object.__setattr__(self, "effort_limits", lim)
+        for name in ("effort_limits", "velocity_limits"):
+            if getattr(self, name) is not None:
+                lim = np.asarray(getattr(self, name), dtype=float)
+                if np.isnan(lim).any() or not (lim > 0).all():
+                    raise ConfigError(name, "must be positive (inf: no limit)")
+                object.__setattr__(self, name, lim)
 
 
 @dataclass
@@ -238,11 +240,17 @@ class HicLaw:
         self.robot = robot
         self.options = options or HicOptions()
         self.set_gains(gains)
-        lim = self.options.effort_limits
-        if lim is not None and lim.shape != (robot.nv,):
-            raise ConfigError("effort_limits", f"expected {robot.nv} values, got {lim.size}")
-        self._limits = np.full(robot.nv, np.inf) if lim is None else np.ascontiguousarray(lim, dtype=float)
         opt = self.options
+        for name in ("effort_limits", "velocity_limits"):
+            lim = getattr(opt, name)
+            if lim is not None and lim.shape != (robot.nv,):
+                raise ConfigError(name, f"expected {robot.nv} values, got {lim.size}")
+        self._limits = np.full(robot.nv, np.inf) if opt.effort_limits is None else np.ascontiguousarray(
+            opt.effort_limits, dtype=float)
+        vlim = np.full(robot.nv, opt.max_joint_velocity)
+        if opt.velocity_limits is not None:
+            vlim = np.minimum(vlim, opt.velocity_limits)
+        self._vlimits = np.ascontiguousarray(vlim)  # runaway above these joint speeds [rad/s]
         k = _kernel
         self._iopt = np.zeros(k.N_IOPT, dtype=np.int64)
         self._iopt[k.OPT_HIC] = opt.mode is Mode.HIC
@@ -251,7 +259,6 @@ class HicLaw:
         self._iopt[k.OPT_TASK] = _TASK_CODE[robot.task]
         self._fopt = np.zeros(k.N_FOPT)
         self._fopt[k.FOPT_SINGULAR] = opt.singular_threshold
-        self._fopt[k.FOPT_MAX_VEL] = opt.max_joint_velocity
         self._fopt[k.FOPT_MAX_ERR] = opt.max_task_error
         self._rates = np.zeros(2 * robot.dim + 3 * robot.nv)  # [Ẋ_d, Ẍ_d, θ̇_d, θ̈_d, θ̈_measured]
         self._eye3 = np.eye(3)
@@ -325,7 +332,7 @@ class HicLaw:
             else:
                 Cinv = _inv(BW @ B.T)
             Gamma = self._I_m - BW.T @ (Cinv @ B)
-            dq = q - ref.q_d
+            dq = robot.difference(ref.q_d, q)
             dqd = v if ref.qd_dot is None else v - ref.qd_dot
             base = -(g.Bj @ dqd) - g.Kj @ dq
             if ref.qd_ddot is not None:
@@ -377,25 +384,32 @@ class HicLaw:
         M, h, J6, a6, p, R = robot.terms(q, v)  # NaN in, NaN out: the kernel checks q, v, f first
         x_d = ref.x_d if type(ref.x_d) is np.ndarray and ref.x_d.dtype == np.float64 else np.asarray(ref.x_d, float)
         q_d = ref.q_d if type(ref.q_d) is np.ndarray and ref.q_d.dtype == np.float64 else np.asarray(ref.q_d, float)
+        if robot.has_continuous:  # the kernel's θ − θ_d is then the wrapped angle on continuous joints
+            q_d = q - robot.difference(q_d, q)
         R_d = self._eye3 if ref.R_d is None else np.asarray(ref.R_d, dtype=float)
         status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err = _kernel.cycle(
-            q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, self._Cj, self._limits, self._iopt,
-            self._fopt, self._V)
+            q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, self._Cj, self._limits, self._vlimits,
+            self._iopt, self._fopt, self._V)
         if status == _kernel.BAD_INPUT:
             raise InputError(f"state or f_ext contains NaN or inf (q {q}, v {v}, f_ext {f})")
-        reason = "" if status == _kernel.OK else self._runaway_reason(status != _kernel.NOT_FINITE, vmax, err)
+        reason = "" if status == _kernel.OK else self._runaway_reason(status != _kernel.NOT_FINITE, v, err)
         tau, tau_e, tau_c, tau_star, tau_add, qdd = out
         dX, dX_dot = out_l
         return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
                          saturated, bool(reason), reason, (time.perf_counter() - t0) * 1e6)
 
-    def _runaway_reason(self, finite: bool, vmax: float, err: float) -> str:
+    def _runaway_reason(self, finite: bool, v: np.ndarray, err: float) -> str:
         """Why the loop counts as a runaway ('' when it does not): torque, joint speed, task error."""
         opt = self.options
         if not finite:
             return "non-finite torque"
-        if vmax > opt.max_joint_velocity:
-            return f"joint speed {vmax:.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
+        ratio = np.abs(v) / self._vlimits
+        j = int(np.argmax(ratio))
+        if ratio[j] > 1.0:
+            if self._vlimits[j] < opt.max_joint_velocity:
+                return (f"joint {self.robot.joint_names[j]} speed {abs(v[j]):.3g} rad/s exceeds its velocity limit "
+                        f"{self._vlimits[j]:.3g}")
+            return f"joint speed {abs(v[j]):.3g} rad/s exceeds max_joint_velocity {opt.max_joint_velocity:.3g}"
         if err > opt.max_task_error:
             return f"end-effector error {err:.3g} exceeds max_task_error {opt.max_task_error:.3g}"
         return ""
@@ -410,8 +424,7 @@ class HicLaw:
             saturated = bool((clipped != tau).any())
             tau = clipped
         qdd = kin.Minv @ (tau - kin.h + JTf)
-        runaway_reason = self._runaway_reason(math.isfinite(float(tau.sum())), float(np.abs(v).max()),
-                                              math.sqrt(float(_sq(dX))))
+        runaway_reason = self._runaway_reason(math.isfinite(float(tau.sum())), v, math.sqrt(float(_sq(dX))))
         if runaway_reason:
             tau = self._z_m.copy()
         return HicResult(tau=tau, tau_effector=tau_e, tau_comp=tau_c, tau_add_star=tau_star, tau_add=tau_add,

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from hic_common.model import ROBOTS, RobotModel
+from hic_common.model import RobotModel
+from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, ParamValues, PType, Schema
 
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions
@@ -36,10 +37,7 @@ _GAINS = (  # name, unit, description, size symbol: l = dim task coordinates, m 
 )
 
 SCHEMA = Schema("hic_controller", (
-    Param("robot", PType.STRING, "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
-    Param("ee_frame", PType.STRING, "", "", "End-effector frame ('' = the robot's default)", read_only=True),
-    Param("task", PType.STRING, "", "", "Task space ('' = the robot's default)",
-          choices=("", "planar", "position", "pose"), read_only=True),
+    *ROBOT_PARAMS,
     Param("mode", PType.STRING, "hic", "", "hic: HIC (eq. 6); impedance: conventional (eq. 3)",
           choices=("hic", "impedance")),
     *(Param(name, PType.DOUBLE_ARRAY, (), unit, text, size=f"{n}|{n}^2", default_doc=_ROBOT_GAINS)
@@ -50,11 +48,15 @@ SCHEMA = Schema("hic_controller", (
           choices=("model", "measured", "none")),
     Param("singular_threshold", PType.DOUBLE, 1e-6, "", "Eigenvalue ratio of Lambda^-1 below which J is singular",
           min=1e-12, max=0.5),
-    Param("effort_limits", PType.DOUBLE_ARRAY, (), "N·m", "Per-joint |tau| limit", min=0.0, size="0|nv",
-          validator=lambda v: "every limit must be > 0" if any(x <= 0.0 for x in v) else None,
-          default_doc="[] = no limit"),
+    Param("effort_limits", PType.DOUBLE_ARRAY, (), "N·m", "Per-joint |tau| limit (clip, flagged)", min=0.0,
+          size="0|nv", validator=lambda v: "every limit must be > 0" if any(x <= 0.0 for x in v) else None,
+          default_doc="[] = the URDF's &lt;limit effort&gt; (0 or none: no limit)"),
     Param("max_joint_velocity", PType.DOUBLE, 50.0, "rad/s", "Runaway: safe stop above this joint speed",
           min=0.01, max=1e4),
+    Param("velocity_limits", PType.DOUBLE_ARRAY, (), "rad/s", "Runaway: safe stop above this speed per joint "
+          "(lowers max_joint_velocity)", min=0.0, size="0|nv",
+          validator=lambda v: "every limit must be > 0" if any(x <= 0.0 for x in v) else None,
+          default_doc="[] = the URDF's &lt;limit velocity&gt; (0 or none: no limit)"),
     Param("max_task_error", PType.DOUBLE, 2.0, "m", "Runaway: safe stop above this end-effector error",
           min=1e-4, max=100.0),
     Param("joint_targets", PType.DOUBLE_ARRAY, (), "rad", "theta_d of the joint impedance", size="0|nv",
@@ -96,8 +98,17 @@ def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> Hic
     if not isinstance(values, ParamValues):
         values = SCHEMA.validate(values, sizes_of(robot), default_gains(robot.name, robot.dim, robot.nv))
     gains = HicGains.from_values(robot.dim, robot.nv, **{field: values[p] for p, field in GAIN_PARAMS.items()})
-    lim = values.effort_limits
     opts = HicOptions(mode=values.mode, compensation=values.compensation, accel_source=values.accel_source,
-                      singular_threshold=values.singular_threshold, effort_limits=np.array(lim) if lim else None,
-                      max_joint_velocity=values.max_joint_velocity, max_task_error=values.max_task_error)
+                      singular_threshold=values.singular_threshold,
+                      effort_limits=_limits(values.effort_limits, robot.effort_limits),
+                      max_joint_velocity=values.max_joint_velocity, max_task_error=values.max_task_error,
+                      velocity_limits=_limits(values.velocity_limits, robot.velocity_limits))
     return HicLaw(robot, gains, opts)
+
+
+def _limits(given: tuple[float, ...], urdf: np.ndarray) -> np.ndarray | None:
+    """Per-joint limits: the parameter's, or the URDF's where it has one (> 0; else none: inf)."""
+    if given:
+        return np.array(given, dtype=float)
+    lim = np.where(urdf > 0.0, urdf, np.inf)
+    return None if np.isinf(lim).all() else lim

@@ -1,4 +1,8 @@
-"""The ``hic_disturbance`` node: publishes ``/external_wrench`` (world frame) on sim time.
+"""The ``hic_disturbance`` node: publishes ``external_wrench`` (world frame) on sim time.
+
+The topic is relative: ``/external_wrench`` at the root, ``/<ns>/external_wrench`` in an arm's
+namespace (one disturbance per arm). ``header.frame_id`` names the robot frame the wrench acts
+at (``apply_frame``); ``world`` or empty means the simulator's end-effector of that topic.
 
 With ``time_source: clock`` (the default) it answers every ``/clock`` tick t with F(t) if that one
 is new and with the wrenches F(t + j·preview), j = 1 … ``preview_steps``, it has not published
@@ -43,7 +47,8 @@ class HicDisturbanceNode(ParameterizedNode, Node):
         # declared and validated at start (ConfigError: exit 2) and on every set
         self.params: NodeParameters[Disturbance] = NodeParameters(self, SCHEMA, check=profile_of)
         qos = DEEP_RELIABLE
-        self.pub = self.create_publisher(WrenchStamped, "/external_wrench", qos)
+        # relative: /external_wrench at the root, /<ns>/external_wrench in an arm's namespace
+        self.pub = self.create_publisher(WrenchStamped, "external_wrench", qos)
         self.count = 0
         self._last_ns = -1  # stamp of the newest wrench published [ns]
         self._msg = WrenchStamped()  # one message object, refilled
@@ -72,7 +77,7 @@ class HicDisturbanceNode(ParameterizedNode, Node):
         w = self.profile(seconds(stamp))
         m = self._msg
         m.header.stamp = stamp
-        m.header.frame_id = self.values.frame_id
+        m.header.frame_id = self.values.apply_frame or self.values.frame_id
         fill_wrench(m.wrench, w)
         self.pub.publish(m)
         self._last_ns = max(self._last_ns, nanoseconds(stamp))

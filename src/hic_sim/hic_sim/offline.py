@@ -63,7 +63,7 @@ def run_closed_loop(law: HicLaw, plant: RobotModel, q0: np.ndarray, duration: fl
     for k in range(n):
         t = k * dt
         wrench = np.asarray(disturbance(t), dtype=float)
-        r = law.compute(state.q, state.v, robot.task.wrench(wrench), ref)
+        r = law.compute(state.q, state.v, robot.task_wrench(wrench), ref)
         if r.runaway:
             result.runaway, result.runaway_time, result.runaway_reason = True, t, r.runaway_reason
             break

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hic_common.model import ROBOTS
+from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, PType, Schema
 
 from .disturbance import PROFILES
@@ -11,10 +11,21 @@ from .dynamics import INTEGRATORS
 __all__ = ["SIM_SCHEMA", "DISTURBANCE_SCHEMA"]
 
 SIM_SCHEMA = Schema("hic_sim", (
-    Param("robot", PType.STRING, "planar4", "", "Robot model by name", choices=tuple(ROBOTS), read_only=True),
-    Param("ee_frame", PType.STRING, "", "", "Frame the external wrench acts at ('' = robot default)", read_only=True),
-    Param("initial_positions", PType.DOUBLE_ARRAY, [], "rad", "theta(0), one per joint in /joint_states order",
-          size="0|nv", read_only=True, default_doc="[] = the robot's default posture"),
+    *(p for p in ROBOT_PARAMS if p.name != "task"),
+    Param("initial_positions", PType.DOUBLE_ARRAY, [], "rad", "theta(0), one per joint in joints (/joint_states) "
+          "order", size="0|nv", read_only=True, default_doc="[] = the robot's default posture (URDF: zeros)"),
+    Param("initial_positions_by_name", PType.DOUBLE_MAP, {}, "rad", "theta(0) of single joints by name "
+          "(initial_positions_by_name.<joint>: value), over initial_positions", read_only=True,
+          default_doc="{} = none"),
+    Param("effort_groups", PType.STRING_ARRAY, [], "", "Namespaces of the effort command groups: each takes "
+          "/<ns>/effort_controller/commands for its group_joints, publishes /<ns>/ft_sensor/wrench at its "
+          "group_ee_frames and takes /<ns>/external_wrench (two JointGroupEffortControllers, one per arm)",
+          read_only=True, default_doc="[] = one group of every joint on /effort_controller/commands"),
+    Param("group_joints", PType.STRING_ARRAY_MAP, {}, "", "Each group's joints in its command's order "
+          "(group_joints.<ns>: [...])", read_only=True, default_doc="{}"),
+    Param("group_ee_frames", PType.STRING_MAP, {}, "", "Each group's end-effector frame: its F/T sensor and where "
+          "its /<ns>/external_wrench acts by default (group_ee_frames.<ns>: frame)", read_only=True,
+          default_doc="{} = the tip of the group's chain"),
     Param("dt", PType.DOUBLE, 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
     Param("integrator", PType.STRING, "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
     Param("substeps", PType.INT, 1, "", "Integrator substeps per dt", min=1, max=1000),
@@ -31,7 +42,9 @@ SIM_SCHEMA = Schema("hic_sim", (
     Param("max_joint_velocity", PType.DOUBLE, 100.0, "rad/s", "Runaway: stop above this joint speed", min=0.01,
           max=1e5),
     Param("start_subscribers", PType.INT, 1, "", "Start once /joint_states has this many subscribers "
-          "(the controller, plus any recorder that must see step 0)", min=0, max=100),
+          "(the controllers, plus any recorder that must see step 0)", min=0, max=100),
+    Param("start_wrench_publishers", PType.INT, 0, "", "Start once this many external-wrench topics have a "
+          "publisher (hic run sets it to the number of disturbances)", min=0, max=100),
     Param("start_nodes", PType.STRING_ARRAY, [], "", "Start once these nodes are in the ROS graph too (e.g. a "
           "monitor: discovered before step 0, not in the middle of a realtime run)", read_only=True,
           default_doc="[] = none"),
@@ -53,7 +66,10 @@ DISTURBANCE_SCHEMA = Schema("hic_disturbance", (
     Param("duration", PType.DOUBLE, 0.0, "s", "Length of a pulse or ramp (sine: 0 = for ever)", min=0.0, max=1e9),
     Param("frequency", PType.DOUBLE, 1.0, "Hz", "Sine frequency", min=0.0, max=1e4),
     Param("impulse_width", PType.DOUBLE, 0.001, "s", "Width of an impulse (one sim step)", min=1e-6, max=10.0),
-    Param("frame_id", PType.STRING, "world", "", "header.frame_id of the published wrench"),
+    Param("frame_id", PType.STRING, "world", "", "header.frame_id of the published wrench (the frame it is "
+          "expressed in: world)"),
+    Param("apply_frame", PType.STRING, "", "", "The robot frame the wrench acts at, sent as header.frame_id "
+          "(the sim reads it so)", default_doc="'' = the end-effector (frame_id as given)"),
     Param("time_source", PType.STRING, "clock", "", "clock: answer every /clock tick (its own reliable subscription: "
           "use_sim_time is not needed); wall: publish F(now) at rate on the node clock", choices=("clock", "wall"),
           read_only=True),

@@ -1,11 +1,20 @@
-"""The ``hic_sim`` node: Pinocchio forward dynamics, owner of /clock.
+"""The ``hic_sim`` node: Pinocchio forward dynamics of any URDF robot, owner of /clock.
 
-Publishes ``/clock``, ``/joint_states`` and the measured end-effector wrench
-``/ft_sensor/wrench``; applies ``/effort_controller/commands`` (joint order = the JointState's
-names) and ``/external_wrench`` (world frame, at the end-effector).
+Publishes ``/clock``, ``/joint_states`` (every simulated joint, by name), the URDF on
+``/robot_description`` (transient local, as robot_state_publisher does; not when it read the
+robot from there) and each group's measured end-effector wrench ``ft_sensor/wrench``; applies
+each group's ``effort_controller/commands`` (Float64MultiArray in the group's joint order, as a
+JointGroupEffortController takes it) and every ``external_wrench`` (world frame, acting at the
+frame its ``header.frame_id`` names; ``world`` or empty: the topic's end-effector).
+
+Groups (``effort_groups``): none = one group of every joint on ``/effort_controller/commands``,
+``/ft_sensor/wrench`` at ``ee_frame`` and ``/external_wrench``, today's single arm. With
+``effort_groups: [left, right]`` each group ``<ns>`` has ``/<ns>/effort_controller/commands`` for
+``group_joints.<ns>``, ``/<ns>/ft_sensor/wrench`` at ``group_ee_frames.<ns>`` and
+``/<ns>/external_wrench``; ``/external_wrench`` still acts at its frame_id.
 
 Clock modes:
-- ``lockstep``: step k → k+1 only once the command answering state k has arrived, so a run is
+- ``lockstep``: step k → k+1 only once the commands (one per group) answering state k have arrived, so a run is
   the same whatever the CPU load. With a disturbance publisher present, the sim also waits for
   the wrench stamped t_k before it publishes state k, so F applied over [t_k, t_k+1) is F(t_k)
   whatever order messages arrive in. The disturbance answers each /clock tick t_k with the
@@ -24,6 +33,7 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -33,15 +43,22 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
-from hic_common.errors import HicError
-from hic_common.model import load_robot
+from hic_common.errors import ConfigError, HicError, ModelError
+from hic_common.model import ROOT_FRAME, build_robot, chain_tip, frame_names
 from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.node import run_node
-from hic_common.qos import DEEP_RELIABLE
-from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
+from hic_common.qos import DEEP_RELIABLE, LATCHED
+from hic_common.robot_source import (
+    ROBOT_DESCRIPTION_TOPIC,
+    ROBOT_SCHEMA,
+    description_of,
+    needs_topic,
+    wait_for_robot_description,
+)
+from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
 
 from .dynamics import SimState, step
 from .parameters import SIM_SCHEMA
@@ -53,24 +70,125 @@ WRENCH_BUFFER_MAX = 10_000  # received wrenches kept by stamp before the oldest 
 WRENCH_BUFFER_KEEP = 1_000  # ... down to this many (a publisher far ahead of or behind this clock)
 
 
+class WrenchChannel:
+    """One external-wrench topic: received wrenches by stamp, and the one applied over the current step.
+
+    ``header.frame_id`` names the robot frame a wrench acts at; ``world`` or empty means the
+    channel's own frame (the simulator's end-effector for /external_wrench, an arm's for
+    /<ns>/external_wrench).
+    """
+
+    def __init__(self, node: HicSimNode, topic: str, frame: str | None) -> None:
+        self.node, self.topic = node, topic
+        self.default_fid = None if frame is None else node.robot.model.getFrameId(frame)
+        self.buffer: dict[int, tuple[int, np.ndarray]] = {}  # stamp [ns] -> (frame id, wrench)
+        self.current: tuple[int, np.ndarray] | None = None  # applied over the current step
+        self.expected = False  # "always": matched at start, so waited for at every step
+        self.sub = node.create_subscription(WrenchStamped, topic, self._on_wrench, DEEP_RELIABLE)
+
+    def _frame_of(self, frame_id: str) -> int | None:
+        if frame_id in ("", "world"):
+            if self.default_fid is None:
+                self.node._log_once(f"no frame {self.topic}", f"{self.topic}: a wrench with frame_id '{frame_id}' "
+                                    "has no end-effector to act at (the robot has several): name the frame it acts "
+                                    "at in header.frame_id (the disturbance's apply_frame); rejected")
+            return self.default_fid
+        model = self.node.robot.model
+        if not model.existFrame(frame_id):
+            self.node._log_once(f"bad frame {self.topic} {frame_id}", f"{self.topic}: frame_id '{frame_id}' is not a "
+                                f"frame of the robot (frames: {frame_names(model)}); rejected")
+            return None
+        return model.getFrameId(frame_id)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        w = wrench_to_array(msg.wrench)
+        if not np.isfinite(w).all():
+            self.node._log_once(f"bad wrench {self.topic}", f"{self.topic}: wrench rejected: NaN or inf")
+            return
+        fid = self._frame_of(msg.header.frame_id)
+        if fid is None:
+            return
+        self.buffer[nanoseconds(msg.header.stamp)] = (fid, w)
+        if len(self.buffer) > WRENCH_BUFFER_MAX:  # a publisher far ahead of (or behind) this clock: keep the newest
+            for key in sorted(self.buffer)[:-WRENCH_BUFFER_KEEP]:
+                del self.buffer[key]
+        self.node._on_wrench_arrived()
+
+    def wanted(self) -> bool:
+        """Lockstep waits for this channel's wrench stamped t_k."""
+        if self.node.values.wait_for_wrench == "never":
+            return False
+        return self.expected or self.sub.get_publisher_count() > 0  # matched publishers: a counter, no graph query
+
+    def take(self, ns: int, wait: bool) -> bool:
+        """Make F(t_k) the wrench of step k; False when it is still to come (lockstep waits for it).
+
+        F(t_k) is the wrench stamped t_k, or without one the newest stamped before t_k once a later
+        one shows that t_k was skipped (logged once), or with ``wait`` off the newest before t_k.
+        """
+        buf = self.buffer
+        item = buf.get(ns)
+        if item is None:
+            if not buf:
+                return not wait
+            newest = max(buf)
+            if wait and newest < ns:
+                return False
+            earlier = [key for key in buf if key <= ns]
+            if not earlier:
+                return not wait or newest >= ns
+            if wait:
+                self.node._log_once(f"wrench grid {self.topic}", f"no {self.topic} stamped t = {ns * 1e-9:.6f} s; "
+                                    "applying the newest earlier one (does the disturbance's preview equal dt?)")
+            item = buf[max(earlier)]
+        self.current = item
+        for key in [key for key in buf if key < ns]:
+            del buf[key]
+        return True
+
+
+class Group:
+    """One effort command group (a JointGroupEffortController's worth): its joints, topics and F/T sensor."""
+
+    def __init__(self, node: HicSimNode, ns: str, joints: list[str], ee_frame: str | None) -> None:
+        names = node.robot.joint_names
+        unknown = [j for j in joints if j not in names]
+        if unknown:
+            raise ConfigError(f"group_joints.{ns}", f"{unknown} are not simulated joints (joints: {names})")
+        self.ns, self.joint_names = ns, joints
+        self.index = np.array([names.index(j) for j in joints], dtype=int)
+        prefix = f"/{ns}" if ns else ""
+        self.tau = np.zeros(len(joints))
+        self.answered = False  # lockstep: the command for the current state is in
+        self.ee_frame = ee_frame
+        self.ee_fid = None if ee_frame is None else node.robot.model.getFrameId(ee_frame)
+        self.topic = f"{prefix}/effort_controller/commands"
+        self.cmd_sub = node.create_subscription(Float64MultiArray, self.topic, lambda m: node._on_command(self, m),
+                                                DEEP_RELIABLE)
+        self.ft_pub = None
+        if ee_frame is not None:
+            self.ft_pub = node.create_publisher(WrenchStamped, f"{prefix}/ft_sensor/wrench", DEEP_RELIABLE)
+        self.ft_msg = WrenchStamped()
+        self.ft_msg.header.frame_id = "world"
+
+
 class HicSimNode(ParameterizedNode, Node):
     """Simulator node (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hic_sim", **kwargs)
-        self.robot = load_robot(early_value(self, SCHEMA["robot"]), early_value(self, SCHEMA["ee_frame"]) or None)
+        robot_values = early_values(self, ROBOT_SCHEMA)
+        groups = early_value(self, SCHEMA["effort_groups"])
+        ee = self._resolve_robot(robot_values, bool(groups))
         self.params = NodeParameters(self, SCHEMA, sizes={"nv": self.robot.nv})  # ConfigError: exit 2
         v = self.values
-        q0 = np.array(v.initial_positions) if v.initial_positions else self.robot.default_q
-        self.state = SimState(0.0, q0.astype(float), np.zeros(self.robot.nv))
+        self.state = SimState(0.0, self._initial_positions(), np.zeros(self.robot.nv))
         self.k = 0
         self.tau = np.zeros(self.robot.nv)
         self.tau_applied = np.zeros(self.robot.nv)
-        self.wrench = np.zeros(6)  # F applied over the current step [N, N·m], world frame
-        self.wrenches: dict[int, np.ndarray] = {}  # received /external_wrench by stamp [ns]
         self.rng = np.random.default_rng(v.noise_seed)
         self.lockstep = v.clock_mode == "lockstep"
-        self.awaiting = False  # lockstep: a command for state k is awaited
+        self.awaiting = False  # lockstep: the commands for state k are awaited
         self.awaiting_wrench = False
         self.sent_wall = 0.0
         self.started = False
@@ -85,19 +203,20 @@ class HicSimNode(ParameterizedNode, Node):
         self._logged: set[str] = set()
 
         self._js_msg = JointState(name=list(self.robot.joint_names))
-        self._ft_msg = WrenchStamped()
-        self._ft_msg.header.frame_id = "world"
         self._clock_msg = ClockMsg()
         self._clock_k = -1  # step of the newest /clock published
         qos = DEEP_RELIABLE
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
-        self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", qos)
-        self.cmd_sub = self.create_subscription(Float64MultiArray, "/effort_controller/commands", self._on_command, qos)
-        self.wrench_sub = self.create_subscription(WrenchStamped, "/external_wrench", self._on_wrench, qos)
+        if self._urdf_to_publish is not None:  # as robot_state_publisher does: for controllers and views
+            self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED)
+            self.description_pub.publish(String(data=self._urdf_to_publish))
+        self.groups = self._make_groups(v, ee)
+        self.channels = [WrenchChannel(self, "/external_wrench", ee)]
+        self.channels += [WrenchChannel(self, f"/{g.ns}/external_wrench", g.ee_frame) for g in self.groups if g.ns]
         if self.lockstep:
             self.create_timer(RESEND_CHECK_PERIOD, self._lockstep_tick, clock=self._wall)
-        # realtime: paced by next_deadline()/on_deadline() from the spin loop (nodeutil.run_node),
+        # realtime: paced by next_deadline()/on_deadline() from the spin loop (hic_common.node.run_node),
         # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
         self._rt_next = time.monotonic()
         self._worst_late = 0.0  # [s]
@@ -114,8 +233,64 @@ class HicSimNode(ParameterizedNode, Node):
             except (PermissionError, OSError, AttributeError) as exc:
                 self.get_logger().warning(f"realtime_priority {v.realtime_priority} refused ({exc}); "
                                           "normal scheduling")
-        self.get_logger().info(f"robot {v.robot} ({self.robot.nv} joints), dt {v.dt} s, "
-                               f"{v.clock_mode}, {v.integrator}")
+        groups_text = ", ".join(f"/{g.ns}: {len(g.joint_names)} joints" for g in self.groups if g.ns)
+        self.get_logger().info(f"robot {self.robot.name} ({self.robot.nv} joints), dt {v.dt} s, "
+                               f"{v.clock_mode}, {v.integrator}" + (f"; groups {groups_text}" if groups_text else ""))
+
+    # ------------------------------------------------------------------ set-up
+    def _resolve_robot(self, robot_values, has_groups: bool) -> str | None:
+        """The simulated model; returns the end-effector of /external_wrench (None: the robot has several)."""
+        from_topic = needs_topic(robot_values)
+        urdf = wait_for_robot_description(self, robot_values.robot_description_timeout) if from_topic else None
+        desc = description_of(robot_values, urdf)
+        self._urdf_to_publish = None if from_topic else desc.urdf
+        try:
+            self.robot = build_robot(desc)
+            return self.robot.ee_frame
+        except ModelError as exc:
+            if not has_groups or desc.ee_frame or "no single end-effector" not in str(exc):
+                raise
+        # several arms and no one end-effector: the model's own frame is unused (each group names its own)
+        self.robot = build_robot(replace(desc, ee_frame=ROOT_FRAME))
+        return None
+
+    def _initial_positions(self) -> np.ndarray:
+        v, names = self.values, self.robot.joint_names
+        q0 = np.array(v.initial_positions) if v.initial_positions else self.robot.default_q.copy()
+        for joint, value in v.initial_positions_by_name.items():
+            if joint not in names:
+                raise ConfigError("initial_positions_by_name", f"'{joint}' is not a simulated joint (joints: {names})")
+            q0[names.index(joint)] = value
+        return q0.astype(float)
+
+    def _make_groups(self, v, ee: str | None) -> list[Group]:
+        if not v.effort_groups:
+            for key in ("group_joints", "group_ee_frames"):
+                if getattr(v, key):
+                    raise ConfigError(key, f"set, but effort_groups is empty: list the groups' namespaces in "
+                                           f"effort_groups (given: {sorted(getattr(v, key))})")
+            return [Group(self, "", list(self.robot.joint_names), ee)]
+        for key in ("group_joints", "group_ee_frames"):
+            extra = sorted(set(getattr(v, key)) - set(v.effort_groups))
+            if extra:
+                raise ConfigError(key, f"{extra} are not in effort_groups {list(v.effort_groups)}")
+        groups = []
+        seen: dict[str, str] = {}
+        for ns in v.effort_groups:
+            if ns not in v.group_joints:
+                raise ConfigError("group_joints", f"no group_joints.{ns}: the joints of group '{ns}' in its "
+                                                  "command's order")
+            joints = list(v.group_joints[ns])
+            for j in joints:
+                if j in seen:
+                    raise ConfigError("group_joints", f"joint '{j}' is in groups '{seen[j]}' and '{ns}'")
+                seen[j] = ns
+            frame = v.group_ee_frames.get(ns) or chain_tip(self.robot, joints, f"group_ee_frames.{ns}")
+            if not self.robot.model.existFrame(frame):
+                raise ConfigError(f"group_ee_frames.{ns}", f"'{frame}' is not a frame of the robot "
+                                                           f"(frames: {frame_names(self.robot.model)})")
+            groups.append(Group(self, ns, joints, frame))
+        return groups
 
     # ------------------------------------------------------------------ logging
     def _log_once(self, key: str, text: str, error: bool = False) -> None:
@@ -124,64 +299,39 @@ class HicSimNode(ParameterizedNode, Node):
             (self.get_logger().error if error else self.get_logger().warning)(text)
 
     # ------------------------------------------------------------------ inputs
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, group: Group, msg: Float64MultiArray) -> None:
         tau = np.asarray(msg.data, dtype=float)
-        if tau.shape != (self.robot.nv,) or not np.isfinite(tau).all():
-            self._log_once("bad command", f"command rejected: expected {self.robot.nv} finite efforts "
-                                          f"in /joint_states order, got {list(msg.data)}")
+        if tau.shape != group.tau.shape or not np.isfinite(tau).all():
+            self._log_once(f"bad command {group.ns}", f"{group.topic}: command rejected: expected {group.tau.size} "
+                                                      f"finite efforts in the order {group.joint_names}, got "
+                                                      f"{list(msg.data)}")
             return
-        self.tau = tau
+        group.tau = tau
+        self.tau[group.index] = tau
+        group.answered = True
         self.got_command = True
-        if self.lockstep and self.awaiting:
+        if self.lockstep and self.awaiting and all(g.answered for g in self.groups):
             self.awaiting = False
             self._advance()
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        w = wrench_to_array(msg.wrench)
-        if not np.isfinite(w).all():
-            self._log_once("bad wrench", "external wrench rejected: NaN or inf")
-            return
-        self.wrenches[nanoseconds(msg.header.stamp)] = w
-        if len(self.wrenches) > WRENCH_BUFFER_MAX:  # a publisher far ahead of (or behind) this clock: keep the newest
-            for key in sorted(self.wrenches)[:-WRENCH_BUFFER_KEEP]:
-                del self.wrenches[key]
+    def _on_wrench_arrived(self) -> None:
         if self.lockstep and self.awaiting_wrench and self._take_wrench(self.k):
             self.awaiting_wrench = False
             self._publish_state_and_clock()
 
     def _take_wrench(self, k: int, wait: bool = True) -> bool:
-        """Make F(t_k) the wrench of step k; False when it is still to come (lockstep waits for it).
-
-        F(t_k) is the wrench stamped t_k, or without one the newest stamped before t_k once a later
-        one shows that t_k was skipped (logged once), or with ``wait`` off the newest before t_k.
-        """
+        """Every channel's F(t_k) for step k; False while one that lockstep waits for is still to come."""
         ns = self._ns(k)
-        w = self.wrenches.get(ns)
-        if w is None:
-            if not self.wrenches:
-                return not wait
-            newest = max(self.wrenches)
-            if wait and newest < ns:
-                return False
-            earlier = [key for key in self.wrenches if key <= ns]
-            if not earlier:
-                return not wait or newest >= ns
-            if wait:
-                self._log_once("wrench grid", f"no /external_wrench stamped t = {ns * 1e-9:.6f} s; applying the "
-                                              "newest earlier one (does the disturbance's preview equal dt?)")
-            w = self.wrenches[max(earlier)]
-        self.wrench = w
-        for key in [key for key in self.wrenches if key < ns]:
-            del self.wrenches[key]
-        return True
+        ready = True
+        for ch in self.channels:
+            ready = ch.take(ns, wait and ch.wanted()) and ready
+        return ready
+
+    def _applied(self) -> list[tuple[int, np.ndarray]]:
+        """The wrenches acting over the current step: (frame id, world wrench)."""
+        return [ch.current for ch in self.channels if ch.current is not None]
 
     # ------------------------------------------------------------------ lockstep
-    def _wants_wrench(self) -> bool:
-        mode = self.values.wait_for_wrench
-        if mode != "auto":
-            return mode == "always"
-        return self.wrench_sub.get_publisher_count() > 0  # matched publishers: a counter, not a graph query
-
     def _lockstep_tick(self) -> None:
         if self.finished is not None:
             return
@@ -189,7 +339,7 @@ class HicSimNode(ParameterizedNode, Node):
         if not self.started:
             if self._ready(now):
                 self.started = True
-                self.get_logger().info("lockstep: controller and listeners present, step 0")
+                self.get_logger().info("lockstep: controllers and listeners present, step 0")
                 self._begin_step()
             return
         if (self.awaiting or self.awaiting_wrench) and now - self.sent_wall > self.values.resend_after:
@@ -200,21 +350,30 @@ class HicSimNode(ParameterizedNode, Node):
                 self._publish_state()
 
     def _ready(self, now: float) -> bool:
-        """A controller answers (sub on /joint_states, pub on commands), listeners are there, delay over."""
+        """Every group's controller answers (sub on /joint_states, pub on its commands), the disturbances
+        and listeners are there, the delay is over. On the first True, the wrench topics matched then
+        are the ones ``wait_for_wrench: always`` waits for at every step."""
+        v = self.values
         # matched counts as this process's endpoints see them (not just graph discovery)
-        if (self.js_pub.get_subscription_count() >= self.values.start_subscribers
-                and self.cmd_sub.get_publisher_count() > 0
-                and (self.values.wait_for_wrench != "always" or self.wrench_sub.get_publisher_count() > 0)
-                and all(name in self.get_node_names() for name in self.values.start_nodes)):
+        wrench_pubs = sum(1 for ch in self.channels if ch.sub.get_publisher_count() > 0)
+        need_wrench = max(v.start_wrench_publishers, 1 if v.wait_for_wrench == "always" else 0)
+        if (self.js_pub.get_subscription_count() >= v.start_subscribers
+                and all(g.cmd_sub.get_publisher_count() > 0 for g in self.groups)
+                and wrench_pubs >= need_wrench
+                and all(name in self.get_node_names() for name in v.start_nodes)):
             if self._ready_wall is None:
                 self._ready_wall = now
-            return now - self._ready_wall >= self.values.start_delay
+            if now - self._ready_wall < v.start_delay:
+                return False
+            for ch in self.channels:
+                ch.expected = v.wait_for_wrench == "always" and ch.sub.get_publisher_count() > 0
+            return True
         return False
 
     def _begin_step(self) -> None:
         """Step 0: /clock t_0 (a disturbance answers it with F(t_0)), then the state once F(t_0) is in."""
         self._publish_clock()
-        if self._take_wrench(0, wait=self._wants_wrench()):
+        if self._take_wrench(0):
             self._publish_state()
         else:
             self.awaiting_wrench = True
@@ -223,16 +382,14 @@ class HicSimNode(ParameterizedNode, Node):
     def _advance(self) -> None:
         """Command k is in: step to k+1. The measured wrench for t_k+1 goes out before the
         integration (the controller takes it meanwhile), the state once integrated, /clock last."""
-        wrench_k = self.wrench
-        ready = self._take_wrench(self.k + 1, wait=self._wants_wrench())
+        wrenches_k = self._applied()
+        ready = self._take_wrench(self.k + 1)
         if ready:
             self._publish_ft(self.k + 1)
-        self.wrench, next_wrench = wrench_k, self.wrench
-        self._integrate()  # with F(t_k), held over the step
+        self._integrate(wrenches_k)  # with F(t_k), held over the step
         if self.finished not in (None, 0):
             return  # runaway: stopped
         if ready:
-            self.wrench = next_wrench
             self._publish_js()
             self._publish_clock()
         elif self.finished == 0:  # the last state: do not wait for a wrench any more
@@ -292,7 +449,7 @@ class HicSimNode(ParameterizedNode, Node):
 
     def _realtime_step(self) -> None:
         if self._rt_published:  # state k is out: step to k+1 with the latest command (zero-order hold)
-            self._integrate()
+            self._integrate(self._applied())
             if self.finished is not None:
                 return
         self._rt_published = True
@@ -301,11 +458,13 @@ class HicSimNode(ParameterizedNode, Node):
         self._publish_state()
 
     # ------------------------------------------------------------------ the step
-    def _integrate(self) -> None:
+    def _integrate(self, wrenches: list[tuple[int, np.ndarray]]) -> None:
+        """Step k → k+1 with the commands in and ``wrenches`` (frame id, world wrench) held."""
         v = self.values
         self.tau_applied = self.tau.copy()
         try:
-            nxt = step(self.robot, self.state, self.tau_applied, self.wrench, v.dt, v.integrator, v.substeps)
+            nxt = step(self.robot, self.state, self.tau_applied, None, v.dt, v.integrator, v.substeps,
+                       wrenches=wrenches)
         except HicError as exc:
             self._stop(3, f"step failed: {exc}")
             return
@@ -353,14 +512,23 @@ class HicSimNode(ParameterizedNode, Node):
         self._publish_js()
 
     def _publish_ft(self, k: int) -> None:
-        """/ft_sensor/wrench stamped t_k: the wrench of step k (self.wrench), plus noise."""
-        w = self._ft_msg
-        w.header.stamp = self._stamp_at(k)
-        meas = self.wrench
-        if self.values.wrench_noise > 0:
-            meas = meas + self.rng.normal(0.0, self.values.wrench_noise, 6)
-        fill_wrench(w.wrench, meas)
-        self.ft_pub.publish(w)
+        """Each group's ft_sensor/wrench stamped t_k: the external wrench of step k acting at its end-effector
+        (world frame, at the frame's origin), plus noise: an ideal F/T sensor at the hand."""
+        applied = self._applied()
+        stamp = self._stamp_at(k)
+        noise = self.values.wrench_noise
+        for g in self.groups:
+            if g.ft_pub is None:
+                continue
+            meas = np.zeros(6)
+            for fid, w in applied:
+                if fid == g.ee_fid:
+                    meas += w
+            if noise > 0:
+                meas = meas + self.rng.normal(0.0, noise, 6)
+            g.ft_msg.header.stamp = stamp
+            fill_wrench(g.ft_msg.wrench, meas)
+            g.ft_pub.publish(g.ft_msg)
 
     def _publish_js(self) -> None:
         js = self._js_msg  # one message object, refilled
@@ -371,6 +539,8 @@ class HicSimNode(ParameterizedNode, Node):
         self.js_pub.publish(js)
         if self.lockstep:
             self.awaiting = True
+            for g in self.groups:
+                g.answered = False
             self.sent_wall = self._now_wall()
 
     def _now_wall(self) -> float:

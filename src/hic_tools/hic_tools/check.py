@@ -19,7 +19,7 @@ from hic_common.errors import HicError
 from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
 
 from .bag import read_messages
-from .recorded import parameter_change, recorded_controller
+from .recorded import CONTROLLER_NODE, controller_keys, parameter_change, recorded_controller, robot_description_in
 
 __all__ = ["CheckResult", "check_bag", "register"]
 
@@ -32,25 +32,28 @@ class CheckResult:
     skipped: int
 
 
-def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None) -> CheckResult:
-    """Recompute every recorded cycle (see the module docstring); HicError if the bag cannot be checked."""
+def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
+              controller: str = CONTROLLER_NODE) -> CheckResult:
+    """Recompute every recorded cycle of one controller (see the module docstring); HicError if the bag
+    cannot be checked. ``controller``: its node (``left_arm/hic_controller`` in a two-arm run)."""
     from hic_controller.law import Reference
 
-    changes: list[dict[str, object]] = []
+    recorded = recorded_controller(bag, [], controller, robot_description_in(bag))
+    ns = recorded.namespace
+    ft_topic, status = f"{ns}/ft_sensor/wrench", recorded.status_topic
+    changes = recorded.changes
     states: dict[int, object] = {}
     wrenches: dict[int, np.ndarray] = {}
     statuses = []
-    for topic, _type, _t, m in read_messages(bag, ["/joint_states", "/ft_sensor/wrench", "/hic_controller/status",
-                                                   "/parameter_events"]):
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", ft_topic, status, "/parameter_events"]):
         if topic == "/joint_states":
             states[nanoseconds(m.header.stamp)] = m
-        elif topic == "/ft_sensor/wrench":
+        elif topic == ft_topic:
             wrenches[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
-        elif topic == "/hic_controller/status":
+        elif topic == status:
             statuses.append(m)
-        elif (change := parameter_change(m)) is not None:
+        elif (change := parameter_change(m, controller)) is not None:
             changes.append(change)
-    recorded = recorded_controller(bag, changes)
     robot = recorded.robot()
     laws: dict[int, object] = {}
     ref = None
@@ -79,7 +82,7 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None) -> 
         t = seconds(s.header.stamp)
         qdd = None if prev is None or t <= prev[0] else (v - prev[1]) / (t - prev[0])
         prev = (t, v)
-        r = laws[rev].compute(q, v, robot.task.wrench(wrenches.get(key, zero)), ref, qdd)
+        r = laws[rev].compute(q, v, robot.task_wrench(wrenches.get(key, zero)), ref, qdd)
         diff = np.abs(r.tau - np.array(s.tau))
         cycles += 1
         j = int(np.argmax(diff))
@@ -96,18 +99,25 @@ def cmd_check(args: argparse.Namespace) -> int:
             raise SystemExit(f"hic check: -p takes NAME:=VALUE, got '{item}'")
         name, value = item.split(":=", 1)
         overrides[name] = yaml.safe_load(value)
-    try:
-        res = check_bag(pathlib.Path(args.bag), overrides)
-    except HicError as exc:
-        print(f"hic check: {exc}", file=sys.stderr)
-        return 2
-    print(f"checked {res.cycles} cycles ({res.skipped} skipped: faults or no state)")
-    where = f" at {res.where}" if res.where else ""
-    print(f"largest |tau recomputed - tau recorded| = {res.max_diff:.3g} N·m{where}")
-    if res.cycles == 0:
-        print("hic check: nothing to check", file=sys.stderr)
-        return 1
-    return 0 if res.max_diff <= args.tolerance else 1
+    bag = pathlib.Path(args.bag)
+    keys = [args.controller] if args.controller else (controller_keys(bag) or [CONTROLLER_NODE])
+    code = 0
+    for key in keys:
+        pre = f"[{key}] " if len(keys) > 1 else ""
+        try:
+            res = check_bag(bag, overrides, key)
+        except HicError as exc:
+            print(f"hic check: {exc}", file=sys.stderr)
+            return 2
+        print(f"{pre}checked {res.cycles} cycles ({res.skipped} skipped: faults or no state)")
+        where = f" at {res.where}" if res.where else ""
+        print(f"{pre}largest |tau recomputed - tau recorded| = {res.max_diff:.3g} N·m{where}")
+        if res.cycles == 0:
+            print(f"hic check: {pre}nothing to check", file=sys.stderr)
+            code = 1
+        elif res.max_diff > args.tolerance:
+            code = 1
+    return code
 
 
 def register(sub) -> None:
@@ -116,4 +126,5 @@ def register(sub) -> None:
     p.add_argument("-p", "--param", action="append", metavar="NAME:=VALUE",
                    help="replace a recorded controller parameter")
     p.add_argument("--tolerance", type=float, default=1e-9, help="exit 1 above this difference [N·m]")
+    p.add_argument("--controller", help="only this controller (NS/hic_controller); default: every one in the bag")
     p.set_defaults(func=cmd_check)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hic_common.schema import Param, PType, Schema
 
-__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA"]
+__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional"]
 
 HIC_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -15,6 +15,7 @@ HIC_TOPICS = {
     "/hic_controller/status": "hic_msgs/msg/HicStatus",
     "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+    "/robot_description": "std_msgs/msg/String",
 }
 """Every topic of a hic system and its type: what a recorder takes by default."""
 
@@ -35,3 +36,21 @@ RECORDER_SCHEMA = Schema("hic_recorder", (
     Param("snapshot_timeout", PType.DOUBLE, 10.0, "s", "Give up waiting for a snapshot node after this long", min=0.0,
           max=600.0, read_only=True),
 ))
+
+
+OPTIONAL_TOPICS = ("/hic_controller/target_pose",)
+"""Topics nobody may publish: the recorder does not wait for a publisher of these (or their namespaced copies)."""
+
+
+def topic_type(topic: str) -> str | None:
+    """The type of a hic topic, namespaced ones too (``/left_arm/ft_sensor/wrench``); None if not one."""
+    if topic in HIC_TOPICS:
+        return HIC_TOPICS[topic]
+    for name, type_name in HIC_TOPICS.items():
+        if name.count("/") > 1 and topic.endswith(name):
+            return type_name
+    return None
+
+
+def optional(topic: str) -> bool:
+    return any(topic.endswith(name) for name in OPTIONAL_TOPICS)

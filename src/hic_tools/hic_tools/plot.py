@@ -19,7 +19,7 @@ from hic_common.model import RobotModel, Task
 from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
 
 from .bag import read_messages
-from .recorded import RecordedController, recorded_controller
+from .recorded import CONTROLLER_NODE, RecordedController, controller_keys, recorded_controller, robot_description_in
 
 __all__ = ["Run", "load_run", "analytic", "plot_runs", "table", "register"]
 
@@ -44,12 +44,15 @@ class Run:
     note: str = ""  # why something is not drawn
 
 
-def load_run(bag: pathlib.Path) -> Run:
+def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
+    """One controller's run in a bag (``key``: its node, ``left_arm/hic_controller`` in a two-arm run)."""
+    ns = key.strip("/").rpartition("/")[0]
+    status_topic, wrench_topic = f"/{key.strip('/')}/status", (f"/{ns}/external_wrench" if ns else "/external_wrench")
     js, st, wr = [], [], {}
-    for topic, _type, _t, m in read_messages(bag, ["/joint_states", "/hic_controller/status", "/external_wrench"]):
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", status_topic, wrench_topic]):
         if topic == "/joint_states":
             js.append(m)
-        elif topic == "/hic_controller/status":
+        elif topic == status_topic:
             if m.ee_error:
                 st.append(m)
         else:
@@ -58,14 +61,16 @@ def load_run(bag: pathlib.Path) -> Run:
         raise HicError(f"bag {bag} has no /joint_states")
     robot, controller, note = None, None, ""
     try:
-        controller = recorded_controller(bag)
+        controller = recorded_controller(bag, key=key, urdf=robot_description_in(bag))
         robot = controller.robot()
     except HicError as exc:
         note = str(exc)
     task = robot.task if robot is not None else Task.PLANAR
     zero = np.zeros(6)
-    force = np.array([task.wrench(wr.get(nanoseconds(m.header.stamp), zero)) for m in js])
-    return Run(name=pathlib.Path(bag).name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
+    to_task = robot.task_wrench if robot is not None else task.wrench
+    force = np.array([to_task(wr.get(nanoseconds(m.header.stamp), zero)) for m in js])
+    name = pathlib.Path(bag).name + (f" {ns}" if ns else "")
+    return Run(name=name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
                t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
                t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
@@ -98,7 +103,7 @@ def _column(axes, run: Run, plt) -> None:
     title = {"hic": "Hierarchical impedance control (Fig. 4)",
              "impedance": "Conventional impedance control (Fig. 3)"}.get(run.mode, run.name)
     ax = axes[0]
-    if run.robot is not None:
+    if run.robot is not None and all(n in run.joint_names for n in run.robot.joint_names):
         order = [run.joint_names.index(n) for n in run.robot.joint_names]
         snaps = np.linspace(0, len(run.t) - 1, 8).astype(int)
         for i, k in enumerate(snaps):
@@ -163,7 +168,8 @@ def table(runs: list[Run]) -> str:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    runs = [load_run(pathlib.Path(b)) for b in args.bags]
+    runs = [load_run(pathlib.Path(b), key) for b in args.bags
+            for key in (controller_keys(pathlib.Path(b)) or [CONTROLLER_NODE])]
     order = {"impedance": 0, "hic": 1}
     runs.sort(key=lambda r: order.get(r.mode, 2))
     for r in runs:

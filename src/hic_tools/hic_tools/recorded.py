@@ -16,21 +16,38 @@ from typing import Any
 import numpy as np
 
 from hic_common.errors import HicError
-from hic_common.model import RobotModel, load_robot
+from hic_common.model import RobotModel, build_robot
 
 from .bag import read_metadata
 
-__all__ = ["RecordedController", "recorded_controller", "parameter_change", "CONTROLLER_NODE"]
+__all__ = ["RecordedController", "recorded_controller", "parameter_change", "controller_keys", "robot_description_in",
+           "CONTROLLER_NODE"]
 
 CONTROLLER_NODE = "hic_controller"
 
 
 @dataclass
 class RecordedController:
-    """The controller's parameters at start and the accepted changes after, in order."""
+    """A controller's parameters at start and the accepted changes after, in order.
+
+    ``key`` is its node (``hic_controller``, ``left_arm/hic_controller``); ``urdf`` the bag's
+    /robot_description, for a controller that took its robot from the topic.
+    """
 
     values: dict[str, Any]
     changes: list[dict[str, Any]] = field(default_factory=list)
+    key: str = CONTROLLER_NODE
+    urdf: str | None = None
+
+    @property
+    def namespace(self) -> str:
+        """'' or '/left_arm': the prefix of the controller's relative topics."""
+        ns = self.key.strip("/").rpartition("/")[0]
+        return f"/{ns}" if ns else ""
+
+    @property
+    def status_topic(self) -> str:
+        return f"/{self.key.strip('/')}/status"
 
     def values_at(self, revision: int, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The parameters in force at ``revision`` (changes applied in order), ``overrides`` on top."""
@@ -41,9 +58,17 @@ class RecordedController:
         return {k: (list(x) if isinstance(x, (list, tuple)) or hasattr(x, "tolist") else x) for k, x in v.items()}
 
     def robot(self) -> RobotModel:
-        """The controller's robot model, frame and task, as recorded."""
-        v = self.values
-        return load_robot(v.get("robot") or "planar4", v.get("ee_frame") or None, v.get("task") or None)
+        """The controller's robot model, frame and task, as recorded (its own recipe: robot_source)."""
+        from hic_common.robot_source import ROBOT_SCHEMA, description_of
+
+        v = self.values_at(0)
+        given: dict[str, Any] = {}
+        for p in ROBOT_SCHEMA:
+            if p.type.is_map:  # recorded as its sub-parameters NAME.<key>
+                given[p.name] = {k.split(".", 1)[1]: x for k, x in v.items() if k.startswith(p.name + ".")}
+            elif p.name in v:
+                given[p.name] = v[p.name]
+        return build_robot(description_of(ROBOT_SCHEMA.validate(given), self.urdf))
 
     def law(self, robot: RobotModel, revision: int = 0, overrides: dict[str, Any] | None = None):
         """The law in force at ``revision`` (the node's own recipe, :func:`hic_controller.parameters.build_law`)."""
@@ -66,19 +91,37 @@ class RecordedController:
         return tuple(np.diag(m).copy() for m in mats)  # type: ignore[return-value]
 
 
-def recorded_controller(bag: pathlib.Path, changes: list[dict[str, Any]] | None = None) -> RecordedController:
-    """The controller's recorded parameters (HicError if the bag has none: not made by hic_recorder)."""
-    meta = read_metadata(bag).get(f"ros_parameters/{CONTROLLER_NODE}")
+def controller_keys(bag: pathlib.Path) -> list[str]:
+    """The controllers whose parameters the bag holds (``hic_controller``, ``left_arm/hic_controller``)."""
+    return sorted(k.split("/", 1)[1] for k in read_metadata(bag) if k.startswith("ros_parameters/")
+                  and k.rsplit("/", 1)[-1] == CONTROLLER_NODE)
+
+
+def recorded_controller(bag: pathlib.Path, changes: list[dict[str, Any]] | None = None,
+                        key: str = CONTROLLER_NODE, urdf: str | None = None) -> RecordedController:
+    """A controller's recorded parameters (HicError if the bag has none: not made by hic_recorder)."""
+    meta = read_metadata(bag).get(f"ros_parameters/{key}")
     if meta is None:
-        raise HicError(f"bag {bag} holds no parameters of /{CONTROLLER_NODE} (bags recorded by hic_recorder "
-                       "while the controller ran have them)")
-    return RecordedController({k: json.loads(v) for k, v in meta.items()}, list(changes or []))
+        found = controller_keys(bag)
+        raise HicError(f"bag {bag} holds no parameters of /{key} " + (f"(it has {found})" if found else
+                       "(bags recorded by hic_recorder while the controller ran have them)"))
+    return RecordedController({k: json.loads(v) for k, v in meta.items()}, list(changes or []), key, urdf)
 
 
-def parameter_change(msg) -> dict[str, Any] | None:
-    """The controller's accepted change in a ``rcl_interfaces/ParameterEvent`` (None for other nodes)."""
+def parameter_change(msg, key: str = CONTROLLER_NODE) -> dict[str, Any] | None:
+    """A controller's accepted change in a ``rcl_interfaces/ParameterEvent`` (None for other nodes)."""
     from rclpy.parameter import parameter_value_to_python
 
-    if msg.node.lstrip("/") != CONTROLLER_NODE or not msg.changed_parameters:
+    if msg.node.strip("/") != key.strip("/") or not msg.changed_parameters:
         return None
     return {p.name: parameter_value_to_python(p.value) for p in msg.changed_parameters}
+
+
+def robot_description_in(bag: pathlib.Path) -> str | None:
+    """The newest /robot_description the bag holds (None: not recorded)."""
+    from .bag import read_messages
+
+    urdf = None
+    for _topic, _type, _t, m in read_messages(bag, ["/robot_description"]):
+        urdf = m.data
+    return urdf

@@ -25,7 +25,7 @@ from hic_common.qos import RECORDER
 from hic_common.ros_params import NodeParameters
 
 from .bag import BagWriter, get_message, starts_with_stamp
-from .parameters import HIC_TOPICS, RECORDER_SCHEMA
+from .parameters import HIC_TOPICS, RECORDER_SCHEMA, optional, topic_type
 
 # A lockstep hic_sim starts once /joint_states has its subscribers; the recorder subscribes to it
 # last, when every other recorded topic has a matched publisher, so step 0 of every topic is kept.
@@ -66,7 +66,7 @@ class HicRecorderNode(Node):
         discovered = dict((n, t[0]) for n, t in self.get_topic_names_and_types() if t)
         self._snapshot()
         others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items()
-                             if t not in (GATE_TOPIC, "/hic_controller/target_pose"))
+                             if t != GATE_TOPIC and not optional(t))
         snapshots_done = all(s is True for s in self.snapshots.values())
         waited = time.monotonic() - self.started
         gate_open = (others_matched and snapshots_done) or waited > max(GATE_TIMEOUT, self.snapshot_timeout)
@@ -75,7 +75,7 @@ class HicRecorderNode(Node):
                 continue
             if topic == GATE_TOPIC and len(self.wanted) > 1 and not gate_open:
                 continue  # a lockstep sim starts when this subscriber appears: match the rest first
-            type_name = HIC_TOPICS.get(topic) or discovered.get(topic)
+            type_name = topic_type(topic) or discovered.get(topic)
             if type_name is None:
                 continue
             self.bag.add_topic(topic, type_name)
@@ -109,7 +109,10 @@ class HicRecorderNode(Node):
                 from rclpy.parameter import parameter_value_to_python
 
                 answers = state[1].result().values
-                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], answers, strict=True)}
+                if len(answers) != len(state[2]):  # rclpy answers nothing if one name cannot be read
+                    self.get_logger().warning(f"/{name} answered {len(answers)} of {len(state[2])} parameters; "
+                                              "the bag's snapshot is incomplete (hic check may refuse it)")
+                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], answers, strict=False)}
                 self.bag.add_metadata(f"ros_parameters/{name}",
                                       {n: json.dumps(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist")
                                                      else v) for n, v in values.items()})

@@ -47,9 +47,21 @@ def install_prefix() -> pathlib.Path:
     return pathlib.Path(get_package_prefix("hic_sim"))
 
 
-def executable(node: str) -> pathlib.Path:
-    pkg, exe = NODES[node]
+def split_key(key: str) -> tuple[str, str]:
+    """A config section or ``-p`` node key, ``[/]NS/NAME`` or ``NAME``, as (namespace, node name)."""
+    ns, _, name = key.strip("/").rpartition("/")
+    return ns, name
+
+
+def executable(key: str) -> pathlib.Path:
+    pkg, exe = NODES[split_key(key)[1]]
     return install_prefix() / "lib" / pkg / exe
+
+
+def status_topic(key: str) -> str:
+    """The HicStatus topic of a controller section."""
+    ns, name = split_key(key)
+    return f"/{ns}/{name}/status" if ns else f"/{name}/status"
 
 
 @dataclass
@@ -62,6 +74,12 @@ class Proc:
 
 @dataclass
 class RunSummary:
+    """What a run ended with: the newest HicStatus' running statistics, per controller.
+
+    The fields are the first controller's (the only one in a single-arm run); ``controllers``
+    holds every controller's, by its config section (``hic_controller``, ``left_arm/hic_controller``).
+    """
+
     sim_time: float = 0.0
     cycles: int = 0
     max_leak: float = 0.0
@@ -69,43 +87,70 @@ class RunSummary:
     final_error: list = field(default_factory=list)
     faults: set = field(default_factory=set)
     max_motion: list | None = None
+    controllers: dict = field(default_factory=dict)
+
+    def take(self, m) -> None:
+        """Fold in a newer status of this controller."""
+        from hic_common.msgutil import seconds
+
+        self.sim_time = max(self.sim_time, seconds(m.header.stamp))
+        self.cycles = m.cycles
+        self.max_leak = m.max_nullspace_leak
+        self.max_error = m.max_ee_error
+        if m.ee_error:
+            self.final_error = list(m.ee_error)
+        if m.max_joint_motion:
+            self.max_motion = list(m.max_joint_motion)
+        self.faults = set(m.faults_seen)
 
 
 def parse_overrides(items: list[str]) -> dict[str, list[str]]:
-    """``NODE.PARAM:=VALUE`` items -> {node: ["PARAM:=VALUE", ...]}."""
+    """``NODE.PARAM:=VALUE`` items (NODE may be NS/NODE) -> {node key: ["PARAM:=VALUE", ...]}."""
     out: dict[str, list[str]] = {}
     for item in items:
         if ":=" not in item or "." not in item.split(":=", 1)[0]:
             raise SystemExit(f"hic run: -p takes NODE.PARAM:=VALUE, got '{item}'")
         lhs, value = item.split(":=", 1)
         node, param = lhs.split(".", 1)
-        if node not in NODES:
-            raise SystemExit(f"hic run: unknown node '{node}' in '{item}' (nodes: {', '.join(NODES)})")
-        out.setdefault(node, []).append(f"{param}:={value}")
+        if split_key(node)[1] not in NODES:
+            raise SystemExit(f"hic run: unknown node '{node}' in '{item}' (nodes: {', '.join(NODES)}, "
+                             "each optionally NS/NODE)")
+        out.setdefault(node.strip("/"), []).append(f"{param}:={value}")
     return out
 
 
 def configured_nodes(config: pathlib.Path, overrides: dict[str, list[str]],
                      extra_nodes: tuple[str, ...] = ()) -> list[str]:
-    """The nodes a run starts: those the config or the overrides name, and the extra ones."""
+    """The node keys a run starts: the config's sections (``NAME`` or ``NS/NAME``), those the overrides
+    name, and the extra ones; the simulator first, then controllers, disturbances, recorder."""
     cfg = yaml.safe_load(config.read_text()) or {}
-    return [n for n in NODES if n in cfg or n in overrides or n in extra_nodes]
+    keys = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] in NODES]
+    keys += [k for k in (*overrides, *extra_nodes) if k not in keys and split_key(k)[1] in NODES]
+    order = {name: i for i, name in enumerate(NODES)}
+    return sorted(dict.fromkeys(keys), key=lambda k: order[split_key(k)[1]])
+
+
+def controllers(keys: list[str]) -> list[str]:
+    return [k for k in keys if split_key(k)[1] == "hic_controller"]
 
 
 def start_nodes(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
                 extra_nodes: tuple[str, ...] = ()) -> list[Proc]:
-    names = configured_nodes(config, overrides, extra_nodes)
-    if "hic_sim" not in names:
+    keys = configured_nodes(config, overrides, extra_nodes)
+    if "hic_sim" not in keys:
         raise SystemExit(f"hic run: {config} configures no hic_sim node")
     logdir.mkdir(parents=True, exist_ok=True)
     procs = []
-    for name in names:
-        args = [str(executable(name)), "--ros-args", "--params-file", str(config)]
-        for ov in overrides.get(name, []):
+    for key in keys:
+        ns, _name = split_key(key)
+        args = [str(executable(key)), "--ros-args", "--params-file", str(config)]
+        if ns:
+            args += ["-r", f"__ns:=/{ns}"]
+        for ov in overrides.get(key, []):
             args += ["-p", ov]
-        log = logdir / f"{name}.log"
+        log = logdir / f"{key.replace('/', '.')}.log"
         popen = subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
-        procs.append(Proc(name, popen, log))
+        procs.append(Proc(key, popen, log))
     return procs
 
 
@@ -160,20 +205,31 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     from rclpy.signals import SignalHandlerOptions
 
     from hic_common.executor import LeanExecutor
-    from hic_common.msgutil import seconds
     from hic_common.qos import STATUS_LATEST
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
-    # the simulator starts once the controller and any recorder listen
-    listeners = 1 + sum(1 for n in extra_nodes if n == "hic_recorder")
+    keys = configured_nodes(config, overrides, extra_nodes)
+    ctrls = controllers(keys)
+    disturbances = [k for k in keys if split_key(k)[1] == "hic_disturbance"]
+    # the simulator starts once the controllers and any recorder listen
+    listeners = len(ctrls) + sum(1 for n in keys if split_key(n)[1] == "hic_recorder")
     overrides = {k: list(v) for k, v in overrides.items()}
     overrides.setdefault("hic_sim", []).insert(0, f"start_subscribers:={listeners}")
     overrides["hic_sim"].insert(0, "start_nodes:=['hic_run_monitor']")  # its discovery: before step 0
-    if "hic_disturbance" in configured_nodes(config, overrides, extra_nodes):
-        # lockstep applies F(t_k) from the first step: start only once the disturbance is matched
+    if disturbances:
+        # lockstep applies F(t_k) from the first step: start only once every disturbance is matched
         overrides["hic_sim"].insert(0, "wait_for_wrench:=always")
-    if "hic_recorder" in extra_nodes:
+        overrides["hic_sim"].insert(0, f"start_wrench_publishers:={len(disturbances)}")
+    if "hic_recorder" in keys:
+        # every arm's topics and every controller's parameters, unless the config chooses them
+        own = ((yaml.safe_load(config.read_text()) or {}).get("hic_recorder") or {}).get("ros__parameters") or {}
+        rec = overrides.setdefault("hic_recorder", [])
+        if "topics" not in own:
+            rec.insert(0, recorder_topics(ctrls, disturbances))
+        if "snapshot_nodes" not in own:
+            rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls)))
+    if "hic_recorder" in keys:
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.
         overrides["hic_sim"].insert(0, f"start_delay:={RECORDER_START_DELAY}")
@@ -194,22 +250,15 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("hic_run_monitor")
 
-    def on_status(m: HicStatus) -> None:
-        # the status carries the controller's running statistics: the newest one is the summary
-        summary.sim_time = max(summary.sim_time, seconds(m.header.stamp))
-        summary.cycles = m.cycles
-        summary.max_leak = m.max_nullspace_leak
-        summary.max_error = m.max_ee_error
-        if m.ee_error:
-            summary.final_error = list(m.ee_error)
-        if m.max_joint_motion:
-            summary.max_motion = list(m.max_joint_motion)
-        summary.faults = set(m.faults_seen)
+    # the status carries each controller's running statistics: the newest one is the summary
+    for key in ctrls:
+        summary.controllers[key] = summary if key == ctrls[0] else RunSummary()
 
     # Only the newest status matters (depth 1), taken a few times a second: the monitor costs the
     # 1 kHz loop nothing but the samples DDS hands over, and no Python callback per cycle. The
     # status is transient local, so the newest one arrives however late discovery matches us.
-    status_sub = node.create_subscription(HicStatus, "/hic_controller/status", on_status, STATUS_LATEST)
+    status_subs = [node.create_subscription(HicStatus, status_topic(key), summary.controllers[key].take,
+                                            STATUS_LATEST) for key in ctrls]
     executor = LeanExecutor(node)  # takes every ready message at each call
     code = 0
     last_print = 0.0
@@ -240,7 +289,8 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
                 break
             if progress and time.monotonic() - last_print > (PROGRESS_TTY if tty else PROGRESS_LOG):
                 last_print = time.monotonic()
-                line = f"  sim time {summary.sim_time:7.3f} s   cycles {summary.cycles:6d}"
+                line = f"  sim time {summary.sim_time:7.3f} s   cycles " + " ".join(
+                    f"{c.cycles:6d}" for c in summary.controllers.values())
                 print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
     except KeyboardInterrupt:
         interrupted = True
@@ -250,14 +300,14 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     finally:
         # drain what is still in flight from the simulator's last step (longer when recording:
         # the last command and status must reach the recorder before their writers go away)
-        end = time.monotonic() + (DRAIN_RECORDING if "hic_recorder" in extra_nodes else DRAIN)
-        if status_sub.get_publisher_count() == 0 and not interrupted:
-            end = time.monotonic() + DRAIN_UNMATCHED  # discovery has not matched the controller yet: give it time
-        seen = summary.cycles
+        end = time.monotonic() + (DRAIN_RECORDING if "hic_recorder" in keys else DRAIN)
+        if any(s.get_publisher_count() == 0 for s in status_subs) and not interrupted:
+            end = time.monotonic() + DRAIN_UNMATCHED  # discovery has not matched a controller yet: give it time
+        unseen = [k for k in ctrls if summary.controllers[k].cycles == 0]
         while time.monotonic() < end and not interrupted:
             executor.spin_once(timeout_sec=0.05)
-            if seen == 0 and summary.cycles > 0:  # the late match delivered the newest status
-                break
+            if unseen and all(summary.controllers[k].cycles > 0 for k in unseen):
+                break  # the late match delivered the newest status
         node.destroy_node()
         rclpy.try_shutdown()
         stop_all(procs)
@@ -266,22 +316,40 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         if progress:
             print()
     summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
-    if code == 0 and "runaway stopped" in summary.faults:
-        print("hic run: the controller detected a runaway and stopped safely (see its log)", file=sys.stderr)
-        code = 1
+    for key, c in summary.controllers.items():
+        if code == 0 and "runaway stopped" in c.faults:
+            print(f"hic run: controller '{key}' detected a runaway and stopped safely (see its log)", file=sys.stderr)
+            code = 1
     return code, summary
+
+
+def recorder_topics(ctrls: list[str], disturbances: list[str]) -> str:
+    """The recorder's ``topics`` for a run with these controllers and disturbances (every arm's topics)."""
+    topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description"]
+    for key in (*ctrls, *disturbances):
+        ns = split_key(key)[0]
+        pre = f"/{ns}" if ns else ""
+        if key in ctrls:
+            topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench",
+                       f"{pre}/hic_controller/status", f"{pre}/hic_controller/target_pose"]
+        else:
+            topics.append(f"{pre}/external_wrench")
+    return "topics:=" + repr(list(dict.fromkeys(topics)))
 
 
 def print_summary(s: RunSummary, code: int) -> None:
     print("== hic run summary ==")
-    print(f"  sim time reached      {s.sim_time:.3f} s   ({s.cycles} controller cycles seen)")
-    if s.final_error:
-        print(f"  end-effector error    final {[round(x * 1e3, 3) for x in s.final_error]} mm, "
-              f"largest |dX| {s.max_error * 1e3:.3f} mm")
-    if s.max_motion:
-        print(f"  largest joint motion  {[round(x, 4) for x in s.max_motion]} rad")
-    print(f"  largest |Jbar^T tau_add| {s.max_leak:.3g} N·m")
-    print(f"  faults seen           {', '.join(sorted(s.faults)) or 'none'}")
+    many = len(s.controllers) > 1
+    for key, c in (s.controllers.items() if s.controllers else [("hic_controller", s)]):
+        pre = f"  [{key}]" if many else ""
+        print(f"{pre}  sim time reached      {c.sim_time:.3f} s   ({c.cycles} controller cycles seen)")
+        if c.final_error:
+            print(f"{pre}  end-effector error    final {[round(x * 1e3, 3) for x in c.final_error]} mm, "
+                  f"largest |dX| {c.max_error * 1e3:.3f} mm")
+        if c.max_motion:
+            print(f"{pre}  largest joint motion  {[round(x, 4) for x in c.max_motion]} rad")
+        print(f"{pre}  largest |Jbar^T tau_add| {c.max_leak:.3g} N·m")
+        print(f"{pre}  faults seen           {', '.join(sorted(c.faults)) or 'none'}")
     print(f"  result                {'ok' if code == 0 else f'FAILED (exit {code})'}")
 
 

@@ -1,0 +1,150 @@
+"""Where a node's robot comes from: the parameters every node with a model shares, and their resolution.
+
+The robot is, in this order of precedence (what ros2_control's controller manager and
+robot_state_publisher users expect):
+
+1. ``robot_description`` — the URDF XML as a string parameter (what the controller manager hands
+   its controllers),
+2. ``robot_description_file`` — a path to a ``.urdf``,
+3. the ``/robot_description`` topic (``std_msgs/String``, transient local, as robot_state_publisher
+   publishes it) when both are empty and ``robot`` is ``''``,
+4. ``robot`` — a built-in name (``planar4``, ``panda``, ``ur5``, ``xarm7``), a shortcut for its URDF.
+
+``joints``, ``locked_positions``, ``ee_frame``, ``base_frame``, ``task`` and ``gravity`` then cut
+and use it (see :mod:`hic_common.model`). Pure, except :func:`resolve_robot` (rclpy, for the topic).
+"""
+
+from __future__ import annotations
+
+from hic_common.model import (
+    GRAVITY,
+    ROBOTS,
+    RobotDescription,
+    RobotModel,
+    build_robot,
+    describe_builtin,
+    urdf_robot_name,
+)
+
+from .errors import ModelError
+from .schema import Param, ParamValues, PType, Schema
+
+__all__ = ["ROBOT_PARAMS", "ROBOT_SCHEMA", "description_of", "needs_topic", "resolve_robot", "resolve_uri",
+           "ROBOT_DESCRIPTION_TOPIC"]
+
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
+
+ROBOT_PARAMS: tuple[Param, ...] = (
+    Param("robot", PType.STRING, "planar4", "", "Built-in robot by name, used when robot_description and "
+          "robot_description_file are empty ('' = wait for the /robot_description topic)",
+          choices=(*ROBOTS, ""), read_only=True),
+    Param("robot_description", PType.STRING, "", "", "The robot's URDF XML (what ros2_control hands its "
+          "controllers); first in precedence", read_only=True, default_doc="'' = none"),
+    Param("robot_description_file", PType.STRING, "", "", "The robot's .urdf: a path, or package://PKG/REL "
+          "(resolved by the ament index); used when robot_description is empty", read_only=True,
+          default_doc="'' = none"),
+    Param("robot_description_timeout", PType.DOUBLE, 10.0, "s", "How long to wait for /robot_description when "
+          "the robot comes from the topic", min=0.0, max=3600.0, read_only=True),
+    Param("joints", PType.STRING_ARRAY, (), "", "The joints that move, in the URDF's tree order; every other joint "
+          "is locked", read_only=True, default_doc="[] = every movable joint (built-ins: their arm)"),
+    Param("locked_positions", PType.DOUBLE_MAP, {}, "rad", "Positions of the locked joints by name "
+          "(locked_positions.<joint>: value)", read_only=True, default_doc="{} = the URDF's neutral"),
+    Param("ee_frame", PType.STRING, "", "", "End-effector frame: any frame of the URDF", read_only=True,
+          default_doc="'' = the chain's one tip (built-ins: their hand)"),
+    Param("base_frame", PType.STRING, "", "", "Frame the task is expressed in, fixed to the world", read_only=True,
+          default_doc="'' = the model root"),
+    Param("task", PType.STRING, "", "", "Task space", choices=("", "planar", "position", "pose"), read_only=True,
+          default_doc="'' = per robot: built-ins theirs, else pose for 7+ joints, position for 3-6"),
+    Param("gravity", PType.DOUBLE_ARRAY, GRAVITY, "m/s²", "Gravity, world frame", size="3", read_only=True),
+)
+"""The robot parameters of every node that holds a model (the simulator, the controller)."""
+
+ROBOT_SCHEMA = Schema("robot", ROBOT_PARAMS)
+"""The robot parameters alone: read before the rest of a node's schema (they decide its defaults)."""
+
+
+def needs_topic(values: ParamValues) -> bool:
+    """Whether the robot comes from the /robot_description topic (nothing else names it)."""
+    return not values.robot_description and not values.robot_description_file and not values.robot
+
+
+def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> RobotDescription:
+    """The robot description the parameters name (see the module docstring for the precedence)."""
+    overrides = dict(locked=dict(values.locked_positions), base_frame=values.base_frame,
+                     gravity=tuple(values.gravity))
+    if values.joints:
+        overrides["joints"] = tuple(values.joints)
+    if values.robot_description or values.robot_description_file or needs_topic(values):
+        if values.robot_description:
+            urdf, name = values.robot_description, ""
+        elif values.robot_description_file:
+            path = resolve_uri(values.robot_description_file)
+            try:
+                with open(path) as f:
+                    urdf = f.read()
+            except OSError as exc:
+                raise ModelError(f"robot_description_file '{values.robot_description_file}': cannot read {path} "
+                                 f"({exc.strerror})") from None
+            name = ""
+        else:
+            if urdf_from_topic is None:
+                raise ModelError("robot is '' and robot_description, robot_description_file are empty: the robot "
+                                 f"must come from {ROBOT_DESCRIPTION_TOPIC}")
+            urdf, name = urdf_from_topic, ""
+        return RobotDescription(urdf=urdf, name=name or urdf_robot_name(urdf), ee_frame=values.ee_frame,
+                                task=values.task, **overrides)
+    return describe_builtin(values.robot, values.ee_frame or None, values.task or None, **overrides)
+
+
+def resolve_uri(path: str) -> str:
+    """A file path from ``package://PKG/REL`` (the package's share folder, by the ament index, as ROS
+    resolves it), ``file://PATH`` or a plain path."""
+    if path.startswith("file://"):
+        return path[len("file://"):]
+    if not path.startswith("package://"):
+        return path
+    pkg, _, rel = path[len("package://"):].partition("/")
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:  # pragma: no cover - ament_index_python is in every ROS install
+        raise ModelError(f"'{path}': package:// needs ament_index_python") from None
+    try:
+        return f"{get_package_share_directory(pkg)}/{rel}"
+    except PackageNotFoundError:
+        raise ModelError(f"'{path}': no package '{pkg}' in the ament index (AMENT_PREFIX_PATH)") from None
+
+
+def resolve_robot(node, values: ParamValues) -> tuple[RobotModel, str]:
+    """The node's robot model and its URDF text, waiting for /robot_description if that is the source."""
+    urdf = None
+    if needs_topic(values):
+        urdf = wait_for_robot_description(node, values.robot_description_timeout)
+    desc = description_of(values, urdf)
+    return build_robot(desc), desc.urdf
+
+
+def wait_for_robot_description(node, timeout: float) -> str:
+    """The newest ``std_msgs/String`` on /robot_description (transient local); ModelError after ``timeout``."""
+    import time
+
+    import rclpy.executors
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    got: list[str] = []
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    sub = node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, lambda m: got.append(m.data), qos)
+    executor = rclpy.executors.SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.remove_node(node)
+        node.destroy_subscription(sub)
+    if not got:
+        raise ModelError(f"no robot: robot is '' and nothing came on {ROBOT_DESCRIPTION_TOPIC} within {timeout:g} s "
+                         "(start robot_state_publisher or a hic_sim that publishes it, or set robot_description_file "
+                         "or robot)")
+    return got[-1]
