@@ -27,14 +27,17 @@ def hic_run(config: pathlib.Path, tmp: pathlib.Path, *args: str, bag: str = "bag
     return tmp / bag
 
 
-def own_config(tmp: pathlib.Path, duration: float = 1.0) -> pathlib.Path:
+def own_config(tmp: pathlib.Path, duration: float = 1.0, source: str = "file") -> pathlib.Path:
+    """The test arm's config; the controller takes the robot from a file, its URDF text as a parameter, or
+    the /robot_description topic the simulator publishes (``source``)."""
     urdf = tmp / "small_arm.urdf"
     urdf.write_text(small_arm_urdf())
     robot = {"robot_description_file": str(urdf)}
+    ctrl_robot = {"file": robot, "param": {"robot_description": small_arm_urdf()}, "topic": {"robot": ""}}[source]
     cfg = {
         "hic_sim": {"ros__parameters": {**robot, "initial_positions": Q0, "duration": duration}},
         "hic_controller": {"ros__parameters": {
-            **robot, "use_sim_time": True, "task": "position", "compensation": "full",
+            **ctrl_robot, "use_sim_time": True, "task": "position", "compensation": "full",
             "ee_inertia": [ME] * 3, "ee_damping": [BE] * 3, "ee_stiffness": [KE] * 3,
             "joint_inertia": [0.02] * 4, "joint_damping": [2.0] * 4, "joint_stiffness": [20.0] * 4,
             "nullspace_weights": [1.0] * 4}},
@@ -45,14 +48,15 @@ def own_config(tmp: pathlib.Path, duration: float = 1.0) -> pathlib.Path:
     return path
 
 
-def test_own_urdf_over_ros_follows_the_target_and_equals_the_offline_loop(tmp_path):
+@pytest.mark.parametrize("source", ["file", "param", "topic"])
+def test_own_urdf_over_ros_follows_the_target_and_equals_the_offline_loop(tmp_path, source):
     from hic_common.model import load_urdf
     from hic_controller.law import HicGains, HicLaw, HicOptions
     from hic_sim.offline import run_closed_loop
     from hic_tools.bag import read_messages
     from hic_tools.plot import analytic, load_run
 
-    bag = hic_run(own_config(tmp_path), tmp_path)
+    bag = hic_run(own_config(tmp_path, source=source), tmp_path)
     run = load_run(bag)
     assert run.robot is not None and run.robot.name == "small_arm" and run.robot.nv == 4
     target = analytic(run)
@@ -71,6 +75,20 @@ def test_own_urdf_over_ros_follows_the_target_and_equals_the_offline_loop(tmp_pa
     q = np.array([m.position for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
     assert q.shape == off.q.shape
     np.testing.assert_allclose(q, off.q, rtol=0, atol=1e-12)
+
+
+def test_a_wrench_acts_at_the_frame_its_header_names(tmp_path):
+    """apply_frame link3: the push moves the arm, and the hand's F/T sensor reads nothing."""
+    from hic_tools.bag import read_messages
+
+    bag = hic_run(own_config(tmp_path, duration=0.5), tmp_path, "-p", "hic_disturbance.apply_frame:=link3")
+    frames = {m.header.frame_id for _t, _ty, _lt, m in read_messages(bag, ["/external_wrench"])}
+    assert frames == {"link3"}
+    ft = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]
+                   for _t, _ty, _lt, m in read_messages(bag, ["/ft_sensor/wrench"])])
+    assert np.abs(ft).max() == 0.0
+    q = np.array([m.position for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
+    assert np.abs(q - q[0]).max() > 1e-3
 
 
 def test_two_arms_two_controllers_each_follows_its_own_push(tmp_path):
@@ -94,6 +112,26 @@ def test_two_arms_two_controllers_each_follows_its_own_push(tmp_path):
         assert run.leak.max() < 1e-9
         moved = np.abs(run.dX).max(axis=0)
         assert moved[np.argmax(np.abs(force))] > 5e-3, (key, moved)
+    # the offline loop of one arm alone (the other locked) gives the same motion
+    from hic_common.model import load_urdf
+    from hic_common.robot_source import resolve_uri
+    from hic_controller.law import HicGains, HicLaw, HicOptions
+    from hic_sim.offline import run_closed_loop
+    from hic_tools.bag import read_messages
+
+    urdf = resolve_uri("package://example-robot-data/robots/baxter_description/urdf/baxter.urdf")
+    joints = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+    mk = lambda: load_urdf(urdf, joints=joints, ee_frame="left_gripper", task="position")  # noqa: E731
+    robot = mk()
+    g = HicGains.from_values(3, 7, Me=[2.0] * 3, Be=[56.6] * 3, Ke=[400.0] * 3, Mj=[0.05] * 7, Bj=[5.0] * 7,
+                             Kj=[50.0] * 7, W=[1.0] * 7)
+    law = HicLaw(robot, g, HicOptions(compensation="full", effort_limits=robot.effort_limits,
+                                      velocity_limits=robot.velocity_limits))
+    q0 = np.array([0.3, -0.9, -0.2, 1.9, 0.1, 0.6, 0.0])
+    off = run_closed_loop(law, mk(), q0, 0.8, 1e-3, lambda t: np.array([0, 0, -6.0, 0, 0, 0]) * (t >= 0.1 - 1e-9))
+    q = np.array([m.position[:7] for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
+    assert q.shape == off.q.shape
+    np.testing.assert_allclose(q, off.q, rtol=0, atol=1e-9)
 
 
 def test_builtin_name_and_its_urdf_config_give_identical_runs(tmp_path):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "LATCHED", "RECORDER", "DEEP_DEPTH"]
+__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "LATCHED", "RECORDER", "RECORDER_LATCHED",
+           "DEEP_DEPTH"]
 
 DEEP_DEPTH = 1000
 """Samples a writer keeps for a slow reader: 1 s of a 1 kHz loop."""
@@ -28,3 +29,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 
 RECORDER = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 """A recorder's readers: every sample waits in the reader's history however far Python lags."""
+
+RECORDER_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A recorder's reader of a latched topic (/robot_description): it gets the sample published before it joined."""

@@ -124,25 +124,18 @@ def resolve_robot(node, values: ParamValues) -> tuple[RobotModel, str]:
 
 
 def wait_for_robot_description(node, timeout: float) -> str:
-    """The newest ``std_msgs/String`` on /robot_description (transient local); ModelError after ``timeout``."""
-    import time
+    """The newest ``std_msgs/String`` on /robot_description (transient local); ModelError after ``timeout``.
 
-    import rclpy.executors
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    Waits on that subscription alone: the node's parameter services are not answered meanwhile, so
+    nobody (a recorder's snapshot) reads its parameters before they are declared.
+    """
+    from rclpy.wait_for_message import wait_for_message
     from std_msgs.msg import String
 
-    got: list[str] = []
-    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    sub = node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, lambda m: got.append(m.data), qos)
-    executor = rclpy.executors.SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    deadline = time.monotonic() + timeout
-    try:
-        while not got and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        executor.remove_node(node)
-        node.destroy_subscription(sub)
+    from .qos import LATCHED
+
+    ok, msg = wait_for_message(String, node, ROBOT_DESCRIPTION_TOPIC, qos_profile=LATCHED, time_to_wait=timeout)
+    got = [msg.data] if ok else []
     if not got:
         raise ModelError(f"no robot: robot is '' and nothing came on {ROBOT_DESCRIPTION_TOPIC} within {timeout:g} s "
                          "(start robot_state_publisher or a hic_sim that publishes it, or set robot_description_file "

@@ -21,7 +21,7 @@ import rclpy.signals
 from rclpy.node import Node
 
 from hic_common.errors import ConfigError, HicError
-from hic_common.qos import RECORDER
+from hic_common.qos import RECORDER, RECORDER_LATCHED
 from hic_common.ros_params import NodeParameters
 
 from .bag import BagWriter, get_message, starts_with_stamp
@@ -37,6 +37,7 @@ DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long 
 DRAIN_MAX = 60.0  # [s] ... but at most this long
 
 SCHEMA = RECORDER_SCHEMA
+LATCHED_TOPICS = ("/robot_description",)  # published once, transient local: read with a durable reader
 
 
 class HicRecorderNode(Node):
@@ -81,7 +82,8 @@ class HicRecorderNode(Node):
             self.bag.add_topic(topic, type_name)
             self.stamped[topic] = starts_with_stamp(type_name)
             self.subs[topic] = self.create_subscription(
-                get_message(type_name), topic, lambda data, t=topic: self._on_message(t, data), self.qos, raw=True)
+                get_message(type_name), topic, lambda data, t=topic: self._on_message(t, data),
+                RECORDER_LATCHED if topic in LATCHED_TOPICS else self.qos, raw=True)
             self.subscribed.add(topic)
 
     def _snapshot(self) -> None:
