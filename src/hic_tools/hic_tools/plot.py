@@ -122,10 +122,10 @@ def _column(axes, run: Run, plt) -> None:
     target = analytic(run)
     labels = AXES[run.robot.task] if run.robot is not None else tuple(f"{i}" for i in range(run.dX.shape[1]))
     for j in range(run.dX.shape[1] if run.dX.size else 0):
-        line, = ax.plot(run.t_status, run.dX[:, j] * 1e3, label=f"d{labels[j]} (simulated)")
+        ax.plot(run.t_status, run.dX[:, j] * 1e3, label=f"d{labels[j]} (simulated)")
         if target is not None and np.any(target[:, j]):
-            ax.plot(run.t_status, target[:, j] * 1e3, "--", lw=1, color=line.get_color(),
-                    label=f"d{labels[j]} target impedance")
+            ax.plot(run.t_status, target[:, j] * 1e3, "k--", lw=1,
+                    label="target impedance (closed form)" if j == 0 or not np.any(target[:, 0]) else None)
     ax.set_title("(b) end-effector displacement" + ("" if target is not None else " (no target: see the log)"))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("dX [mm, mrad]")
