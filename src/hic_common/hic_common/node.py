@@ -28,7 +28,14 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
     import rclpy
     import rclpy.executors
 
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - rcl's own parse errors of arguments and parameter files
+        text = " ".join(str(exc).split())
+        hint = (" (a YAML sequence of doubles must not hold an integer: write 0.0, not 0; hic run does this for "
+                "you)" if "do not belong" in text else "")
+        print(f"{prog}: cannot start: {text}{hint}", flush=True)
+        return 2
     try:
         node = factory()
     except HicError as exc:

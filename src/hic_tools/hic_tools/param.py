@@ -6,6 +6,7 @@ A refused value prints the node's reason and exits 1 (what ``ros2 param set`` sh
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import yaml
@@ -26,6 +27,8 @@ def cmd_param(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter, parameter_value_to_python
 
     target = args.node.lstrip("/")
+    if args.domain is not None:
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain)
     rclpy.init()
     node = Node("hic_param_client")
     try:
@@ -98,4 +101,6 @@ def register(sub) -> None:
     p.add_argument("name", nargs="?")
     p.add_argument("value", nargs="?")
     p.add_argument("--timeout", type=float, default=10.0)
+    p.add_argument("--domain", type=int, metavar="N", help="the ROS_DOMAIN_ID of the run (what hic run --domain "
+                                                           "auto printed)")
     p.set_defaults(func=cmd_param)

@@ -18,6 +18,10 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from hic_common.errors import HicError
+
+from .config_check import check_config, check_overrides, load_config, normalised
+
 __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
            "print_summary", "register"]
 
@@ -29,6 +33,7 @@ DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and st
 DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
 RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
 STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
+ISOLATION_PROBE = 1.0  # [s] discovery time given to find another hic system on the domain before starting
 
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
@@ -191,14 +196,81 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.setdefault("hic_recorder", []).append(f"output:={pathlib.Path(args.bag).resolve()}")
         extra = ("hic_recorder",)
     logdir = pathlib.Path(args.logdir or (pathlib.Path.cwd() / "log" / "run" / time.strftime("%Y%m%d-%H%M%S")))
-    code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
+    if args.domain is not None:
+        d = free_domain() if args.domain == "auto" else int(args.domain)
+        os.environ["ROS_DOMAIN_ID"] = str(d)  # this process's DDS and every node it starts
+        print(f"hic run: ROS_DOMAIN_ID={d} (from another terminal: scripts/hic param --domain {d} ..., or "
+              f"export ROS_DOMAIN_ID={d})", flush=True)
+    try:
+        code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
+    except HicError as exc:
+        print(f"hic run: {exc}", file=sys.stderr)
+        return 2
     print_summary(summary, code)
     return code
 
 
+class DomainBusy(HicError):
+    """Another hic system (or its topics) is on this run's ROS domain."""
+
+
+def domain_id() -> int:
+    return int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+
+
+def other_system(node, wait: float = None) -> str:
+    """What of another hic system ``node`` discovers on its domain ('' when nothing): a simulator or
+    controller node (any namespace), or publishers on the topics a simulator owns."""
+    wait = ISOLATION_PROBE if wait is None else wait
+    deadline = time.monotonic() + wait
+    me = node.get_fully_qualified_name()
+
+    def look() -> list[str]:
+        found = [f"node {ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()
+                 if name in ("hic_sim", "hic_controller", "hic_run_monitor") and f"{ns.rstrip('/')}/{name}" != me]
+        for topic in ("/clock", "/joint_states"):
+            pubs = node.get_publishers_info_by_topic(topic)
+            names = sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in pubs
+                            if "_UNKNOWN_" not in p.node_name})
+            if pubs:
+                found.append(f"{len(pubs)} publisher(s) on {topic}" + (f" ({', '.join(names)})" if names else ""))
+        return found
+
+    found: list[str] = []
+    while time.monotonic() < deadline and not found:
+        time.sleep(0.1)
+        found = look()
+    if found:  # a moment more for discovery to name what it found
+        time.sleep(0.3)
+        found = look() or found
+    return "; ".join(dict.fromkeys(found))
+
+
+def free_domain() -> int:
+    """A ROS_DOMAIN_ID no DDS participant on this machine uses: none of its UDP ports (7400 + 250 d ...
+    7400 + 250 d + 249, the RTPS port mapping) is bound. In random order, so that two runs asking at
+    once rarely take the same."""
+    import random
+
+    bound = set()
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            lines = pathlib.Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            bound.add(int(line.split()[1].rsplit(":", 1)[1], 16))
+    candidates = list(range(1, 102))
+    random.shuffle(candidates)
+    for d in candidates:
+        if not any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for port in bound):
+            return d
+    raise DomainBusy("no free ROS_DOMAIN_ID in 1..101 (every one has DDS participants)")
+
+
 def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
                extra_nodes: tuple[str, ...] = (), progress: bool = True,
-               timeout: float | None = None) -> tuple[int, RunSummary]:
+               timeout: float | None = None, check_domain: bool = True) -> tuple[int, RunSummary]:
     """Start the nodes, watch them until the simulator ends; end every process. Returns (code, summary)."""
     import rclpy
     from rclpy.node import Node
@@ -209,6 +281,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
+    config = checked_config(config, overrides, logdir)  # ConfigError before anything starts
     keys = configured_nodes(config, overrides, extra_nodes)
     ctrls = controllers(keys)
     disturbances = [k for k in keys if split_key(k)[1] == "hic_disturbance"]
@@ -239,16 +312,27 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("hic_run_monitor")
+    try:
+        if check_domain and (other := other_system(node)):
+            raise DomainBusy(f"another hic system is running on ROS_DOMAIN_ID={domain_id()} ({other}): its "
+                             "messages would mix with this run's. Stop it, or run this one on a domain of its "
+                             "own: --domain auto (or --domain N, or export ROS_DOMAIN_ID=N)")
+    except BaseException:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        raise
     previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         procs = start_nodes(config, overrides, logdir, extra_nodes)
     except BaseException:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        node.destroy_node()
+        rclpy.try_shutdown()
         raise
     sim = next(p for p in procs if p.name == "hic_sim")
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("hic_run_monitor")
 
     # the status carries each controller's running statistics: the newest one is the summary
     for key in ctrls:
@@ -323,6 +407,22 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     return code, summary
 
 
+def checked_config(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path) -> pathlib.Path:
+    """The config checked against the nodes' schemas (ConfigError naming the first problem), written
+    normalised into ``logdir`` (integers meant as doubles as doubles): the file the nodes are given."""
+    cfg = load_config(config)
+    check_config(cfg, config)
+    check_overrides(overrides)
+    fixed = normalised(cfg)
+    if fixed == cfg and yaml.safe_dump(fixed) == yaml.safe_dump(cfg):
+        return config  # as it is: exactly what ros2 run ... --params-file CONFIG is given
+    logdir.mkdir(parents=True, exist_ok=True)
+    effective = logdir / "config.yaml"
+    effective.write_text(f"# {config}, checked and normalised by hic run (integers meant as doubles)\n"
+                         + yaml.safe_dump(fixed, sort_keys=False))
+    return effective
+
+
 def recorder_topics(ctrls: list[str], disturbances: list[str]) -> str:
     """The recorder's ``topics`` for a run with these controllers and disturbances (every arm's topics)."""
     topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description"]
@@ -361,4 +461,12 @@ def register(sub) -> None:
     p.add_argument("--bag", help="record the run into this bag folder")
     p.add_argument("--logdir", help="where the nodes' logs go (default log/run/<time>)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--domain", type=_domain, metavar="N|auto",
+                   help="the ROS_DOMAIN_ID of this run (auto: a free one, printed)")
     p.set_defaults(func=cmd_run)
+
+
+def _domain(text: str) -> str:
+    if text == "auto" or (text.isdigit() and 0 <= int(text) <= 232):
+        return text
+    raise argparse.ArgumentTypeError(f"'{text}' is not a ROS_DOMAIN_ID (0..232) or 'auto'")
