@@ -23,8 +23,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from hic_common.errors import HicError
 from hic_common.model import Task
 from hic_common.msgutil import f64 as _f64
+from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
-from hic_common.msgutil import wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATEST_RELIABLE, STATUS
 from hic_common.robot_source import ROBOT_SCHEMA, resolve_robot
@@ -107,7 +107,8 @@ class HicControllerNode(ParameterizedNode, Node):
         # JointGroupEffortControllers; /joint_states is the robot's, shared (a joint_state_broadcaster's)
         self.effort_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, LATEST_RELIABLE)
+        self.joint_state_sub = self.create_subscription(JointState, "/joint_states", self._on_joint_state,
+                                                        LATEST_RELIABLE)
         self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, LATEST_RELIABLE)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
         self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
@@ -243,7 +244,7 @@ class HicControllerNode(ParameterizedNode, Node):
         stale_now = self._input_stale()
         if stale_now:
             tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.last_tau
-        self._publish_effort(tau)
+        self._publish_effort(tau, nanoseconds(msg.header.stamp))
         self.cycles += 1
         self._publish_status(msg, result, tau)
 
@@ -272,7 +273,11 @@ class HicControllerNode(ParameterizedNode, Node):
             self._cycle(pending)  # the wrench did not come: run with the latest one
 
     def _stale_watchdog(self) -> None:
-        """Stale input, on the node's clock: a paused lockstep simulation is not a stale robot."""
+        """Stale input, on the node's clock: a paused lockstep simulation is not a stale robot; and more
+        than one publisher on /joint_states (a second simulator, a bag replay, a test script)."""
+        pubs = self.joint_state_sub.get_publisher_count()  # matched writers: a counter, no graph query
+        self.faults.set("intruder", pubs > 1, f"{pubs} publishers on /joint_states (expected 1, the robot's): "
+                                              "another simulator or a replay on this domain mixes its states in")
         now = self._now_node()
         if self.state_recv is None:
             return
@@ -297,9 +302,13 @@ class HicControllerNode(ParameterizedNode, Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ outputs
-    def _publish_effort(self, tau: np.ndarray) -> None:
+    def _publish_effort(self, tau: np.ndarray, answers: int | None = None) -> None:
+        """Efforts in ``joints`` order. ``answers``: the stamp [ns] of the JointState they answer, in the
+        dimension's label (``joints@<ns>``; a JointGroupEffortController ignores the layout): a lockstep
+        simulator steps only on the command for the state it awaits, and knows a stray one for what it is."""
         msg = self._effort_msg  # one message object, refilled: construction costs more than the data
         msg.data = _f64(tau)
+        msg.layout.dim[0].label = "joints" if answers is None else f"joints@{answers}"
         self.effort_pub.publish(msg)
         self.last_tau = np.array(tau, dtype=float)
 

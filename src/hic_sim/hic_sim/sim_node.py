@@ -160,6 +160,7 @@ class Group:
         prefix = f"/{ns}" if ns else ""
         self.tau = np.zeros(len(joints))
         self.answered = False  # lockstep: the command for the current state is in
+        self.labelled = False  # its commands carry the stamp of the state they answer (hic_controller's do)
         self.ee_frame = ee_frame
         self.ee_fid = None if ee_frame is None else node.robot.model.getFrameId(ee_frame)
         self.topic = f"{prefix}/effort_controller/commands"
@@ -197,6 +198,7 @@ class HicSimNode(ParameterizedNode, Node):
         self.got_command = False
         self.missed = 0
         self.waited_wrench = 0  # lockstep: steps whose wrench was not in when the command came
+        self.unattributed = 0  # lockstep: commands not stepped on (for another state, or not from the controller)
         self.finished: int | None = None  # exit code once the run ended
         self.commands_rejected = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -300,6 +302,8 @@ class HicSimNode(ParameterizedNode, Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, group: Group, msg: Float64MultiArray) -> None:
+        if self.lockstep and not self._attributed(group, msg):
+            return
         tau = np.asarray(msg.data, dtype=float)
         if tau.shape != group.tau.shape or not np.isfinite(tau).all():
             self._log_once(f"bad command {group.ns}", f"{group.topic}: command rejected: expected {group.tau.size} "
@@ -313,6 +317,39 @@ class HicSimNode(ParameterizedNode, Node):
         if self.lockstep and self.awaiting and all(g.answered for g in self.groups):
             self.awaiting = False
             self._advance()
+
+    def _attributed(self, group: Group, msg: Float64MultiArray) -> bool:
+        """Lockstep: a command counts only as the answer to the state awaited. A hic controller labels its
+        commands with the stamp of the JointState they answer (``joints@<ns>``); once a group's commands
+        carry that label, one for another state (a stray JointState answered, a re-sent one answered twice)
+        or without it (another publisher) is not stepped on: counted, and logged once."""
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        if label.startswith("joints@"):
+            group.labelled = True
+            try:
+                stamp = int(label[len("joints@"):])
+            except ValueError:
+                stamp = -1
+            if self.awaiting and stamp == self._ns(self.k):
+                return True
+            reason = f"answers t = {stamp * 1e-9:.6f} s while state t = {self.state.t:.6f} s is awaited"
+        elif not group.labelled:
+            return True  # a controller that does not label (any JointGroupEffortController's): as it comes
+        else:
+            reason = "carries no joints@<stamp> label, unlike this group's controller"
+        self.unattributed += 1
+        self._log_once(f"unattributed {group.ns}", f"{group.topic}: a command that {reason}: not stepped on "
+                                                   f"({group.cmd_sub.get_publisher_count()} publishers on the "
+                                                   "topic; logged once, counted in the final report)")
+        return False
+
+    def _check_publishers(self) -> None:
+        """More publishers than expected on a group's commands or a wrench topic: named once."""
+        for g in self.groups:
+            n = g.cmd_sub.get_publisher_count()
+            if n > 1:
+                self._log_once(f"intruder {g.topic}", f"{n} publishers on {g.topic} (expected 1, its controller): "
+                                                      "another controller or script on this domain")
 
     def _on_wrench_arrived(self) -> None:
         if self.lockstep and self.awaiting_wrench and self._take_wrench(self.k):
@@ -335,6 +372,7 @@ class HicSimNode(ParameterizedNode, Node):
     def _lockstep_tick(self) -> None:
         if self.finished is not None:
             return
+        self._check_publishers()
         now = self._now_wall()
         if not self.started:
             if self._ready(now):
@@ -484,7 +522,8 @@ class HicSimNode(ParameterizedNode, Node):
                 self._publish_state()
             self._stop(0, f"reached duration {v.duration} s after {self.k} steps"
                           + (self._miss_report() if not self.lockstep else
-                             f"; lockstep: {self.waited_wrench} steps waited for their /external_wrench"))
+                             f"; lockstep: {self.waited_wrench} steps waited for their /external_wrench, "
+                             f"{self.unattributed} commands not stepped on"))
 
     def _stop(self, code: int, text: str) -> None:
         self.finished = code
