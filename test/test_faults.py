@@ -7,10 +7,8 @@ from __future__ import annotations
 
 import os
 import pathlib
-import shutil
 import subprocess
 import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -177,4 +175,3 @@ def test_an_intruder_is_named_and_its_commands_are_not_stepped_on(tmp_path, spaw
                           Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1))
     assert len(q) >= len(off.q) - 1
     np.testing.assert_allclose(q[:len(off.q)], off.q[:len(q)], rtol=0, atol=1e-9)
-    del shutil, time

@@ -36,6 +36,7 @@ SPIN_TIMEOUT = 0.05  # [s]
 DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long ...
 DRAIN_MAX = 60.0  # [s] ... but at most this long
 
+DUPLICATE_WINDOW = 64  # samples per stamped topic in which an exact copy counts as a re-send, not a new sample
 SCHEMA = RECORDER_SCHEMA
 LATCHED_TOPICS = ("/robot_description",)  # published once, transient local: read with a durable reader
 
@@ -54,7 +55,7 @@ class HicRecorderNode(Node):
         self.stamped: dict[str, bool] = {}
         self.by_header = v.log_time == "header"
         self.latest_stamp = 0
-        self._last: dict[str, bytes] = {}  # newest sample of each stamped topic (to drop exact re-sends)
+        self._recent: dict[str, dict[bytes, None]] = {}  # newest samples of each stamped topic: exact re-sends
         self.duplicates = 0
         self.started = time.monotonic()
         self.snapshot_timeout = v.snapshot_timeout
@@ -123,12 +124,15 @@ class HicRecorderNode(Node):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         if self.stamped[topic]:
-            if self._last.get(topic) == data:
+            recent = self._recent.setdefault(topic, {})
+            if data in recent:
                 # the same stamped sample again (a lockstep simulator re-sends a state nobody answered):
                 # one copy in the bag, as one state was simulated
                 self.duplicates += 1
                 return
-            self._last[topic] = data
+            recent[data] = None
+            if len(recent) > DUPLICATE_WINDOW:
+                del recent[next(iter(recent))]
         now = self.get_clock().now().nanoseconds
         log_time = now
         if self.by_header:
