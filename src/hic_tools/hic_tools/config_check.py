@@ -99,12 +99,7 @@ def check_config(cfg: dict[str, Any], path: pathlib.Path) -> None:
             raise ConfigError("", f"{path}: section '{key}' must hold exactly 'ros__parameters:' (found "
                                   f"{sorted(section) if isinstance(section, dict) else type(section).__name__})")
         for pname, value in _flatten("", section["ros__parameters"] or {}).items():
-            try:
-                p = _param_for(schemas[name], pname)
-                if p is not None:
-                    p.check(value)
-            except ConfigError as exc:
-                raise ConfigError("", f"{path}: [{key}] {exc}") from None
+            _check_value(schemas[name], pname, value, f"{path}: [{key}]")
 
 
 def _check_wildcard(section: Any, path: pathlib.Path) -> None:
@@ -127,12 +122,17 @@ def check_overrides(overrides: dict[str, list[str]]) -> None:
                 value = yaml.safe_load(text)
             except yaml.YAMLError:
                 value = text
-            try:
-                p = _param_for(schemas[name], pname)
-                if p is not None:
-                    p.check(value)
-            except ConfigError as exc:
-                raise ConfigError("", f"-p {key}.{item}: {exc}") from None
+            _check_value(schemas[name], pname, value, f"-p {key}.{item}:")
+
+
+def _check_value(schema: Schema, name: str, value: Any, where: str) -> None:
+    """ConfigError ``where`` + the reason unless the node takes ``value`` for its parameter ``name``."""
+    try:
+        p = _param_for(schema, name)
+        if p is not None:
+            p.check(value)
+    except ConfigError as exc:
+        raise ConfigError("", f"{where} {exc}") from None
 
 
 def normalised(cfg: dict[str, Any]) -> dict[str, Any]:
