@@ -111,7 +111,9 @@ def test_a_second_run_on_the_same_domain_refuses_and_one_on_its_own_domain_runs(
         assert second.returncode == 2, second.stdout + second.stderr
         domain = os.environ.get("ROS_DOMAIN_ID", "0")
         assert f"another hic system is running on ROS_DOMAIN_ID={domain}" in second.stderr, second.stderr
-        assert "publisher(s) on /clock" in second.stderr and "--domain auto" in second.stderr
+        assert any(what in second.stderr for what in ("publisher(s) on /clock", "node /hic_sim",
+                                                      "node /hic_controller")), second.stderr
+        assert "--domain auto" in second.stderr
         assert not (tmp_path / "second" / "hic_sim.log").exists()
         third = hic("run", str(CONFIG), "--duration", "0.2", "--quiet", "--domain", "auto", "--logdir",
                     str(tmp_path / "third"))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import shutil
 import subprocess
 
 import numpy as np
@@ -26,6 +27,8 @@ def _ip(*args: str) -> subprocess.CompletedProcess:
 def two_hosts():
     """Namespaces hicA<pid>, hicB<pid> with a veth between them; removed after. Skips, saying why, where
     namespaces cannot be made (not root, no iproute2)."""
+    if shutil.which("ip") is None:
+        pytest.skip("cannot create network namespaces here: no 'ip' command (Debian's iproute2)")
     tag = os.getpid() % 200
     a, b = f"hicA{os.getpid()}", f"hicB{os.getpid()}"
     made = _ip("netns", "add", a)

@@ -34,7 +34,8 @@ DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots 
 GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
 SPIN_TIMEOUT = 0.05  # [s]
 DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long ...
-DRAIN_MAX = 60.0  # [s] ... but at most this long
+DRAIN_MAX = 3.0  # [s] ... but at most this long (a topic that keeps flowing must not hold the bag open
+#                   past hic run's SIGKILL, 5 s after its SIGINT: the last chunk would be lost)
 
 DUPLICATE_WINDOW = 64  # samples per stamped topic in which an exact copy counts as a re-send, not a new sample
 SCHEMA = RECORDER_SCHEMA
