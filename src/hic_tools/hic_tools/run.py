@@ -33,7 +33,7 @@ DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and st
 DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
 RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
 STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
-ISOLATION_PROBE = 3.0  # [s] discovery time given to name the other participants on the domain before starting
+ISOLATION_PROBE = 1.0  # [s] discovery time given to find another hic system on the domain before starting
 
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
@@ -246,46 +246,24 @@ def other_system(node, wait: float = None) -> str:
     return "; ".join(dict.fromkeys(found))
 
 
-def _udp_ports_of_others() -> set[int]:
-    """UDP ports bound on this machine by other processes (this one's own sockets left out)."""
-    own = set()
-    for fd in pathlib.Path("/proc/self/fd").iterdir():
-        try:
-            target = os.readlink(fd)
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            own.add(target[8:-1])
-    ports = set()
+def free_domain() -> int:
+    """A ROS_DOMAIN_ID no DDS participant on this machine uses: none of its UDP ports (7400 + 250 d ...
+    7400 + 250 d + 249, the RTPS port mapping) is bound. In random order, so that two runs asking at
+    once rarely take the same."""
+    import random
+
+    bound = set()
     for table in ("/proc/net/udp", "/proc/net/udp6"):
         try:
             lines = pathlib.Path(table).read_text().splitlines()[1:]
         except OSError:
             continue
         for line in lines:
-            cols = line.split()
-            if cols[9] not in own:
-                ports.add(int(cols[1].rsplit(":", 1)[1], 16))
-    return ports
-
-
-def domain_used(d: int, ports: set[int] | None = None) -> bool:
-    """Whether another process has a DDS participant on domain ``d`` on this machine: a UDP port of the
-    domain's RTPS range (7400 + 250 d ... 7400 + 250 d + 249) is bound."""
-    ports = _udp_ports_of_others() if ports is None else ports
-    return any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for port in ports)
-
-
-def free_domain() -> int:
-    """A ROS_DOMAIN_ID no other DDS participant on this machine uses, in random order (two runs asking at
-    once rarely take the same)."""
-    import random
-
-    ports = _udp_ports_of_others()
+            bound.add(int(line.split()[1].rsplit(":", 1)[1], 16))
     candidates = list(range(1, 102))
     random.shuffle(candidates)
     for d in candidates:
-        if not domain_used(d, ports):
+        if not any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for port in bound):
             return d
     raise DomainBusy("no free ROS_DOMAIN_ID in 1..101 (every one has DDS participants)")
 
@@ -337,9 +315,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("hic_run_monitor")
     try:
-        # no other participant on the domain on this machine: nothing to discover (and no wait); else give
-        # discovery time to name what is there (a loaded machine answers slowly)
-        if check_domain and domain_used(domain_id()) and (other := other_system(node)):
+        if check_domain and (other := other_system(node)):
             raise DomainBusy(f"another hic system is running on ROS_DOMAIN_ID={domain_id()} ({other}): its "
                              "messages would mix with this run's. Stop it, or run this one on a domain of its "
                              "own: --domain auto (or --domain N, or export ROS_DOMAIN_ID=N)")
