@@ -33,7 +33,8 @@ DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and st
 DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
 RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
 STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
-ISOLATION_PROBE = 1.0  # [s] discovery time given to find another hic system on the domain before starting
+ISOLATION_PROBE = 2.0  # [s] discovery time given to find another hic system on the domain before starting (1 s missed
+#                       a busy run on a loaded 2-core machine)
 
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
