@@ -119,12 +119,12 @@ class RobotModel:
     """
 
     def __init__(self, model: pin.Model, ee_frame: str | None, task: Task | str | None, name: str = "robot",
-                 default_q: np.ndarray | None = None, base_frame: str = "", fixed_joints: Sequence[str] = ()) -> None:
+                 default_q: np.ndarray | None = None, base_frame: str = "") -> None:
         self.name = name
         self.model = model
         self.data = model.createData()
         self.joint_names: list[str] = [model.names[i] for i in range(1, model.njoints)]
-        self._check_joints(fixed_joints)
+        self._check_joints()
         self.nv = model.nv
         self.nq = model.nq
         self.task = Task(task) if task else Task.default_for(self.nv)
@@ -147,7 +147,7 @@ class RobotModel:
         self._check_inertia()
 
     # ------------------------------------------------------------------ construction checks
-    def _check_joints(self, fixed_joints: Sequence[str]) -> None:
+    def _check_joints(self) -> None:
         for i in range(1, self.model.njoints):
             j = self.model.joints[i]
             if j.nv != 1 or (j.nq != 1 and not (j.nq == 2 and "RUB" in j.shortname())):
@@ -437,7 +437,7 @@ def build_robot(desc: RobotDescription) -> RobotModel:
         raise ModelError(f"robot '{desc.name}' has no frame '{desc.ee_frame}' (frames: {frame_names(model)})")
     return RobotModel(model, desc.ee_frame or None, desc.task or None, name=desc.name,
                       default_q=None if desc.default_q is None else np.asarray(desc.default_q, float),
-                      base_frame=desc.base_frame, fixed_joints=fixed)
+                      base_frame=desc.base_frame)
 
 
 def urdf_robot_name(urdf: str) -> str:

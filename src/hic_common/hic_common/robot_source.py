@@ -29,7 +29,8 @@ from hic_common.model import (
 from .errors import ModelError
 from .schema import Param, ParamValues, PType, Schema
 
-__all__ = ["ROBOT_PARAMS", "ROBOT_SCHEMA", "description_of", "needs_topic", "resolve_robot", "resolve_uri",
+__all__ = ["ROBOT_PARAMS", "ROBOT_SCHEMA", "description_of", "needs_topic", "node_description", "resolve_robot",
+           "resolve_uri",
            "ROBOT_DESCRIPTION_TOPIC"]
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
@@ -114,12 +115,15 @@ def resolve_uri(path: str) -> str:
         raise ModelError(f"'{path}': no package '{pkg}' in the ament index (AMENT_PREFIX_PATH)") from None
 
 
+def node_description(node, values: ParamValues) -> RobotDescription:
+    """The robot description a node's parameters name, waiting for /robot_description if that is the source."""
+    urdf = wait_for_robot_description(node, values.robot_description_timeout) if needs_topic(values) else None
+    return description_of(values, urdf)
+
+
 def resolve_robot(node, values: ParamValues) -> tuple[RobotModel, str]:
-    """The node's robot model and its URDF text, waiting for /robot_description if that is the source."""
-    urdf = None
-    if needs_topic(values):
-        urdf = wait_for_robot_description(node, values.robot_description_timeout)
-    desc = description_of(values, urdf)
+    """The node's robot model and its URDF text (see :func:`node_description`)."""
+    desc = node_description(node, values)
     return build_robot(desc), desc.urdf
 
 

@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Generic, TypeVar
 
 from .errors import ConfigError, HicError
-from .schema import Param, ParamValues, PType, Schema, closest
+from .schema import Param, ParamValues, PType, Schema
 
 __all__ = ["NodeParameters", "ParameterizedNode", "early_value", "early_values", "ROS_OWN_PARAMETERS"]
 
@@ -147,7 +147,6 @@ class NodeParameters(Generic[T]):
                     # get_parameters naming it would answer nothing at all).
                     empty = Parameter.Type.DOUBLE_ARRAY if p.type is PType.DOUBLE_ARRAY else Parameter.Type.STRING_ARRAY
                     node._parameters[p.name] = Parameter(p.name, empty, [])
-        self.defaults = defaults
         self.values: ParamValues = schema.validate(self._read(), self.sizes)
         self.built: T | None = check(self.values) if check is not None else None
         node.add_on_set_parameters_callback(self._on_set)
@@ -182,10 +181,7 @@ class NodeParameters(Generic[T]):
         for name in self.node._parameter_overrides:
             if name in known or name.startswith(prefixes):
                 continue
-            hint = closest(name, self.schema.names)
-            raise ConfigError(name, f"node '{self.node.get_name()}' has no parameter '{name}' "
-                                    + (f"(did you mean {hint}?)" if hint else
-                                       f"(its parameters: {', '.join(self.schema.names)})"))
+            raise self.schema.unknown(name, self.node.get_name())
 
     def _on_set(self, params):
         from rcl_interfaces.msg import SetParametersResult

@@ -269,11 +269,13 @@ class Schema:
     def names(self) -> tuple[str, ...]:
         return tuple(self.by_name)
 
-    def unknown(self, name: str) -> ConfigError:
-        """The error for a parameter this node does not have, with the closest names."""
+    def unknown(self, name: str, node: str | None = None) -> ConfigError:
+        """The error for a parameter this node (``node``: its running name, default the schema's) does not
+        have, with the closest names."""
         hint = closest(name, self.names)
-        return ConfigError(name, f"node '{self.node}' has no parameter '{name}'"
-                                 + (f" (did you mean {hint}?)" if hint else f" (it has: {', '.join(self.names)})"))
+        return ConfigError(name, f"node '{node or self.node}' has no parameter '{name}'"
+                                 + (f" (did you mean {hint}?)" if hint else
+                                    f" (its parameters: {', '.join(self.names)})"))
 
     def validate(self, values: Mapping[str, Any], sizes: Mapping[str, int] | None = None,
                  defaults: Mapping[str, Any] | None = None) -> ParamValues:

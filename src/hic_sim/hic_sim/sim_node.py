@@ -51,13 +51,7 @@ from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATCHED
-from hic_common.robot_source import (
-    ROBOT_DESCRIPTION_TOPIC,
-    ROBOT_SCHEMA,
-    description_of,
-    needs_topic,
-    wait_for_robot_description,
-)
+from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, needs_topic, node_description
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
 
 from .dynamics import SimState, step
@@ -242,10 +236,8 @@ class HicSimNode(ParameterizedNode, Node):
     # ------------------------------------------------------------------ set-up
     def _resolve_robot(self, robot_values, has_groups: bool) -> str | None:
         """The simulated model; returns the end-effector of /external_wrench (None: the robot has several)."""
-        from_topic = needs_topic(robot_values)
-        urdf = wait_for_robot_description(self, robot_values.robot_description_timeout) if from_topic else None
-        desc = description_of(robot_values, urdf)
-        self._urdf_to_publish = None if from_topic else desc.urdf
+        desc = node_description(self, robot_values)
+        self._urdf_to_publish = None if needs_topic(robot_values) else desc.urdf
         try:
             self.robot = build_robot(desc)
             return self.robot.ee_frame

@@ -17,9 +17,10 @@ import yaml
 
 from hic_common.errors import HicError
 from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
+from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC
 
 from .bag import read_messages
-from .recorded import CONTROLLER_NODE, controller_keys, parameter_change, recorded_controller, robot_description_in
+from .recorded import CONTROLLER_NODE, controller_keys, parameter_change, recorded_controller
 
 __all__ = ["CheckResult", "check_bag", "register"]
 
@@ -38,15 +39,17 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
     cannot be checked. ``controller``: its node (``left_arm/hic_controller`` in a two-arm run)."""
     from hic_controller.law import Reference
 
-    recorded = recorded_controller(bag, [], controller, robot_description_in(bag))
-    ns = recorded.namespace
-    ft_topic, status = f"{ns}/ft_sensor/wrench", recorded.status_topic
+    recorded = recorded_controller(bag, [], controller)  # HicError before the pass if it has no parameters
+    ft_topic, status = f"{recorded.namespace}/ft_sensor/wrench", recorded.status_topic
     changes = recorded.changes
     states: dict[int, object] = {}
     wrenches: dict[int, np.ndarray] = {}
     statuses = []
-    for topic, _type, _t, m in read_messages(bag, ["/joint_states", ft_topic, status, "/parameter_events"]):
-        if topic == "/joint_states":
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", ft_topic, status, "/parameter_events",
+                                                   ROBOT_DESCRIPTION_TOPIC]):
+        if topic == ROBOT_DESCRIPTION_TOPIC:
+            recorded.urdf = m.data  # for a controller that took its robot from the topic
+        elif topic == "/joint_states":
             states[nanoseconds(m.header.stamp)] = m
         elif topic == ft_topic:
             wrenches[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)

@@ -20,6 +20,8 @@ from hic_common.errors import ConfigError
 from hic_common.ros_params import ROS_OWN_PARAMETERS
 from hic_common.schema import Param, PType, Schema, closest
 
+from .parameters import split_key
+
 __all__ = ["load_config", "check_config", "normalised", "node_schemas", "check_overrides"]
 
 WILDCARDS = ("/**", "**")
@@ -77,7 +79,7 @@ def _param_for(schema: Schema, name: str) -> Param | None:
 
 
 def _node_name(key: str, known: dict[str, Schema], where: str) -> str:
-    name = key.strip("/").rpartition("/")[2]
+    name = split_key(key)[1]
     if name not in known:
         hint = closest(name, known)
         raise ConfigError("", f"{where}: section '{key}' names no hic node"
@@ -143,7 +145,7 @@ def normalised(cfg: dict[str, Any]) -> dict[str, Any]:
         if key in WILDCARDS:
             out[key] = section
             continue
-        schema = schemas[key.strip("/").rpartition("/")[2]]
+        schema = schemas[split_key(key)[1]]
         out[key] = {"ros__parameters": _normalise(schema, "", section["ros__parameters"] or {})}
     return out
 

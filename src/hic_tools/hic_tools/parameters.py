@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hic_common.schema import Param, PType, Schema
 
-__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional"]
+__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional", "split_key", "prefix", "status_topic"]
 
 HIC_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -54,3 +54,21 @@ def topic_type(topic: str) -> str | None:
 
 def optional(topic: str) -> bool:
     return any(topic.endswith(name) for name in OPTIONAL_TOPICS)
+
+
+def split_key(key: str) -> tuple[str, str]:
+    """A node's key, ``[/]NS/NAME`` or ``NAME`` (a config section, a ``-p`` target, a bag's parameter
+    record), as (namespace, node name)."""
+    ns, _, name = key.strip("/").rpartition("/")
+    return ns, name
+
+
+def prefix(key: str) -> str:
+    """'' or '/NS': what a node's relative topics are prefixed with."""
+    ns = split_key(key)[0]
+    return f"/{ns}" if ns else ""
+
+
+def status_topic(key: str) -> str:
+    """The HicStatus topic of a controller (``/hic_controller/status``, ``/left_arm/hic_controller/status``)."""
+    return f"/{key.strip('/')}/status"

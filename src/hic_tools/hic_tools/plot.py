@@ -17,9 +17,11 @@ import numpy as np
 from hic_common.errors import HicError
 from hic_common.model import RobotModel, Task
 from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
+from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC
 
 from .bag import read_messages
-from .recorded import CONTROLLER_NODE, RecordedController, controller_keys, recorded_controller, robot_description_in
+from .parameters import prefix, split_key, status_topic
+from .recorded import CONTROLLER_NODE, RecordedController, controller_keys, recorded_controller
 
 __all__ = ["Run", "load_run", "analytic", "plot_runs", "table", "register"]
 
@@ -46,13 +48,14 @@ class Run:
 
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
     """One controller's run in a bag (``key``: its node, ``left_arm/hic_controller`` in a two-arm run)."""
-    ns = key.strip("/").rpartition("/")[0]
-    status_topic, wrench_topic = f"/{key.strip('/')}/status", (f"/{ns}/external_wrench" if ns else "/external_wrench")
-    js, st, wr = [], [], {}
-    for topic, _type, _t, m in read_messages(bag, ["/joint_states", status_topic, wrench_topic]):
-        if topic == "/joint_states":
+    ns, status, wrench_topic = split_key(key)[0], status_topic(key), f"{prefix(key)}/external_wrench"
+    js, st, wr, urdf = [], [], {}, None
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", status, wrench_topic, ROBOT_DESCRIPTION_TOPIC]):
+        if topic == ROBOT_DESCRIPTION_TOPIC:
+            urdf = m.data  # for a controller that took its robot from the topic
+        elif topic == "/joint_states":
             js.append(m)
-        elif topic == status_topic:
+        elif topic == status:
             if m.ee_error:
                 st.append(m)
         else:
@@ -61,7 +64,7 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
         raise HicError(f"bag {bag} has no /joint_states")
     robot, controller, note = None, None, ""
     try:
-        controller = recorded_controller(bag, key=key, urdf=robot_description_in(bag))
+        controller = recorded_controller(bag, key=key, urdf=urdf)
         robot = controller.robot()
     except HicError as exc:
         note = str(exc)

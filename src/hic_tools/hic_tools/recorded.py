@@ -19,9 +19,9 @@ from hic_common.errors import HicError
 from hic_common.model import RobotModel, build_robot
 
 from .bag import read_metadata
+from .parameters import prefix, split_key, status_topic
 
-__all__ = ["RecordedController", "recorded_controller", "parameter_change", "controller_keys", "robot_description_in",
-           "CONTROLLER_NODE"]
+__all__ = ["RecordedController", "recorded_controller", "parameter_change", "controller_keys", "CONTROLLER_NODE"]
 
 CONTROLLER_NODE = "hic_controller"
 
@@ -42,12 +42,11 @@ class RecordedController:
     @property
     def namespace(self) -> str:
         """'' or '/left_arm': the prefix of the controller's relative topics."""
-        ns = self.key.strip("/").rpartition("/")[0]
-        return f"/{ns}" if ns else ""
+        return prefix(self.key)
 
     @property
     def status_topic(self) -> str:
-        return f"/{self.key.strip('/')}/status"
+        return status_topic(self.key)
 
     def values_at(self, revision: int, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The parameters in force at ``revision`` (changes applied in order), ``overrides`` on top."""
@@ -94,7 +93,7 @@ class RecordedController:
 def controller_keys(bag: pathlib.Path) -> list[str]:
     """The controllers whose parameters the bag holds (``hic_controller``, ``left_arm/hic_controller``)."""
     return sorted(k.split("/", 1)[1] for k in read_metadata(bag) if k.startswith("ros_parameters/")
-                  and k.rsplit("/", 1)[-1] == CONTROLLER_NODE)
+                  and split_key(k)[1] == CONTROLLER_NODE)
 
 
 def recorded_controller(bag: pathlib.Path, changes: list[dict[str, Any]] | None = None,
@@ -116,12 +115,3 @@ def parameter_change(msg, key: str = CONTROLLER_NODE) -> dict[str, Any] | None:
         return None
     return {p.name: parameter_value_to_python(p.value) for p in msg.changed_parameters}
 
-
-def robot_description_in(bag: pathlib.Path) -> str | None:
-    """The newest /robot_description the bag holds (None: not recorded)."""
-    from .bag import read_messages
-
-    urdf = None
-    for _topic, _type, _t, m in read_messages(bag, ["/robot_description"]):
-        urdf = m.data
-    return urdf

@@ -18,9 +18,11 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from hic_common.errors import HicError
+from hic_common.errors import ConfigError, HicError
+from hic_common.msgutil import seconds
 
 from .config_check import check_config, check_overrides, load_config, normalised
+from .parameters import prefix, split_key, status_topic
 
 __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
            "print_summary", "register"]
@@ -53,21 +55,9 @@ def install_prefix() -> pathlib.Path:
     return pathlib.Path(get_package_prefix("hic_sim"))
 
 
-def split_key(key: str) -> tuple[str, str]:
-    """A config section or ``-p`` node key, ``[/]NS/NAME`` or ``NAME``, as (namespace, node name)."""
-    ns, _, name = key.strip("/").rpartition("/")
-    return ns, name
-
-
 def executable(key: str) -> pathlib.Path:
     pkg, exe = NODES[split_key(key)[1]]
     return install_prefix() / "lib" / pkg / exe
-
-
-def status_topic(key: str) -> str:
-    """The HicStatus topic of a controller section."""
-    ns, name = split_key(key)
-    return f"/{ns}/{name}/status" if ns else f"/{name}/status"
 
 
 @dataclass
@@ -97,8 +87,6 @@ class RunSummary:
 
     def take(self, m) -> None:
         """Fold in a newer status of this controller."""
-        from hic_common.msgutil import seconds
-
         self.sim_time = max(self.sim_time, seconds(m.header.stamp))
         self.cycles = m.cycles
         self.max_leak = m.max_nullspace_leak
@@ -125,11 +113,9 @@ def parse_overrides(items: list[str]) -> dict[str, list[str]]:
     return out
 
 
-def configured_nodes(config: pathlib.Path, overrides: dict[str, list[str]],
-                     extra_nodes: tuple[str, ...] = ()) -> list[str]:
+def configured_nodes(cfg: dict, overrides: dict[str, list[str]], extra_nodes: tuple[str, ...] = ()) -> list[str]:
     """The node keys a run starts: the config's sections (``NAME`` or ``NS/NAME``), those the overrides
     name, and the extra ones; the simulator first, then controllers, disturbances, recorder."""
-    cfg = yaml.safe_load(config.read_text()) or {}
     keys = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] in NODES]
     keys += [k for k in (*overrides, *extra_nodes) if k not in keys and split_key(k)[1] in NODES]
     order = {name: i for i, name in enumerate(NODES)}
@@ -140,11 +126,9 @@ def controllers(keys: list[str]) -> list[str]:
     return [k for k in keys if split_key(k)[1] == "hic_controller"]
 
 
-def start_nodes(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
-                extra_nodes: tuple[str, ...] = ()) -> list[Proc]:
-    keys = configured_nodes(config, overrides, extra_nodes)
-    if "hic_sim" not in keys:
-        raise SystemExit(f"hic run: {config} configures no hic_sim node")
+def start_nodes(keys: list[str], config: pathlib.Path, overrides: dict[str, list[str]],
+                logdir: pathlib.Path) -> list[Proc]:
+    """Each node of ``keys`` as its own process, given ``config`` and its overrides, as ros2 run starts it."""
     logdir.mkdir(parents=True, exist_ok=True)
     procs = []
     for key in keys:
@@ -282,8 +266,10 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     from hic_msgs.msg import HicStatus
 
     summary = RunSummary()
-    config = checked_config(config, overrides, logdir)  # ConfigError before anything starts
-    keys = configured_nodes(config, overrides, extra_nodes)
+    config, cfg = checked_config(config, overrides, logdir)  # ConfigError before anything starts
+    keys = configured_nodes(cfg, overrides, extra_nodes)
+    if "hic_sim" not in keys:
+        raise ConfigError("", f"{config} configures no hic_sim node")
     ctrls = controllers(keys)
     disturbances = [k for k in keys if split_key(k)[1] == "hic_disturbance"]
     # the simulator starts once the controllers and any recorder listen
@@ -297,7 +283,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         overrides["hic_sim"].insert(0, f"start_wrench_publishers:={len(disturbances)}")
     if "hic_recorder" in keys:
         # every arm's topics and every controller's parameters, unless the config chooses them
-        own = ((yaml.safe_load(config.read_text()) or {}).get("hic_recorder") or {}).get("ros__parameters") or {}
+        own = (cfg.get("hic_recorder") or {}).get("ros__parameters") or {}
         rec = overrides.setdefault("hic_recorder", [])
         if "topics" not in own:
             rec.insert(0, recorder_topics(ctrls, disturbances))
@@ -326,7 +312,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         raise
     previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
-        procs = start_nodes(config, overrides, logdir, extra_nodes)
+        procs = start_nodes(keys, config, overrides, logdir)
     except BaseException:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -408,28 +394,29 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     return code, summary
 
 
-def checked_config(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path) -> pathlib.Path:
-    """The config checked against the nodes' schemas (ConfigError naming the first problem), written
-    normalised into ``logdir`` (integers meant as doubles as doubles): the file the nodes are given."""
+def checked_config(config: pathlib.Path, overrides: dict[str, list[str]],
+                   logdir: pathlib.Path) -> tuple[pathlib.Path, dict]:
+    """The config checked against the nodes' schemas (ConfigError naming the first problem), and the
+    file the nodes are given: the config itself, or a copy normalised into ``logdir`` where it has
+    integers meant as doubles. Returns (that file, the parsed config)."""
     cfg = load_config(config)
     check_config(cfg, config)
     check_overrides(overrides)
     fixed = normalised(cfg)
-    if fixed == cfg and yaml.safe_dump(fixed) == yaml.safe_dump(cfg):
-        return config  # as it is: exactly what ros2 run ... --params-file CONFIG is given
+    if yaml.safe_dump(fixed) == yaml.safe_dump(cfg):  # (1 == 1.0 for ==: compare as YAML)
+        return config, cfg  # as it is: exactly what ros2 run ... --params-file CONFIG is given
     logdir.mkdir(parents=True, exist_ok=True)
     effective = logdir / "config.yaml"
     effective.write_text(f"# {config}, checked and normalised by hic run (integers meant as doubles)\n"
                          + yaml.safe_dump(fixed, sort_keys=False))
-    return effective
+    return effective, fixed
 
 
 def recorder_topics(ctrls: list[str], disturbances: list[str]) -> str:
     """The recorder's ``topics`` for a run with these controllers and disturbances (every arm's topics)."""
     topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description"]
     for key in (*ctrls, *disturbances):
-        ns = split_key(key)[0]
-        pre = f"/{ns}" if ns else ""
+        pre = prefix(key)
         if key in ctrls:
             topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench",
                        f"{pre}/hic_controller/status", f"{pre}/hic_controller/target_pose"]
