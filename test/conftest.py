@@ -2,4 +2,4 @@
 
 from __future__ import annotations
 
-from hic_common.testing import rclpy_context, spawn  # noqa: F401 - fixtures
+from hic_common.testing import own_domain, rclpy_context, spawn  # noqa: F401 - fixtures

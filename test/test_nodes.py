@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import pathlib
 import shutil
 import signal
@@ -281,41 +280,6 @@ def test_sim_rejects_bad_command_and_stops_on_runaway(spawn, listener, tmp_path)
     out = sim.stdout.read()
     assert sim.returncode == 3 and "runaway" in out and "max_joint_velocity" in out, out
     assert "command rejected" in out and out.count("command rejected") == 1
-
-
-def test_hic_run_names_a_killed_node_and_leaves_nothing(tmp_path):
-    cfg = tmp_path / "run_kill.yaml"
-    shutil.copy(CONFIG, cfg)
-    run = subprocess.Popen([PYTHON, "-m", "hic_tools.cli", "run", str(cfg), "--duration", "1000", "--quiet",
-                            "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-
-    def children():
-        out = subprocess.run(["pgrep", "-f", str(cfg)], capture_output=True, text=True).stdout.split()
-        return [int(p) for p in out if int(p) != run.pid]
-
-    def controller_pid():
-        for pid in children():
-            try:
-                cmd = pathlib.Path(f"/proc/{pid}/cmdline").read_text()
-            except OSError:
-                continue
-            if "lib/hic_controller/hic_controller" in cmd:
-                return pid
-        return None
-
-    try:
-        pid = wait_for(controller_pid, timeout=30, what="the controller process")
-        log = tmp_path / "logs" / "hic_sim.log"
-        wait_for(lambda: log.exists() and "lockstep" in log.read_text(), timeout=30, what="the sim to start")
-        os.kill(pid, signal.SIGKILL)
-        out, err = run.communicate(timeout=60)
-    finally:
-        if run.poll() is None:
-            run.kill()
-    assert run.returncode != 0
-    assert "hic_controller" in err and "died" in err, err
-    wait_for(lambda: not children(), timeout=10, what="every child process to end")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])

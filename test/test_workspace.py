@@ -97,9 +97,9 @@ def test_joint_state_and_hic_status_cross_processes(spawn, rclpy_context) -> Non
     node.destroy_node()
 
 
-def test_readme_parameter_tables_match_the_schemas() -> None:
-    from hic_tools.docs import parameter_tables
+def test_readme_generated_tables_are_current() -> None:
+    """The README's parameter tables (from the schemas) and its fault table (hic_tools.faults)."""
+    from hic_tools.docs import with_tables
 
     readme = (ROOT / "README.md").read_text()
-    block = readme.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]
-    assert block == parameter_tables(), "README parameter tables are stale: scripts/hic docs --write README.md"
+    assert with_tables(readme) == readme, "README tables are stale: scripts/hic docs --write README.md"

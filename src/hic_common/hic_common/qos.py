@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "STATUS", "STATUS_LATEST", "LATCHED", "RECORDER", "RECORDER_LATCHED",
+__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "INPUT", "INPUT_DEPTH", "STATUS", "STATUS_LATEST", "LATCHED",
+           "RECORDER", "RECORDER_LATCHED",
            "DEEP_DEPTH"]
 
 DEEP_DEPTH = 1000
@@ -15,6 +16,13 @@ DEEP_RELIABLE = QoSProfile(depth=DEEP_DEPTH, reliability=ReliabilityPolicy.RELIA
 
 LATEST_RELIABLE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 """A controller's inputs: only the newest sample matters (a deep queue would add latency)."""
+
+INPUT_DEPTH = 4
+INPUT = QoSProfile(depth=INPUT_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+"""A controller's inputs (/joint_states, the F/T wrench): a few samples, not one. KEEP_LAST counts the
+samples of every writer together: with depth 1 a second publisher's sample (a stray script, a replay)
+displaces the one the lockstep loop awaits, and the loop stalls for ``resend_after``. Few enough that a
+controller that fell behind is never more than three cycles late."""
 
 STATUS = QoSProfile(depth=DEEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -14,7 +14,7 @@ from typing import TypeVar
 
 import pytest
 
-__all__ = ["wait_for", "spawn", "rclpy_context", "PYTHON", "share", "small_arm_urdf"]
+__all__ = ["wait_for", "spawn", "rclpy_context", "own_domain", "PYTHON", "share", "small_arm_urdf"]
 
 T = TypeVar("T")
 PYTHON = sys.executable
@@ -61,6 +61,24 @@ def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+TEST_DOMAINS = (102, 232)
+"""The ROS_DOMAIN_IDs tests take theirs from (``hic run --domain auto`` picks in 1..101)."""
+
+
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch) -> int:
+    """Every test on a ROS_DOMAIN_ID of its own, one no process on this machine uses when it starts
+    (autouse: set before any node or rclpy context of the test): nodes another test killed, whose
+    participants other DDS caches keep for their lease, and other runs on the machine cannot talk
+    into it. ``HIC_TEST_DOMAIN_ID`` pins one domain for every test instead."""
+    from hic_common.domain import free_domain
+
+    pinned = os.environ.get("HIC_TEST_DOMAIN_ID")
+    domain = int(pinned) if pinned else free_domain(*TEST_DOMAINS)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    return domain
 
 
 @pytest.fixture

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import array
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,7 @@ from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
 from hic_common.node import run_node
-from hic_common.qos import DEEP_RELIABLE, LATEST_RELIABLE, STATUS
+from hic_common.qos import DEEP_RELIABLE, INPUT, STATUS
 from hic_common.robot_source import ROBOT_SCHEMA, resolve_robot
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
 from hic_common.schema import ParamValues
@@ -36,27 +37,47 @@ from .law import HicLaw, Reference
 from .parameters import SCHEMA, build_law, default_gains, sizes_of
 
 SYNC_WATCHDOG_PERIOD = 0.005  # [s] wall clock: how often a cycle waiting for its wrench is checked
+MAX_PENDING = 8  # states waiting for their wrench at most (more only with stray publishers: the oldest runs)
 STALE_WATCHDOG_PERIOD = 0.02  # [s] node clock (sim time under use_sim_time): how often inputs are aged
 
 
 class FaultLog:
-    """Logs a fault once when it starts (with its reason) and once when it clears."""
+    """Logs a fault once when it starts (with its reason) and once when it clears.
 
-    def __init__(self, logger) -> None:
+    A fault that comes and goes (a stray publisher's bad message between good ones, 100 times a
+    second) is not logged each time: the same fault and reason again within ``quiet`` seconds of
+    its last report is only counted, and the next report says how often it recurred meanwhile."""
+
+    def __init__(self, logger, quiet: float = 5.0) -> None:
         self._logger = logger
+        self._quiet = quiet
         self._active: dict[str, str] = {}
+        self._reported: dict[tuple[str, str], float] = {}  # (name, reason) -> when last logged [s, monotonic]
+        self._repeats: dict[tuple[str, str], int] = {}
+        self._loud: set[str] = set()  # active faults whose start was logged (their clearing is logged too)
         self.seen: list[str] = []  # every fault raised so far, in order
 
     def set(self, name: str, active: bool, reason: str = "") -> None:
         if active and self._active.get(name) != reason:  # new, or a different reason
             self._active.pop(name, None)
             self._active[name] = reason
-            self._logger.warning(f"{name}: {reason}")
             if name not in self.seen:
                 self.seen.append(name)
+            key, now = (name, reason), time.monotonic()
+            last = self._reported.get(key)
+            if last is not None and now - last < self._quiet:
+                self._repeats[key] = self._repeats.get(key, 0) + 1
+                return
+            again = self._repeats.pop(key, 0)
+            self._reported[key] = now
+            self._loud.add(name)
+            self._logger.warning(f"{name}: {reason}" + (f" (and {again} more times since its last report)"
+                                                        if again else ""))
         elif not active and name in self._active:
             del self._active[name]
-            self._logger.info(f"{name}: cleared")
+            if name in self._loud:
+                self._loud.discard(name)
+                self._logger.info(f"{name}: cleared")
 
     def reason(self) -> str:
         """The reason of the most recent active fault ('' when none)."""
@@ -84,8 +105,11 @@ class HicControllerNode(ParameterizedNode, Node):
         self.wrench_stamp: float | None = None
         self.wrench_recv: float | None = None
         self.state_recv: float | None = None
-        self.pending: JointState | None = None
-        self.pending_wall = 0.0
+        # states awaiting the wrench stamped like them: stamp [ns] -> (state, mapped q and v, wall time of
+        # arrival [s]). More than one only when a second publisher (a stray script, a replay) mixes its
+        # states in: each waits for its own wrench, none displaces another (the awaited one is never lost).
+        self._last_stamp = None  # header stamp of the last state cycled
+        self.pending: dict[int, tuple[JointState, tuple[np.ndarray, np.ndarray], float]] = {}
         self.last_tau = np.zeros(self.robot.nv)
         self.runaway_stopped = False
         self.rejected = False
@@ -108,8 +132,8 @@ class HicControllerNode(ParameterizedNode, Node):
         self.effort_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
         self.joint_state_sub = self.create_subscription(JointState, "/joint_states", self._on_joint_state,
-                                                        LATEST_RELIABLE)
-        self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, LATEST_RELIABLE)
+                                                        INPUT)
+        self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, INPUT)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
         self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
         self.create_timer(STALE_WATCHDOG_PERIOD, self._stale_watchdog)  # node clock
@@ -147,9 +171,8 @@ class HicControllerNode(ParameterizedNode, Node):
         self.wrench = w
         self.wrench_stamp = _stamp(msg.header.stamp)
         self.wrench_recv = self._now_node()
-        if self.pending is not None and self.wrench_stamp >= _stamp(self.pending.header.stamp):
-            pending, self.pending = self.pending, None
-            self._cycle(pending)
+        if self.pending:
+            self._run_pending(lambda stamp, _wall: stamp <= nanoseconds(msg.header.stamp))
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         if self.ref is None:
@@ -186,25 +209,45 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         self.state_recv = self._now_node()
+        mapped = self._map_joints(msg)
+        if isinstance(mapped, str):  # rejected at once: a malformed state waits for nothing
+            self.rejected = True
+            self.faults.set("input rejected", True, mapped)
+            self._publish_status_now()  # (its stamp is not to be trusted either)
+            return
         stamp = _stamp(msg.header.stamp)
+        sim_time = self.use_sim_time_active()
+        if sim_time and 0.0 < self.state_recv < stamp - self.values.input_timeout:
+            # on sim time the clock is the simulator's: a state stamped ahead of it by more than
+            # input_timeout is not the simulator's (a stray script, a replay of another run)
+            self.rejected = True
+            self.faults.set("input rejected", True, f"joint state stamped {stamp:.3f} s, more than input_timeout "
+                                                    f"{self.values.input_timeout} s ahead of the clock")
+            self._publish_status_now()
+            return
         sync = self.values.wrench_sync_timeout
-        if (self.use_sim_time_active() and sync > 0 and self.wrench_stamp is not None
-                and self.wrench_stamp < stamp):
-            self.pending, self.pending_wall = msg, self._now_wall()
+        if sim_time and sync > 0 and self.wrench_stamp is not None and self.wrench_stamp < stamp:
+            if len(self.pending) >= MAX_PENDING:  # never a growing backlog: the oldest runs now
+                oldest = min(self.pending)
+                self._run_pending(lambda k, _wall: k == oldest)
+            key = nanoseconds(msg.header.stamp)
+            wall = self.pending[key][2] if key in self.pending else self._now_wall()  # a re-send waits no longer
+            self.pending[key] = (msg, mapped, wall)
             return  # the wrench for this stamp is on its way: _on_wrench or the watchdog runs it
-        self._cycle(msg)
+        self._cycle(msg, mapped)
+
+    def _run_pending(self, due) -> None:
+        """Cycle the pending states for which ``due(stamp_ns, arrival_wall)`` holds, oldest stamp first."""
+        for stamp in sorted(k for k, (_m, _q, wall) in self.pending.items() if due(k, wall)):
+            msg, mapped, _wall = self.pending.pop(stamp)
+            self._cycle(msg, mapped)
 
     def use_sim_time_active(self) -> bool:
         return bool(self.get_parameter("use_sim_time").value)
 
     # ------------------------------------------------------------------ the cycle
-    def _cycle(self, msg: JointState) -> None:
-        mapped = self._map_joints(msg)
-        if isinstance(mapped, str):
-            self.rejected = True
-            self.faults.set("input rejected", True, mapped)
-            self._publish_status(msg, None)
-            return
+    def _cycle(self, msg: JointState, mapped: tuple[np.ndarray, np.ndarray]) -> None:
+        self._last_stamp = msg.header.stamp
         self.rejected = False
         self.faults.set("input rejected", False)
         q, v = mapped
@@ -268,9 +311,9 @@ class HicControllerNode(ParameterizedNode, Node):
         return stale
 
     def _sync_watchdog(self) -> None:
-        if self.pending is not None and self._now_wall() - self.pending_wall > self.values.wrench_sync_timeout:
-            pending, self.pending = self.pending, None
-            self._cycle(pending)  # the wrench did not come: run with the latest one
+        if self.pending:  # the wrench did not come: run with the latest one
+            now, timeout = self._now_wall(), self.values.wrench_sync_timeout
+            self._run_pending(lambda _stamp, wall: now - wall > timeout)
 
     def _stale_watchdog(self) -> None:
         """Stale input, on the node's clock: a paused lockstep simulation is not a stale robot; and more
@@ -288,9 +331,7 @@ class HicControllerNode(ParameterizedNode, Node):
                 self.faults.set("input stale", True, f"no joint state for more than input_timeout {timeout} s")
                 if self.values.stale_action == "zero":
                     self._publish_effort(np.zeros(self.robot.nv))
-                stale_msg = JointState()
-                stale_msg.header.stamp = self.get_clock().now().to_msg()
-                self._publish_status(stale_msg, None)
+                self._publish_status_now()
         elif self.stale and (self.wrench_recv is None or now - self.wrench_recv <= timeout):
             self.stale = False
             self.faults.set("input stale", False)
@@ -311,6 +352,14 @@ class HicControllerNode(ParameterizedNode, Node):
         msg.layout.dim[0].label = "joints" if answers is None else f"joints@{answers}"
         self.effort_pub.publish(msg)
         self.last_tau = np.array(tau, dtype=float)
+
+    def _publish_status_now(self) -> None:
+        """A status without a cycle (a rejected or missing input): stamped like the last state cycled (the
+        time of the newest data it reports on; a rejected state's stamp is not to be trusted), or with the
+        node's clock before the first."""
+        msg = JointState()
+        msg.header.stamp = self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg()
+        self._publish_status(msg, None)
 
     def _publish_status(self, state: JointState, r, tau: np.ndarray | None = None) -> None:
         s = self._status_msg

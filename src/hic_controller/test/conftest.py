@@ -3,6 +3,6 @@
 import pathlib
 import sys
 
-from hic_common.testing import rclpy_context, spawn  # noqa: F401 - fixtures
+from hic_common.testing import own_domain, rclpy_context, spawn  # noqa: F401 - fixtures
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))

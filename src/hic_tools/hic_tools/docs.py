@@ -1,11 +1,12 @@
-"""``hic docs``: the README's parameter tables, generated from the nodes' schemas."""
+"""``hic docs``: the README's generated blocks: the parameter tables (from the nodes' schemas) and
+the fault table (from :mod:`hic_tools.faults`)."""
 
 from __future__ import annotations
 
 import argparse
 import pathlib
 
-__all__ = ["parameter_tables", "schemas", "register"]
+__all__ = ["parameter_tables", "schemas", "with_tables", "register"]
 
 
 def schemas():
@@ -18,29 +19,41 @@ def schemas():
     return (SIM_SCHEMA, CONTROLLER, DISTURBANCE_SCHEMA, RECORDER_SCHEMA)
 
 
-
-
 def parameter_tables() -> str:
     """The README's parameter tables (between its ``parameters:begin`` and ``:end`` markers)."""
     return "\n".join(f"### `{schema.node}`\n\n{schema.markdown_table()}\n" for schema in schemas())
 
 
 BEGIN, END = "<!-- parameters:begin -->\n", "<!-- parameters:end -->"
+FAULTS_BEGIN, FAULTS_END = "<!-- faults:begin -->\n", "<!-- faults:end -->"
+
+
+def _blocks() -> tuple[tuple[str, str, str], ...]:
+    from .faults import fault_table
+
+    return ((BEGIN, END, parameter_tables()), (FAULTS_BEGIN, FAULTS_END, fault_table()))
+
+
+def generated_block(readme: str, begin: str, end: str) -> str:
+    """What ``readme`` holds between ``begin`` and ``end``."""
+    return readme.split(begin, 1)[1].split(end, 1)[0]
 
 
 def with_tables(readme: str) -> str:
-    """``readme`` with its parameter block replaced by the current tables."""
-    if BEGIN not in readme or END not in readme:
-        raise SystemExit(f"hic docs: no '{BEGIN.strip()}' ... '{END}' block to write into")
-    head, rest = readme.split(BEGIN, 1)
-    return head + BEGIN + parameter_tables() + END + rest.split(END, 1)[1]
+    """``readme`` with every generated block (parameters, faults) replaced by the current one."""
+    for begin, end, text in _blocks():
+        if begin not in readme or end not in readme:
+            raise SystemExit(f"hic docs: no '{begin.strip()}' ... '{end}' block to write into")
+        head, rest = readme.split(begin, 1)
+        readme = head + begin + text + end + rest.split(end, 1)[1]
+    return readme
 
 
 def cmd_docs(args: argparse.Namespace) -> int:
     if args.write:
         path = pathlib.Path(args.write)
         path.write_text(with_tables(path.read_text()))
-        print(f"wrote the parameter tables into {path}")
+        print(f"wrote the parameter and fault tables into {path}")
         return 0
     print(parameter_tables(), end="")
     return 0

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from hic_common.domain import free_domain
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 
@@ -181,12 +182,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.setdefault("hic_recorder", []).append(f"output:={pathlib.Path(args.bag).resolve()}")
         extra = ("hic_recorder",)
     logdir = pathlib.Path(args.logdir or (pathlib.Path.cwd() / "log" / "run" / time.strftime("%Y%m%d-%H%M%S")))
-    if args.domain is not None:
-        d = free_domain() if args.domain == "auto" else int(args.domain)
-        os.environ["ROS_DOMAIN_ID"] = str(d)  # this process's DDS and every node it starts
-        print(f"hic run: ROS_DOMAIN_ID={d} (from another terminal: scripts/hic param --domain {d} ..., or "
-              f"export ROS_DOMAIN_ID={d})", flush=True)
     try:
+        if args.domain is not None:
+            d = free_domain() if args.domain == "auto" else int(args.domain)
+            os.environ["ROS_DOMAIN_ID"] = str(d)  # this process's DDS and every node it starts
+            print(f"hic run: ROS_DOMAIN_ID={d} (from another terminal: scripts/hic param --domain {d} ..., "
+                  f"or export ROS_DOMAIN_ID={d})", flush=True)
         code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
     except HicError as exc:
         print(f"hic run: {exc}", file=sys.stderr)
@@ -229,28 +230,6 @@ def other_system(node, wait: float = None) -> str:
         time.sleep(0.3)
         found = look() or found
     return "; ".join(dict.fromkeys(found))
-
-
-def free_domain() -> int:
-    """A ROS_DOMAIN_ID no DDS participant on this machine uses: none of its UDP ports (7400 + 250 d ...
-    7400 + 250 d + 249, the RTPS port mapping) is bound. In random order, so that two runs asking at
-    once rarely take the same."""
-    import random
-
-    bound = set()
-    for table in ("/proc/net/udp", "/proc/net/udp6"):
-        try:
-            lines = pathlib.Path(table).read_text().splitlines()[1:]
-        except OSError:
-            continue
-        for line in lines:
-            bound.add(int(line.split()[1].rsplit(":", 1)[1], 16))
-    candidates = list(range(1, 102))
-    random.shuffle(candidates)
-    for d in candidates:
-        if not any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for port in bound):
-            return d
-    raise DomainBusy("no free ROS_DOMAIN_ID in 1..101 (every one has DDS participants)")
 
 
 def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,

@@ -1,0 +1,94 @@
+"""The fault table: every fault a user meets, what hic does, the message they read, the exit code.
+
+One source for the README's table (``hic docs --write README.md``) and for the test that provokes
+each fault in a real ``hic run`` (``test/test_fault_table.py``): that test asserts, per row, the
+exact message where the row says it appears, the exit code, that no NaN effort was published and
+that the bag (when the run got as far as recording one) reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Fault", "FAULTS", "fault_table"]
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One row of the fault table.
+
+    ``message`` is the exact text (``{config}`` stands for the config's path, ``{domain}`` for the
+    ROS_DOMAIN_ID); ``where`` is where it appears: ``hic run`` (its output), ``hic param`` (its
+    output), or a node's log (``hic_sim``, ``hic_controller``: ``--logdir``, and the terminal).
+    ``exit_code`` is the command's: ``hic run``'s, or ``hic param``'s for a live parameter."""
+
+    key: str
+    fault: str
+    happens: str
+    message: str
+    where: str
+    exit_code: int
+
+
+FAULTS: tuple[Fault, ...] = (
+    Fault("config_key", "a config key a node does not have (`ee_stifness`), in a file or a `-p`",
+          "refused before anything starts; the node refuses it too when `ros2 run` starts it",
+          "[hic_controller] ee_stifness: node 'hic_controller' has no parameter 'ee_stifness' (did you mean "
+          "'ee_stiffness'", "hic run", 2),
+    Fault("config_section", "a section that names no node (`hic_controler`)", "refused before anything starts",
+          "section 'hic_controler' names no hic node (did you mean 'hic_controller'", "hic run", 2),
+    Fault("yaml_error", "a YAML syntax error", "one line with file, line and column; nothing starts",
+          "{config}:4:1: YAML error: while parsing a flow sequence", "hic run", 2),
+    Fault("wrong_type", "a value of the wrong type (`dt: fast`) or out of range",
+          "refused with the key and the reason; nothing starts",
+          "[hic_sim] dt: expected a number, got 'fast'", "hic run", 2),
+    Fault("nan_joint_state", "a JointState with NaN", "rejected, no effort produced, `input_rejected` in the "
+          "status, logged once", "input rejected: joint state contains NaN or inf", "hic_controller", 0),
+    Fault("wrong_length", "a JointState with fewer positions than names",
+          "rejected, no effort produced, `input_rejected`",
+          "input rejected: joint state has 4 names but 3 positions and 4 velocities", "hic_controller", 0),
+    Fault("unknown_joint", "a JointState without the controller's joints (other names)",
+          "rejected, no effort produced, `input_rejected`",
+          "input rejected: joint state lacks joints ['joint1', 'joint2', 'joint3', 'joint4']", "hic_controller", 0),
+    Fault("nan_wrench", "a NaN wrench on the F/T topic", "rejected, not used; the last good wrench stays",
+          "input rejected: wrench contains NaN or inf", "hic_controller", 0),
+    Fault("stale_input", "no joint state for longer than `input_timeout` (a frozen driver: the sim stopped "
+          "with SIGSTOP, the controller on the wall clock)",
+          "efforts zeroed once (or held: `stale_action`), `input_stale`; cleared when states flow again",
+          "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
+    Fault("non_spd_gain", "a live gain that is not positive semi-definite (`ee_stiffness [-100, 100]`)",
+          "refused: the old gains stay in force, the reason goes back to the caller",
+          "hic param: 'ee_stiffness' refused by /hic_controller: gain 'ee_stiffness': not positive "
+          "semi-definite (smallest eigenvalue -100)", "hic param", 1),
+    Fault("kill_sim", "the simulator killed (`kill -9`)", "`hic run` names it, ends the others, nothing left",
+          "hic run: node 'hic_sim' ended with exit code -9", "hic run", 1),
+    Fault("kill_controller", "the controller killed (`kill -9`)", "`hic run` names it, ends the others",
+          "hic run: node 'hic_controller' died (exit code -9)", "hic run", 1),
+    Fault("kill_disturbance", "the disturbance killed (`kill -9`)", "`hic run` names it, ends the others",
+          "hic run: node 'hic_disturbance' died (exit code -9)", "hic run", 1),
+    Fault("kill_recorder", "the recorder killed (`kill -9`)",
+          "`hic run` names it, ends the others; every completed chunk of the bag reads",
+          "hic run: node 'hic_recorder' died (exit code -9)", "hic run", 1),
+    Fault("second_system", "a second hic system on the domain",
+          "`hic run` refuses before it starts, naming what it found and how to choose another domain",
+          "another hic system is running on ROS_DOMAIN_ID={domain}", "hic run", 2),
+    Fault("intruder", "a stray publisher on `/joint_states` and the commands (a second sim, a replay, a script)",
+          "the controller flags `intruder` (on sim time it rejects states stamped ahead of the clock by more "
+          "than `input_timeout`); the sim names the extra publisher once and, in lockstep, steps "
+          "only on the command labelled with the stamp of the state it awaits (`joints@<ns>`): the run stays "
+          "the offline loop step for step",
+          "2 publishers on /effort_controller/commands (expected 1, its controller)", "hic_sim", 0),
+    Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
+          "`max_task_error`)", "the controller latches zero efforts at once (`runaway_stopped`)",
+          "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
+)
+"""Every fault of the table, in the README's order."""
+
+
+def fault_table() -> str:
+    """The README's fault table (markdown)."""
+    rows = ["| fault | what happens | message (where) | exit |", "| --- | --- | --- | --- |"]
+    for f in FAULTS:
+        message = f.message.replace("{config}", "FILE").replace("{domain}", "N").replace("|", "\\|")
+        rows.append(f"| {f.fault} | {f.happens} | `{message}` ({f.where}) | {f.exit_code} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,304 @@
+"""The fault table (hic_tools.faults, the README's): every fault provoked in a real `hic run`.
+
+For each row: the exact message appears where the row says, the command exits with the row's
+code, no NaN effort was published (the bag's commands, or nothing started at all) and the bag
+reads (up to the last complete chunk when its recorder was killed).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import textwrap
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+import yaml
+
+from hic_common.testing import PYTHON, wait_for
+from hic_tools.faults import FAULTS, Fault
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config" / "paper_4link.yaml"
+HIC = [PYTHON, "-m", "hic_tools.cli"]
+
+# A publisher of bad messages, started into a running system: it waits for a subscriber, then sends
+# its message every 10 ms until it is ended. argv: what to send, the file it creates once matched.
+STRAY = textwrap.dedent("""
+    import math, sys, time, rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    rclpy.init()
+    n = Node("stray_publisher")
+    kind = sys.argv[1]
+    names = ["joint1", "joint2", "joint3", "joint4"]
+    q0 = [math.pi / 2, -math.pi / 4, -math.pi / 4, -math.pi / 4]
+    pubs = []
+    if kind == "wrench":
+        w = n.create_publisher(WrenchStamped, "/ft_sensor/wrench", 10)
+        m = WrenchStamped()
+        m.wrench.force.x = float("nan")
+        pubs.append((w, m))
+    else:
+        js = n.create_publisher(JointState, "/joint_states", 10)
+        m = JointState(name=names, position=list(q0), velocity=[0.0] * 4)
+        m.header.stamp.sec = 999
+        if kind == "nan":
+            m.position[1] = float("nan")
+        elif kind == "short":
+            m.position = q0[:3]
+        elif kind == "names":
+            m.name = ["a", "b", "c", "d"]
+        pubs.append((js, m))
+        if kind == "intruder":
+            pubs.append((n.create_publisher(Float64MultiArray, "/effort_controller/commands", 10),
+                         Float64MultiArray(data=[50.0, 0.0, 0.0, 0.0])))
+    while pubs[0][0].get_subscription_count() == 0:
+        rclpy.spin_once(n, timeout_sec=0.01)
+    open(sys.argv[2], "w").close()
+    while True:
+        for pub, msg in pubs:
+            pub.publish(msg)
+        rclpy.spin_once(n, timeout_sec=0.01)
+""")
+
+
+@dataclass
+class Outcome:
+    """What a provoked fault left: the exit code, the texts a user reads (by where), the bag."""
+
+    code: int
+    texts: dict[str, str] = field(default_factory=dict)
+    bag: pathlib.Path | None = None
+
+
+class Rig:
+    """One `hic run` of the paper's scenario with a bag, and what a test does to it while it runs."""
+
+    def __init__(self, tmp: pathlib.Path, spawn, edit=None, cfg_text: str | None = None) -> None:
+        self.tmp, self.spawn = tmp, spawn
+        self.cfg = tmp / "config.yaml"
+        if cfg_text is not None:
+            self.cfg.write_text(cfg_text)
+        else:
+            cfg = yaml.safe_load(CONFIG.read_text())
+            if edit:
+                edit(cfg)
+            self.cfg.write_text(yaml.safe_dump(cfg, sort_keys=False))
+        self.logs = tmp / "logs"
+        self.bag = tmp / "bag"
+        self.run: subprocess.Popen | None = None
+
+    def start(self, *args: str) -> Rig:
+        self.run = self.spawn([*HIC, "run", str(self.cfg), "--quiet", "--bag", str(self.bag), "--logdir",
+                               str(self.logs), *args], stderr=subprocess.PIPE)  # (ended at teardown if need be)
+        return self
+
+    def stepping(self) -> Rig:
+        log = self.logs / "hic_sim.log"
+        wait_for(lambda: (log.exists() and "step 0" in log.read_text()) or self.run.poll() is not None,
+                 timeout=90, what="the simulator to step")
+        assert self.run.poll() is None, self.finish().texts
+        return self
+
+    def pid(self, node: str) -> int:
+        """The process of ``node`` this run started (its executable's path ends in /<node>)."""
+        def find():
+            for entry in pathlib.Path("/proc").iterdir():
+                try:
+                    argv = (entry / "cmdline").read_bytes().split(b"\0")
+                except OSError:
+                    continue
+                exe = [a.decode(errors="replace") for a in argv[:2]]  # the interpreter, then the node's script
+                if any(a.endswith("/" + node) for a in exe) and str(self.cfg).encode() in argv:
+                    return int(entry.name)
+            return None
+        return wait_for(find, timeout=30, what=f"the {node} process")
+
+    def log_has(self, node: str, text: str) -> bool:
+        log = self.logs / f"{node}.log"
+        return log.exists() and text in log.read_text()
+
+    def stray(self, kind: str) -> subprocess.Popen:
+        ready = self.tmp / f"stray_{kind}.ready"
+        p = self.spawn([PYTHON, "-c", STRAY, kind, str(ready)])
+        wait_for(lambda: p.poll() is not None or ready.exists(), timeout=60, what="the stray publisher to be matched")
+        assert p.poll() is None, p.stdout.read()
+        return p
+
+    def finish(self, timeout: float = 180) -> Outcome:
+        out, err = self.run.communicate(timeout=timeout)
+        texts = {"hic run": out + err}
+        for node in ("hic_sim", "hic_controller"):
+            log = self.logs / f"{node}.log"
+            texts[node] = log.read_text() if log.exists() else ""
+        return Outcome(self.run.returncode, texts, self.bag if self.bag.exists() else None)
+
+
+def refused(tmp, spawn, edit=None, cfg_text=None) -> Outcome:
+    return Rig(tmp, spawn, edit, cfg_text).start().finish()
+
+
+def bad_messages(kind: str):
+    def provoke(tmp, spawn) -> Outcome:
+        rig = Rig(tmp, spawn, lambda c: c["hic_sim"]["ros__parameters"].update(duration=4.0)).start().stepping()
+        stray = rig.stray(kind)
+        out = rig.finish()
+        stray.terminate()
+        return out
+    return provoke
+
+
+def stale_input(tmp, spawn) -> Outcome:
+    rig = Rig(tmp, spawn).start("--duration", "3", "-p", "hic_controller.use_sim_time:=false",
+                                "-p", "hic_controller.input_timeout:=0.2").stepping()
+    sim = rig.pid("hic_sim")
+    os.kill(sim, signal.SIGSTOP)  # a driver that froze: the controller's wall clock runs on
+    try:
+        wait_for(lambda: rig.log_has("hic_controller", "input stale"), timeout=30, what="the stale fault")
+    finally:
+        os.kill(sim, signal.SIGCONT)
+    wait_for(lambda: rig.log_has("hic_controller", "input stale: cleared"), timeout=30, what="states again")
+    return rig.finish()
+
+
+def non_spd_gain(tmp, spawn) -> Outcome:
+    rig = Rig(tmp, spawn).start("--duration", "1000").stepping()
+    r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness", "[-100.0, 100.0]"],
+                       capture_output=True, text=True, timeout=60)
+    kept = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
+                          timeout=60)
+    rig.run.send_signal(signal.SIGTERM)
+    run = rig.finish()
+    assert run.code == 130, run.texts  # ended by the test, every node with it
+    assert kept.stdout.strip() == "[100.0, 100.0]", kept.stdout + kept.stderr  # the old gains stayed
+    return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
+
+
+def kill(node: str):
+    def provoke(tmp, spawn) -> Outcome:
+        rig = Rig(tmp, spawn).start("--duration", "1000", "-p", "hic_recorder.chunk_size:=4096").stepping()
+        pid = rig.pid(node)
+        mcap = rig.bag / "bag_0.mcap"
+        wait_for(lambda: mcap.exists() and mcap.stat().st_size > 20000, timeout=60, what="chunks in the bag")
+        os.kill(pid, signal.SIGKILL)
+        out = rig.finish()
+        left = subprocess.run(["pgrep", "-f", str(rig.cfg)], capture_output=True, text=True).stdout.split()
+        assert not left, f"processes left running: {left}"
+        return out
+    return provoke
+
+
+def second_system(tmp, spawn) -> Outcome:
+    (tmp / "first").mkdir()
+    first = Rig(tmp / "first", spawn)
+    first.start("--duration", "1000").stepping()
+    try:
+        (tmp / "second").mkdir()
+        out = Rig(tmp / "second", spawn).start("--duration", "0.2").finish()
+        (tmp / "third").mkdir()  # the way out the message names: a domain of its own
+        third = Rig(tmp / "third", spawn).start("--duration", "0.2", "--domain", "auto").finish()
+        assert third.code == 0 and "hic run: ROS_DOMAIN_ID=" in third.texts["hic run"], third.texts
+        auto = int(third.texts["hic run"].split("ROS_DOMAIN_ID=", 1)[1].split()[0])
+        assert auto != int(os.environ["ROS_DOMAIN_ID"])
+    finally:
+        first.run.send_signal(signal.SIGTERM)
+        ended = first.finish()
+    assert ended.code == 130  # ended by the signal, every node with it
+    assert "publisher(s) on /clock" in out.texts["hic run"] or "node /hic_" in out.texts["hic run"], out.texts
+    assert "--domain auto" in out.texts["hic run"]
+    return out
+
+
+def intruder(tmp, spawn) -> Outcome:
+    """Beyond the row: the sim stepped on none of the intruder's efforts, the run is the offline loop's."""
+    out = bad_messages("intruder")(tmp, spawn)
+    assert "not stepped on" in out.texts["hic_sim"] and "intruder" in out.texts["hic run"]
+    from hic_common.model import load_robot
+    from hic_controller.law import HicGains, HicLaw
+    from hic_sim.disturbance import Disturbance
+    from hic_sim.offline import run_closed_loop
+    from hic_tools.bag import read_messages
+
+    q = np.array([m.position for _t, _ty, _lt, m in read_messages(out.bag, ["/joint_states"])
+                  if m.header.stamp.sec != 999])
+    off = run_closed_loop(HicLaw(load_robot("planar4"), HicGains.paper()), load_robot("planar4"),
+                          np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4]), 4.0, 1e-3,
+                          Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1))
+    assert len(q) >= len(off.q) - 1
+    np.testing.assert_allclose(q[:len(off.q)], off.q[:len(q)], rtol=0, atol=1e-9)
+    return out
+
+
+def runaway(tmp, spawn) -> Outcome:
+    out = Rig(tmp, spawn).start("--duration", "1.0", "-p", "hic_controller.max_joint_velocity:=0.05").finish()
+    assert "runaway stopped: joint speed" in out.texts["hic_controller"], out.texts["hic_controller"]
+    return out
+
+
+def _sim(key: str, value):
+    return lambda c: c["hic_sim"]["ros__parameters"].update({key: value})
+
+
+PROVOKE = {
+    "config_key": lambda t, s: refused(t, s, lambda c: c["hic_controller"]["ros__parameters"].update(
+        ee_stifness=[5000.0, 5000.0])),
+    "config_section": lambda t, s: refused(t, s, lambda c: c.update(hic_controler=c.pop("hic_controller"))),
+    "yaml_error": lambda t, s: refused(t, s, cfg_text="hic_sim:\n  ros__parameters:\n    dt: [0.001\n"),
+    "wrong_type": lambda t, s: refused(t, s, _sim("dt", "fast")),
+    "nan_joint_state": bad_messages("nan"),
+    "wrong_length": bad_messages("short"),
+    "unknown_joint": bad_messages("names"),
+    "nan_wrench": bad_messages("wrench"),
+    "stale_input": stale_input,
+    "non_spd_gain": non_spd_gain,
+    "kill_sim": kill("hic_sim"),
+    "kill_controller": kill("hic_controller"),
+    "kill_disturbance": kill("hic_disturbance"),
+    "kill_recorder": kill("hic_recorder"),
+    "second_system": second_system,
+    "intruder": intruder,
+    "runaway": runaway,
+}
+
+
+def assert_reported_once(text: str, message: str, quiet: float = 5.0) -> None:
+    """Once, or (a node's log, a fault that recurs) at most once per ``quiet`` seconds, the later
+    reports counting the recurrences: never at the rate of the loop."""
+    lines = [line for line in text.splitlines() if message in line]
+    if len(lines) > 1 and all(line.startswith("[") for line in lines):
+        stamps = [float(line.split("] [", 1)[1].split("]", 1)[0]) for line in lines]
+        assert all(b - a >= quiet - 0.1 for a, b in zip(stamps, stamps[1:], strict=False)), lines
+        return
+    assert len(lines) == 1, f"reported {len(lines)} times, not once:\n{text}"
+
+
+def test_every_row_is_provoked():
+    assert sorted(PROVOKE) == sorted(f.key for f in FAULTS)
+
+
+@pytest.mark.parametrize("fault", FAULTS, ids=[f.key for f in FAULTS])
+def test_fault(fault: Fault, tmp_path, spawn, own_domain):
+    from hic_tools.bag import read_messages
+
+    out = PROVOKE[fault.key](tmp_path, spawn)
+    message = fault.message.format(config=tmp_path / "config.yaml", domain=own_domain)
+    text = out.texts.get(fault.where, "")
+    assert message in text, f"expected in {fault.where}: {message!r}\n--- got:\n" + "\n".join(
+        f"[{k}]\n{v}" for k, v in out.texts.items())
+    assert_reported_once(text, message)
+    assert out.code == fault.exit_code, out.texts
+    assert "Traceback" not in out.texts.get("hic run", ""), out.texts["hic run"]
+    if fault.exit_code == 2:  # refused: nothing started, nothing recorded
+        assert out.bag is None and not (tmp_path / "logs" / "hic_sim.log").exists()
+        return
+    assert out.bag is not None, "the run recorded no bag"
+    commands = [m.data for _t, _ty, _lt, m in read_messages(out.bag, ["/effort_controller/commands"])]
+    states = list(read_messages(out.bag, ["/joint_states"], decode=False))
+    assert commands and states, f"the bag holds {len(commands)} commands and {len(states)} states"
+    assert all(np.isfinite(c).all() for c in commands), "a NaN effort was published"
