@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from hic_common.domain import free_domain
+from hic_common.domain import domain_in_use, free_domain
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 
@@ -36,8 +36,10 @@ DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and st
 DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
 RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
 STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
-ISOLATION_PROBE = 2.0  # [s] discovery time given to find another hic system on the domain before starting (1 s missed
-#                       a busy run on a loaded 2-core machine)
+ISOLATION_PROBE = 0.5  # [s] discovery time given to find another hic system on the domain on other hosts, when no
+#                       process of this machine is on it
+ISOLATION_PROBE_LOCAL = 6.0  # [s] ... when a process of this machine is on the domain (a busy run on a loaded 2-core
+#                       machine answered discovery after more than 2 s): until it is named, or this long
 
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
@@ -278,10 +280,14 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 
+    # Before this process joins the domain: does a process of this machine already hold one of its DDS
+    # ports? Then discovery gets the time a loaded machine needs to name it; else only what another host
+    # on the network needs to answer.
+    local = domain_in_use(domain_id())
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("hic_run_monitor")
     try:
-        if check_domain and (other := other_system(node)):
+        if check_domain and (other := other_system(node, ISOLATION_PROBE_LOCAL if local else ISOLATION_PROBE)):
             raise DomainBusy(f"another hic system is running on ROS_DOMAIN_ID={domain_id()} ({other}): its "
                              "messages would mix with this run's. Stop it, or run this one on a domain of its "
                              "own: --domain auto (or --domain N, or export ROS_DOMAIN_ID=N)")
