@@ -160,11 +160,25 @@ def stale_input(tmp, spawn) -> Outcome:
     sim = rig.pid("hic_sim")
     os.kill(sim, signal.SIGSTOP)  # a driver that froze: the controller's wall clock runs on
     try:
-        wait_for(lambda: rig.log_has("hic_controller", "input stale"), timeout=30, what="the stale fault")
-    finally:
+        wait_for(lambda: rig.log_has("hic_controller", "input stale") or rig.run.poll() is not None, timeout=30,
+                 what="the stale fault")
+    except AssertionError:
+        states = {n: _proc_state(rig.pid(n)) for n in ("hic_sim", "hic_controller")}
         os.kill(sim, signal.SIGCONT)
+        rig.run.send_signal(signal.SIGTERM)
+        raise AssertionError(f"no stale fault in 30 s; processes {states}; {rig.finish().texts}") from None
+    os.kill(sim, signal.SIGCONT)
+    assert rig.run.poll() is None, rig.finish().texts
     wait_for(lambda: rig.log_has("hic_controller", "input stale: cleared"), timeout=30, what="states again")
     return rig.finish()
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return next(line for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines()
+                    if line.startswith("State:"))
+    except (OSError, StopIteration):
+        return "gone"
 
 
 def non_spd_gain(tmp, spawn) -> Outcome:
