@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
 import subprocess
 import sys
@@ -91,32 +92,81 @@ def ping_pong(executor: str = "standard", count: int = 3000) -> float:
     return rate
 
 
-def _sim_log(duration: float, *params: str) -> list[str]:
+def _run(duration: float, *params: str, config: str = "paper_4link") -> tuple[list[str], str]:
+    """The simulator's log lines and hic run's summary of a run of ``config/<config>.yaml``."""
     with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / f"config/{config}.yaml"), "--quiet",
+               "--duration", str(duration), "--logdir", tmp]
+        for p in params:
+            cmd += ["-p", p]
+        r = subprocess.run(cmd, check=False, capture_output=True, text=True)  # a realtime run may end in a safe stop
+        return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines(), r.stdout
+
+
+def _sim_log(duration: float, *params: str, config: str = "paper_4link") -> list[str]:
+    return _run(duration, *params, config=config)[0]
+
+
+def profile_breakdown(duration: float = 3.0, *params: str) -> str:
+    """Where a lockstep step's time goes: the paper scenario run with ``HIC_PROFILE`` (hic_common.profiling),
+    per process the CPU time per step of each section (the executor's wait/take/callback and the sections
+    the nodes mark), the process's CPU per step (all its threads: DDS's too) and the step's wall time."""
+    import json
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, HIC_PROFILE=str(pathlib.Path(tmp) / "prof"))
         cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
                "--duration", str(duration), "--logdir", tmp]
         for p in params:
             cmd += ["-p", p]
-        subprocess.run(cmd, check=False, capture_output=True, text=True)  # a realtime run may end in a safe stop
-        return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
+        subprocess.run(cmd, check=False, capture_output=True, text=True, env=env)
+        log = (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
+        stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
+        wall = next(stamp(x) for x in log if "reached duration" in x) - next(stamp(x) for x in log if "step 0" in x)
+        steps = duration / 1e-3
+        out = [f"  one step: {wall / steps * 1e6:.0f} us of wall time ({steps / wall:.0f} steps/s); per process, "
+               "CPU us per step (this thread's, per section; nested sections inside their callback):"]
+        total_cpu = 0.0
+        for f in sorted((pathlib.Path(tmp) / "prof").glob("*.json")):
+            d = json.loads(f.read_text())
+            if f.stem == "hic_run_monitor":
+                continue
+            proc_cpu = d["cpu_ns"] / steps / 1e3
+            total_cpu += proc_cpu
+            out.append(f"  {f.stem}: {proc_cpu:.0f} us CPU per step, all threads")
+            for name, (calls, _w, c) in sorted(d["sections"].items(), key=lambda kv: -kv[1][2]):
+                if c / steps / 1e3 >= 1.0:
+                    out.append(f"      {name:40s} {c / steps / 1e3:6.0f} us  ({calls / steps:.2f} calls per step)")
+        out.append(f"  the three processes: {total_cpu:.0f} us of CPU per step, on 2 cores: >= {total_cpu / 2:.0f} us "
+                   "of wall per step when perfectly parallel")
+        return "\n".join(out)
 
 
-def lockstep_rate(duration: float = 3.0) -> float:
-    """Steps/s of the paper scenario in lockstep over DDS (sim + controller + disturbance)."""
-    log = _sim_log(duration)
+def lockstep_rate(duration: float = 3.0, *params: str, config: str = "paper_4link") -> float:
+    """Steps/s of a scenario in lockstep over DDS (sim + controller + disturbance + hic run's monitor)."""
+    log = _sim_log(duration, *params, config=config)
     stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
     start = next(stamp(x) for x in log if "step 0" in x)
     end = next(stamp(x) for x in log if "reached duration" in x)
     return duration / 1e-3 / (end - start)
 
 
-def realtime_misses(duration: float = 3.0, *params: str) -> str:
-    """The simulator's deadline report of a realtime 1 kHz run of the paper scenario."""
-    log = _sim_log(duration, "hic_sim.clock_mode:=realtime", *params)
+def realtime_run(duration: float = 3.0, *params: str) -> tuple[float | None, float | None, str]:
+    """A realtime 1 kHz run of the paper scenario: (% of steps that missed their deadline, % of the steps
+    the controller answered (its cycles per sim step), the simulator's deadline report)."""
+    log, summary = _run(duration, "hic_sim.clock_mode:=realtime", *params)
     line = next((x for x in log if "missed their deadline" in x), None)
     if line is None:
-        return "the run did not reach its duration: " + (log[-1] if log else "no log")
-    return line.split("realtime: ", 1)[1]
+        return None, None, "the run did not reach its duration: " + (log[-1] if log else "no log")
+    report = line.split("realtime: ", 1)[1]
+    missed = float(report.split("(", 1)[1].split("%", 1)[0])
+    cycles = int(summary.split("(", 1)[1].split(" controller cycles", 1)[0]) if "controller cycles" in summary else 0
+    return missed, 100.0 * cycles / (duration / 1e-3 + 1), report
+
+
+def realtime_misses(duration: float = 3.0, *params: str) -> str:
+    """The simulator's deadline report of a realtime 1 kHz run of the paper scenario."""
+    return realtime_run(duration, *params)[2]
 
 
 def bench_dds() -> None:
@@ -134,6 +184,21 @@ def bench_dds() -> None:
     print(f"lockstep paper scenario (sim + controller + disturbance + hic run monitor): {rate:6.0f} steps/s")
     print(f"  = {rate / std:.0%} of the bare rclpy ping-pong, {rate / lean:.0%} of the LeanExecutor ping-pong, "
           f"{rate / fl:.0%} of its own messaging floor (best of 2 runs each)")
+    print(f"lockstep-vs-floor: {rate / fl:.0%}  (target >= 60 %)")
+    decimated = lockstep_rate(3.0, "hic_controller.status_every:=10")
+    print(f"  the same with hic_controller.status_every 10: {decimated:6.0f} steps/s = {decimated / fl:.0%} of floor")
+    panda = lockstep_rate(3.0, config="panda")
+    print(f"Panda scenario (7 joints, pose task), lockstep: {panda:6.0f} steps/s = {panda / fl:.0%} of the floor")
+    print("profile of one lockstep step (paper scenario, HIC_PROFILE):")
+    print(profile_breakdown())
+    misses, cycles = [], []
+    for _ in range(5):
+        m, c, _report = realtime_run(3.0)
+        misses.append(m)
+        cycles.append(c)
+    fmt = lambda xs: ", ".join("failed" if x is None else f"{x:.2f} %" for x in xs)  # noqa: E731
+    print(f"realtime-misses: {fmt(misses)}  (paper scenario, 1 kHz, default priority, 3 s, five runs; target < 1 %)")
+    print(f"realtime-cycles: {fmt(cycles)}  (controller cycles per sim step, same runs; target >= 99 %)")
     for label, params in (("paper scenario (step force), SCHED_FIFO 50 (default)", ()),
                           ("paper arm holding its pose, SCHED_FIFO 50", ("hic_disturbance.profile:=none",)),
                           ("paper scenario, normal scheduling", ("hic_sim.realtime_priority:=0",))):

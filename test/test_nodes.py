@@ -321,3 +321,29 @@ def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_pa
     stamps = [float(x.split("[")[2].split("]")[0]) for x in log.splitlines() if x.startswith("[INFO]")]
     assert stamps[-1] - stamps[0] >= 0.95  # paced by the wall clock, not faster
     assert "end-effector error" in r.stdout  # the controller answered
+
+
+def test_status_every_decimates_the_status_not_the_loop(tmp_path):
+    """status_every 10: one status per 10 cycles (and one at each fault change), every command still
+    published and the loop still the offline one; the statistics in each status exact to its cycle."""
+    from hic_common.model import load_robot
+    from hic_controller.law import HicGains, HicLaw
+    from hic_sim.disturbance import Disturbance
+    from hic_sim.offline import run_closed_loop
+    from hic_tools.bag import read_messages
+
+    bag = tmp_path / "bag"
+    r = hic_cli("run", str(CONFIG), "--duration", "0.5", "--quiet", "--bag", str(bag), "-p",
+                "hic_controller.status_every:=10", "--logdir", str(tmp_path / "logs"), timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    status = [m for _t, _ty, _lt, m in read_messages(bag, ["/hic_controller/status"])]
+    commands = list(read_messages(bag, ["/effort_controller/commands"], decode=False))
+    q = np.array([m.position for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
+    assert len(commands) == 501 and 50 <= len(status) <= 55, (len(commands), len(status))
+    assert all(s.cycles % 10 == 0 for s in status[1:-1] if not s.fault_message), [s.cycles for s in status]
+    off = run_closed_loop(HicLaw(load_robot("planar4"), HicGains.paper()), load_robot("planar4"), PAPER_Q0, 0.5, 1e-3,
+                          Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1))
+    np.testing.assert_allclose(q, off.q[:len(q)], rtol=0, atol=1e-9)
+    # the running maximum of |dX| in a status covers every cycle up to it, published or not
+    for s in (status[len(status) // 2], status[-1]):
+        assert abs(s.max_ee_error - np.linalg.norm(off.dX[:s.cycles], axis=1).max()) < 1e-9, s.cycles

@@ -27,6 +27,7 @@ from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
 from hic_common.node import run_node
+from hic_common.profiling import loop_starts, timed
 from hic_common.qos import DEEP_RELIABLE, INPUT, STATUS
 from hic_common.robot_source import ROBOT_SCHEMA, resolve_robot
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
@@ -56,9 +57,11 @@ class FaultLog:
         self._repeats: dict[tuple[str, str], int] = {}
         self._loud: set[str] = set()  # active faults whose start was logged (their clearing is logged too)
         self.seen: list[str] = []  # every fault raised so far, in order
+        self.changes = 0  # faults started or cleared so far (a decimated status goes out at each change)
 
     def set(self, name: str, active: bool, reason: str = "") -> None:
         if active and self._active.get(name) != reason:  # new, or a different reason
+            self.changes += 1
             self._active.pop(name, None)
             self._active[name] = reason
             if name not in self.seen:
@@ -74,6 +77,7 @@ class FaultLog:
             self._logger.warning(f"{name}: {reason}" + (f" (and {again} more times since its last report)"
                                                         if again else ""))
         elif not active and name in self._active:
+            self.changes += 1
             del self._active[name]
             if name in self._loud:
                 self._loud.discard(name)
@@ -109,6 +113,7 @@ class HicControllerNode(ParameterizedNode, Node):
         # arrival [s]). More than one only when a second publisher (a stray script, a replay) mixes its
         # states in: each waits for its own wrench, none displaces another (the awaited one is never lost).
         self._last_stamp = None  # header stamp of the last state cycled
+        self._status_faults = 0  # FaultLog.changes when the last status went out (status_every)
         self.pending: dict[int, tuple[JointState, tuple[np.ndarray, np.ndarray], float]] = {}
         self.last_tau = np.zeros(self.robot.nv)
         self.runaway_stopped = False
@@ -189,6 +194,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self.ref.x_d = pos[:self.robot.dim] if self.robot.task is Task.PLANAR else pos
         self.ref.R_d = pin.Quaternion(quat / np.linalg.norm(quat)).toRotationMatrix()
 
+    @timed("map joints")
     def _map_joints(self, msg: JointState) -> tuple[np.ndarray, np.ndarray] | str:
         names = tuple(msg.name)
         if self._index is None or self._index[0] != names:
@@ -247,6 +253,8 @@ class HicControllerNode(ParameterizedNode, Node):
 
     # ------------------------------------------------------------------ the cycle
     def _cycle(self, msg: JointState, mapped: tuple[np.ndarray, np.ndarray]) -> None:
+        if self.cycles == 0:
+            loop_starts()
         self._last_stamp = msg.header.stamp
         self.rejected = False
         self.faults.set("input rejected", False)
@@ -289,8 +297,13 @@ class HicControllerNode(ParameterizedNode, Node):
             tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.last_tau
         self._publish_effort(tau, nanoseconds(msg.header.stamp))
         self.cycles += 1
-        self._publish_status(msg, result, tau)
+        every = self.values.status_every
+        faults = self.faults.changes
+        if every == 1 or self.cycles % every == 0 or faults != self._status_faults:
+            self._status_faults = faults
+            self._publish_status(msg, result, tau)
 
+    @timed("statistics")
     def _update_stats(self, q: np.ndarray, r) -> None:
         """Running maxima since the first cycle (HicStatus' 'since the controller started' block)."""
         if self._q_first is None:
@@ -310,11 +323,13 @@ class HicControllerNode(ParameterizedNode, Node):
         self.faults.set("input stale", stale, f"wrench older than input_timeout {timeout} s")
         return stale
 
+    @timed("sync watchdog")
     def _sync_watchdog(self) -> None:
         if self.pending:  # the wrench did not come: run with the latest one
             now, timeout = self._now_wall(), self.values.wrench_sync_timeout
             self._run_pending(lambda _stamp, wall: now - wall > timeout)
 
+    @timed("stale watchdog")
     def _stale_watchdog(self) -> None:
         """Stale input, on the node's clock: a paused lockstep simulation is not a stale robot; and more
         than one publisher on /joint_states (a second simulator, a bag replay, a test script)."""
@@ -343,6 +358,7 @@ class HicControllerNode(ParameterizedNode, Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ outputs
+    @timed("publish effort")
     def _publish_effort(self, tau: np.ndarray, answers: int | None = None) -> None:
         """Efforts in ``joints`` order. ``answers``: the stamp [ns] of the JointState they answer, in the
         dimension's label (``joints@<ns>``; a JointGroupEffortController ignores the layout): a lockstep
@@ -361,6 +377,7 @@ class HicControllerNode(ParameterizedNode, Node):
         msg.header.stamp = self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg()
         self._publish_status(msg, None)
 
+    @timed("publish status")
     def _publish_status(self, state: JointState, r, tau: np.ndarray | None = None) -> None:
         s = self._status_msg
         s.header.stamp = state.header.stamp

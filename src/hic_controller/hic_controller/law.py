@@ -40,6 +40,7 @@ import numpy as np
 
 from hic_common.errors import ConfigError, GainError, InputError
 from hic_common.model import RobotModel, Task
+from hic_common.profiling import timed
 
 from . import _kernel
 
@@ -285,6 +286,7 @@ class HicLaw:
         self._W2inv = Winv @ Winv.T
         self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
 
+    @timed("law")
     def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
                 qdd_measured: np.ndarray | None = None) -> HicResult:
         """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m].

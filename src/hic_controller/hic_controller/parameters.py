@@ -67,6 +67,9 @@ SCHEMA = Schema("hic_controller", (
           choices=("zero", "hold")),
     Param("wrench_sync_timeout", PType.DOUBLE, 0.05, "s",
           "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
+    Param("status_every", PType.INT, 1, "cycles", "Publish the full HicStatus every N cycles (and at once when a "
+          "fault starts or clears); its running statistics and faults stay exact every cycle. 1: every cycle, "
+          "what hic check replays; N > 1 saves the status's cost in a fast loop", min=1, max=10000),
 ))
 
 

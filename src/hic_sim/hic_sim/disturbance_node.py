@@ -25,6 +25,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hic_common.msgutil import fill_wrench, nanoseconds, seconds, time_msg
 from hic_common.node import run_node
+from hic_common.profiling import loop_starts, timed
 from hic_common.qos import DEEP_RELIABLE
 from hic_common.ros_params import NodeParameters, ParameterizedNode
 from hic_common.schema import ParamValues
@@ -62,6 +63,8 @@ class HicDisturbanceNode(ParameterizedNode, Node):
         return self.params.built
 
     def _on_clock(self, msg: ClockMsg) -> None:
+        if self.count == 0:
+            loop_starts()
         ns = nanoseconds(msg.clock)
         if ns > self._last_ns:
             self.publish_at(msg.clock)
@@ -72,6 +75,7 @@ class HicDisturbanceNode(ParameterizedNode, Node):
                 if t > self._last_ns:
                     self.publish_at(time_msg(t))
 
+    @timed("profile and publish")
     def publish_at(self, stamp: Time) -> None:
         """Publish F(t) stamped t."""
         w = self.profile(seconds(stamp))

@@ -50,6 +50,7 @@ from hic_common.model import ROOT_FRAME, build_robot, chain_tip, frame_names
 from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.node import run_node
+from hic_common.profiling import loop_starts, timed
 from hic_common.qos import DEEP_RELIABLE, LATCHED
 from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, needs_topic, node_description
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
@@ -335,6 +336,7 @@ class HicSimNode(ParameterizedNode, Node):
                                                    "topic; logged once, counted in the final report)")
         return False
 
+    @timed("check publishers")
     def _check_publishers(self) -> None:
         """More publishers than expected on a group's commands or a wrench topic: named once."""
         for g in self.groups:
@@ -402,6 +404,7 @@ class HicSimNode(ParameterizedNode, Node):
 
     def _begin_step(self) -> None:
         """Step 0: /clock t_0 (a disturbance answers it with F(t_0)), then the state once F(t_0) is in."""
+        loop_starts()
         self._publish_clock()
         if self._take_wrench(0):
             self._publish_state()
@@ -488,6 +491,7 @@ class HicSimNode(ParameterizedNode, Node):
         self._publish_state()
 
     # ------------------------------------------------------------------ the step
+    @timed("integrate")
     def _integrate(self, wrenches: list[tuple[int, np.ndarray]]) -> None:
         """Step k → k+1 with the commands in and ``wrenches`` (frame id, world wrench) held."""
         v = self.values
@@ -532,6 +536,7 @@ class HicSimNode(ParameterizedNode, Node):
     def _stamp(self) -> Time:
         return self._stamp_at(self.k)
 
+    @timed("publish clock")
     def _publish_clock(self) -> None:
         self._clock_msg.clock = self._stamp()
         self.clock_pub.publish(self._clock_msg)
@@ -542,6 +547,7 @@ class HicSimNode(ParameterizedNode, Node):
         self._publish_ft(self.k)
         self._publish_js()
 
+    @timed("publish ft wrench")
     def _publish_ft(self, k: int) -> None:
         """Each group's ft_sensor/wrench stamped t_k: the external wrench of step k acting at its end-effector
         (world frame, at the frame's origin), plus noise: an ideal F/T sensor at the hand."""
@@ -561,6 +567,7 @@ class HicSimNode(ParameterizedNode, Node):
             fill_wrench(g.ft_msg.wrench, meas)
             g.ft_pub.publish(g.ft_msg)
 
+    @timed("publish joint_states")
     def _publish_js(self) -> None:
         js = self._js_msg  # one message object, refilled
         js.header.stamp = self._stamp()
