@@ -67,11 +67,8 @@ class LeanExecutor:
             self._refresh()
         self._since_refresh = 0
 
-    def spin_once(self, timeout_sec: float) -> None:
-        """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
-        self._since_refresh += 1
-        if self._since_refresh > REFRESH_EVERY:  # entities made in a message callback
-            self._refresh_if_changed()
+    def _filled_wait_set(self):
+        """The long-lived wait set, holding every entity of the node."""
         ws = self._ws
         ws.clear_entities()
         for sub in self._subs:
@@ -84,6 +81,14 @@ class LeanExecutor:
             ws.add_client(cli.handle)
         for guard in self._guards:
             ws.add_guard_condition(guard.handle)
+        return ws
+
+    def spin_once(self, timeout_sec: float) -> None:
+        """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready."""
+        self._since_refresh += 1
+        if self._since_refresh > REFRESH_EVERY:  # entities made in a message callback
+            self._refresh_if_changed()
+        ws = self._filled_wait_set()
         ws.wait(int(timeout_sec * 1e9) if timeout_sec >= 0 else -1)
         if not self.context.ok():
             raise self._shutdown_exc()
@@ -120,18 +125,7 @@ class LeanExecutor:
         self._since_refresh += 1
         if self._since_refresh > REFRESH_EVERY:
             self._refresh_if_changed()
-        ws = self._ws
-        ws.clear_entities()
-        for sub in self._subs:
-            ws.add_subscription(sub.handle)
-        for tmr in self._timers:
-            ws.add_timer(tmr.handle)
-        for srv in self._services:
-            ws.add_service(srv.handle)
-        for cli in self._clients:
-            ws.add_client(cli.handle)
-        for guard in self._guards:
-            ws.add_guard_condition(guard.handle)
+        ws = self._filled_wait_set()
         t1, c1 = now(), cpu()
         ws.wait(int(timeout_sec * 1e9) if timeout_sec >= 0 else -1)
         t2, c2 = now(), cpu()
