@@ -118,8 +118,12 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
     rec.wait()
     got = [m.position[0] for topic, _t, _lt, m in read_messages(bag)]
     assert len(got) > 50
-    # an unbroken prefix of what was recorded (the first few may precede the recorder's reader matching)
-    assert got == [got[0] + k for k in range(len(got))] and got[0] < 50, got[:5]
+    # an unbroken run of what was recorded up to the kill, starting among the first 50 published: the first
+    # few may precede the recorder's reader matching, and (seen once in 10 full runs) discovery can hand over
+    # sample 0 and then 3 onwards while it completes the match; from then on nothing may be missing
+    start = max((i for i in range(1, len(got)) if got[i] != got[i - 1] + 1), default=0)
+    assert got[start:] == [got[start] + k for k in range(len(got) - start)], got[:10]
+    assert got[start] < 50 and len(got) - start > 50, (start, got[:10])
     assert (bag / "metadata.yaml").is_file()
     node.destroy_node()
 
