@@ -92,69 +92,64 @@ def ping_pong(executor: str = "standard", count: int = 3000) -> float:
     return rate
 
 
-def _run(duration: float, *params: str, config: str = "paper_4link") -> tuple[list[str], str]:
-    """The simulator's log lines and hic run's summary of a run of ``config/<config>.yaml``."""
+def _run(duration: float, *params: str, config: str = "paper_4link",
+         profile: bool = False) -> tuple[list[str], str, dict[str, dict]]:
+    """A ``hic run`` of ``config/<config>.yaml``: the simulator's log lines, hic run's summary, and (with
+    ``profile``: HIC_PROFILE set) each node's profile (hic_common.profiling) by node name."""
+    import json
+
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / f"config/{config}.yaml"), "--quiet",
                "--duration", str(duration), "--logdir", tmp]
         for p in params:
             cmd += ["-p", p]
-        r = subprocess.run(cmd, check=False, capture_output=True, text=True)  # a realtime run may end in a safe stop
-        return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines(), r.stdout
+        prof = pathlib.Path(tmp) / "prof"
+        env = dict(os.environ, HIC_PROFILE=str(prof)) if profile else None
+        # (a realtime run may end in a safe stop: not checked)
+        r = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env)
+        profiles = {f.stem: json.loads(f.read_text()) for f in sorted(prof.glob("*.json"))}
+        return (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines(), r.stdout, profiles
 
 
-def _sim_log(duration: float, *params: str, config: str = "paper_4link") -> list[str]:
-    return _run(duration, *params, config=config)[0]
+def _loop_seconds(log: list[str]) -> float:
+    """Wall time [s] from the simulator's step 0 to its duration (its log lines' stamps)."""
+    stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
+    return next(stamp(x) for x in log if "reached duration" in x) - next(stamp(x) for x in log if "step 0" in x)
 
 
 def profile_breakdown(duration: float = 3.0, *params: str) -> str:
     """Where a lockstep step's time goes: the paper scenario run with ``HIC_PROFILE`` (hic_common.profiling),
     per process the CPU time per step of each section (the executor's wait/take/callback and the sections
     the nodes mark), the process's CPU per step (all its threads: DDS's too) and the step's wall time."""
-    import json
-
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, HIC_PROFILE=str(pathlib.Path(tmp) / "prof"))
-        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/paper_4link.yaml"), "--quiet",
-               "--duration", str(duration), "--logdir", tmp]
-        for p in params:
-            cmd += ["-p", p]
-        subprocess.run(cmd, check=False, capture_output=True, text=True, env=env)
-        log = (pathlib.Path(tmp) / "hic_sim.log").read_text().splitlines()
-        stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
-        wall = next(stamp(x) for x in log if "reached duration" in x) - next(stamp(x) for x in log if "step 0" in x)
-        steps = duration / 1e-3
-        out = [f"  one step: {wall / steps * 1e6:.0f} us of wall time ({steps / wall:.0f} steps/s); per process, "
-               "CPU us per step (this thread's, per section; nested sections inside their callback):"]
-        total_cpu = 0.0
-        for f in sorted((pathlib.Path(tmp) / "prof").glob("*.json")):
-            d = json.loads(f.read_text())
-            if f.stem == "hic_run_monitor":
-                continue
-            proc_cpu = d["cpu_ns"] / steps / 1e3
-            total_cpu += proc_cpu
-            out.append(f"  {f.stem}: {proc_cpu:.0f} us CPU per step, all threads")
-            for name, (calls, _w, c) in sorted(d["sections"].items(), key=lambda kv: -kv[1][2]):
-                if c / steps / 1e3 >= 1.0:
-                    out.append(f"      {name:40s} {c / steps / 1e3:6.0f} us  ({calls / steps:.2f} calls per step)")
-        out.append(f"  the three processes: {total_cpu:.0f} us of CPU per step, on 2 cores: >= {total_cpu / 2:.0f} us "
-                   "of wall per step when perfectly parallel")
-        return "\n".join(out)
+    log, _summary, profiles = _run(duration, *params, profile=True)
+    wall = _loop_seconds(log)
+    steps = duration / 1e-3
+    out = [f"  one step: {wall / steps * 1e6:.0f} us of wall time ({steps / wall:.0f} steps/s); per process, "
+           "CPU us per step (this thread's, per section; nested sections inside their callback):"]
+    total_cpu = 0.0
+    for name, d in profiles.items():
+        if name == "hic_run_monitor":
+            continue
+        proc_cpu = d["cpu_ns"] / steps / 1e3
+        total_cpu += proc_cpu
+        out.append(f"  {name}: {proc_cpu:.0f} us CPU per step, all threads")
+        for section, (calls, _w, c) in sorted(d["sections"].items(), key=lambda kv: -kv[1][2]):
+            if c / steps / 1e3 >= 1.0:
+                out.append(f"      {section:40s} {c / steps / 1e3:6.0f} us  ({calls / steps:.2f} calls per step)")
+    out.append(f"  the three processes: {total_cpu:.0f} us of CPU per step, on 2 cores: >= {total_cpu / 2:.0f} us "
+               "of wall per step when perfectly parallel")
+    return "\n".join(out)
 
 
 def lockstep_rate(duration: float = 3.0, *params: str, config: str = "paper_4link") -> float:
     """Steps/s of a scenario in lockstep over DDS (sim + controller + disturbance + hic run's monitor)."""
-    log = _sim_log(duration, *params, config=config)
-    stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
-    start = next(stamp(x) for x in log if "step 0" in x)
-    end = next(stamp(x) for x in log if "reached duration" in x)
-    return duration / 1e-3 / (end - start)
+    return duration / 1e-3 / _loop_seconds(_run(duration, *params, config=config)[0])
 
 
 def realtime_run(duration: float = 3.0, *params: str) -> tuple[float | None, float | None, str]:
     """A realtime 1 kHz run of the paper scenario: (% of steps that missed their deadline, % of the steps
     the controller answered (its cycles per sim step), the simulator's deadline report)."""
-    log, summary = _run(duration, "hic_sim.clock_mode:=realtime", *params)
+    log, summary, _ = _run(duration, "hic_sim.clock_mode:=realtime", *params)
     line = next((x for x in log if "missed their deadline" in x), None)
     if line is None:
         return None, None, "the run did not reach its duration: " + (log[-1] if log else "no log")
@@ -162,11 +157,6 @@ def realtime_run(duration: float = 3.0, *params: str) -> tuple[float | None, flo
     missed = float(report.split("(", 1)[1].split("%", 1)[0])
     cycles = int(summary.split("(", 1)[1].split(" controller cycles", 1)[0]) if "controller cycles" in summary else 0
     return missed, 100.0 * cycles / (duration / 1e-3 + 1), report
-
-
-def realtime_misses(duration: float = 3.0, *params: str) -> str:
-    """The simulator's deadline report of a realtime 1 kHz run of the paper scenario."""
-    return realtime_run(duration, *params)[2]
 
 
 def bench_dds() -> None:
@@ -202,7 +192,7 @@ def bench_dds() -> None:
     for label, params in (("paper scenario (step force), SCHED_FIFO 50 (default)", ()),
                           ("paper arm holding its pose, SCHED_FIFO 50", ("hic_disturbance.profile:=none",)),
                           ("paper scenario, normal scheduling", ("hic_sim.realtime_priority:=0",))):
-        print(f"realtime 1 kHz, {label} (3 s): {realtime_misses(3.0, *params)}")
+        print(f"realtime 1 kHz, {label} (3 s): {realtime_run(3.0, *params)[2]}")
 
 
 def recorder_at_rate(rate: float, seconds: float = 4.0) -> tuple[int, int]:

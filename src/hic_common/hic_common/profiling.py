@@ -36,8 +36,7 @@ class Profile:
         self.folder = folder
         self.name = f"pid{os.getpid()}"
         self.sections: dict[str, list[int]] = {}
-        self.started = now()
-        self.cpu_started = time.process_time_ns()
+        self.reset()
         self.loop_started = False
         atexit.register(self.write)
 

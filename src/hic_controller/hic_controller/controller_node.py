@@ -109,11 +109,11 @@ class HicControllerNode(ParameterizedNode, Node):
         self.wrench_stamp: float | None = None
         self.wrench_recv: float | None = None
         self.state_recv: float | None = None
+        self._last_stamp = None  # header stamp of the last state cycled
+        self._status_faults = 0  # FaultLog.changes when the last status went out (status_every)
         # states awaiting the wrench stamped like them: stamp [ns] -> (state, mapped q and v, wall time of
         # arrival [s]). More than one only when a second publisher (a stray script, a replay) mixes its
         # states in: each waits for its own wrench, none displaces another (the awaited one is never lost).
-        self._last_stamp = None  # header stamp of the last state cycled
-        self._status_faults = 0  # FaultLog.changes when the last status went out (status_every)
         self.pending: dict[int, tuple[JointState, tuple[np.ndarray, np.ndarray], float]] = {}
         self.last_tau = np.zeros(self.robot.nv)
         self.runaway_stopped = False
@@ -177,7 +177,8 @@ class HicControllerNode(ParameterizedNode, Node):
         self.wrench_stamp = _stamp(msg.header.stamp)
         self.wrench_recv = self._now_node()
         if self.pending:
-            self._run_pending(lambda stamp, _wall: stamp <= nanoseconds(msg.header.stamp))
+            arrived = nanoseconds(msg.header.stamp)
+            self._run_pending(lambda stamp, _wall: stamp <= arrived)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         if self.ref is None:
@@ -217,19 +218,15 @@ class HicControllerNode(ParameterizedNode, Node):
         self.state_recv = self._now_node()
         mapped = self._map_joints(msg)
         if isinstance(mapped, str):  # rejected at once: a malformed state waits for nothing
-            self.rejected = True
-            self.faults.set("input rejected", True, mapped)
-            self._publish_status_now()  # (its stamp is not to be trusted either)
+            self._reject_state(mapped)
             return
         stamp = _stamp(msg.header.stamp)
         sim_time = self.use_sim_time_active()
         if sim_time and 0.0 < self.state_recv < stamp - self.values.input_timeout:
             # on sim time the clock is the simulator's: a state stamped ahead of it by more than
             # input_timeout is not the simulator's (a stray script, a replay of another run)
-            self.rejected = True
-            self.faults.set("input rejected", True, f"joint state stamped {stamp:.3f} s, more than input_timeout "
-                                                    f"{self.values.input_timeout} s ahead of the clock")
-            self._publish_status_now()
+            self._reject_state(f"joint state stamped {stamp:.3f} s, more than input_timeout "
+                               f"{self.values.input_timeout} s ahead of the clock")
             return
         sync = self.values.wrench_sync_timeout
         if sim_time and sync > 0 and self.wrench_stamp is not None and self.wrench_stamp < stamp:
@@ -241,6 +238,12 @@ class HicControllerNode(ParameterizedNode, Node):
             self.pending[key] = (msg, mapped, wall)
             return  # the wrench for this stamp is on its way: _on_wrench or the watchdog runs it
         self._cycle(msg, mapped)
+
+    def _reject_state(self, reason: str) -> None:
+        """A JointState not used: flagged, and a status without a cycle (its stamp is not trusted either)."""
+        self.rejected = True
+        self.faults.set("input rejected", True, reason)
+        self._publish_status_now()
 
     def _run_pending(self, due) -> None:
         """Cycle the pending states for which ``due(stamp_ns, arrival_wall)`` holds, oldest stamp first."""
@@ -276,13 +279,13 @@ class HicControllerNode(ParameterizedNode, Node):
                 result = self.law.compute(q, v, f_task, self.ref, qdd_meas)
             except HicError as exc:
                 self.faults.set("input rejected", True, str(exc))
-                self._publish_status(msg, None)
+                self._publish_status(msg.header.stamp, None)
                 return
             except Exception as exc:  # noqa: BLE001 - never die in the loop: stop safely instead
                 self.runaway_stopped = True
                 self.get_logger().error(f"control law failed ({type(exc).__name__}: {exc}); safe stop (zero efforts)")
                 self._publish_effort(np.zeros(self.robot.nv))
-                self._publish_status(msg, None, np.zeros(self.robot.nv))
+                self._publish_status(msg.header.stamp, None, np.zeros(self.robot.nv))
                 return
             tau = result.tau
             self._update_stats(q, result)
@@ -299,9 +302,9 @@ class HicControllerNode(ParameterizedNode, Node):
         self.cycles += 1
         every = self.values.status_every
         faults = self.faults.changes
-        if every == 1 or self.cycles % every == 0 or faults != self._status_faults:
+        if self.cycles % every == 0 or faults != self._status_faults:
             self._status_faults = faults
-            self._publish_status(msg, result, tau)
+            self._publish_status(msg.header.stamp, result, tau)
 
     @timed("statistics")
     def _update_stats(self, q: np.ndarray, r) -> None:
@@ -373,14 +376,15 @@ class HicControllerNode(ParameterizedNode, Node):
         """A status without a cycle (a rejected or missing input): stamped like the last state cycled (the
         time of the newest data it reports on; a rejected state's stamp is not to be trusted), or with the
         node's clock before the first."""
-        msg = JointState()
-        msg.header.stamp = self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg()
-        self._publish_status(msg, None)
+        self._publish_status(self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg(),
+                             None)
 
     @timed("publish status")
-    def _publish_status(self, state: JointState, r, tau: np.ndarray | None = None) -> None:
+    def _publish_status(self, stamp, r, tau: np.ndarray | None = None) -> None:
+        """The HicStatus of a cycle's result ``r`` (None: a status without a cycle), stamped ``stamp``
+        (builtin_interfaces/Time: the state it reports on)."""
         s = self._status_msg
-        s.header.stamp = state.header.stamp
+        s.header.stamp = stamp
         s.mode = self.values.mode
         empty = self._empty
         if r is not None:

@@ -34,11 +34,6 @@ def _blocks() -> tuple[tuple[str, str, str], ...]:
     return ((BEGIN, END, parameter_tables()), (FAULTS_BEGIN, FAULTS_END, fault_table()))
 
 
-def generated_block(readme: str, begin: str, end: str) -> str:
-    """What ``readme`` holds between ``begin`` and ``end``."""
-    return readme.split(begin, 1)[1].split(end, 1)[0]
-
-
 def with_tables(readme: str) -> str:
     """``readme`` with every generated block (parameters, faults) replaced by the current one."""
     for begin, end, text in _blocks():
