@@ -157,17 +157,20 @@ def bad_messages(kind: str):
 def stale_input(tmp, spawn) -> Outcome:
     rig = Rig(tmp, spawn).start("--duration", "3", "-p", "hic_controller.use_sim_time:=false",
                                 "-p", "hic_controller.input_timeout:=0.2").stepping()
-    sim = rig.pid("hic_sim")
-    os.kill(sim, signal.SIGSTOP)  # a driver that froze: the controller's wall clock runs on
+    # The simulator held up: in lockstep it sends no state until its disturbance's wrench is in, and the
+    # disturbance is stopped. (Not the simulator itself: in 2 of 6 full suite runs a SIGSTOPped simulator
+    # left the controller silent for 30 s, likely a Fast DDS shared-memory lock held by the stopped peer.)
+    held = rig.pid("hic_disturbance")
+    os.kill(held, signal.SIGSTOP)  # the controller's wall clock runs on
     try:
         wait_for(lambda: rig.log_has("hic_controller", "input stale") or rig.run.poll() is not None, timeout=30,
                  what="the stale fault")
     except AssertionError:
-        states = {n: _proc_state(rig.pid(n)) for n in ("hic_sim", "hic_controller")}
-        os.kill(sim, signal.SIGCONT)
+        states = {n: _proc_state(rig.pid(n)) for n in ("hic_sim", "hic_controller", "hic_disturbance")}
+        os.kill(held, signal.SIGCONT)
         rig.run.send_signal(signal.SIGTERM)
         raise AssertionError(f"no stale fault in 30 s; processes {states}; {rig.finish().texts}") from None
-    os.kill(sim, signal.SIGCONT)
+    os.kill(held, signal.SIGCONT)
     assert rig.run.poll() is None, rig.finish().texts
     wait_for(lambda: rig.log_has("hic_controller", "input stale: cleared"), timeout=30, what="states again")
     return rig.finish()

@@ -52,8 +52,8 @@ FAULTS: tuple[Fault, ...] = (
           "input rejected: joint state lacks joints ['joint1', 'joint2', 'joint3', 'joint4']", "hic_controller", 0),
     Fault("nan_wrench", "a NaN wrench on the F/T topic", "rejected, not used; the last good wrench stays",
           "input rejected: wrench contains NaN or inf", "hic_controller", 0),
-    Fault("stale_input", "no joint state for longer than `input_timeout` (a frozen driver: the sim stopped "
-          "with SIGSTOP, the controller on the wall clock)",
+    Fault("stale_input", "no joint state for longer than `input_timeout` (a driver that stopped sending: the "
+          "lockstep sim held up by its disturbance stopped with SIGSTOP, the controller on the wall clock)",
           "efforts zeroed once (or held: `stale_action`), `input_stale`; cleared when states flow again",
           "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
     Fault("non_spd_gain", "a live gain that is not positive semi-definite (`ee_stiffness [-100, 100]`)",
