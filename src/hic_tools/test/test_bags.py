@@ -104,6 +104,23 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
     pub = node.create_publisher(JointState, "/joint_states", 1000)
     wait_for(lambda: pub.get_subscription_count() > 0, timeout=30, what="the recorder")
     mcap = bag / "killed_0.mcap"
+
+    def recorded() -> list[float]:
+        return [m.position[0] for topic, _t, _lt, m in read_messages(bag)] if mcap.exists() else []
+
+    # The writer seeing the recorder's reader does not mean the reader has matched the writer (discovery
+    # is not symmetric: samples published meanwhile are not the reader's). Markers (negative) until the
+    # recorder has written some of them to disk: from then on, it receives.
+    marker = 0
+
+    def publish_markers_until_recorded():
+        nonlocal marker
+        for _ in range(50):
+            marker -= 1
+            pub.publish(JointState(name=["a"], position=[float(marker)]))
+        return recorded()
+
+    wait_for(publish_markers_until_recorded, timeout=60, what="the recorder to write what it receives")
     i = 0
 
     def publish_until_chunks():
@@ -111,19 +128,14 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
         for _ in range(50):
             pub.publish(JointState(name=["a"], position=[float(i)]))
             i += 1
-        return mcap.exists() and mcap.stat().st_size > 20000
+        return mcap.stat().st_size > 20000 and any(x >= 0 for x in recorded())
 
     wait_for(publish_until_chunks, timeout=60, what="some chunks on disk")
     os.kill(rec.pid, signal.SIGKILL)
     rec.wait()
-    got = [m.position[0] for topic, _t, _lt, m in read_messages(bag)]
-    assert len(got) > 50
-    # an unbroken run of what was recorded up to the kill, starting among the first 50 published: the first
-    # few may precede the recorder's reader matching, and (seen once in 10 full runs) discovery can hand over
-    # sample 0 and then 3 onwards while it completes the match; from then on nothing may be missing
-    start = max((i for i in range(1, len(got)) if got[i] != got[i - 1] + 1), default=0)
-    assert got[start:] == [got[start] + k for k in range(len(got) - start)], got[:10]
-    assert got[start] < 50 and len(got) - start > 50, (start, got[:10])
+    got = [x for x in recorded() if x >= 0]
+    # every sample published once the recorder received, from the first, unbroken, up to the last complete chunk
+    assert len(got) > 50 and got == [float(k) for k in range(len(got))], got[:10]
     assert (bag / "metadata.yaml").is_file()
     node.destroy_node()
 
