@@ -209,6 +209,11 @@ class RobotModel:
         RbT = oMb.rotation.T.copy()
         self._base = (RbT, oMb.translation.copy(), np.kron(np.eye(2), RbT))
 
+    def gravity_in_base(self) -> np.ndarray:
+        """The model's gravity [m/s²] in the task's (base) frame: a payload's weight is m times it."""
+        g = np.array(self.model.gravity.linear, dtype=float)
+        return g if self._base is None else self._base[0] @ g
+
     # ------------------------------------------------------------------ coordinates
     def configuration(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio's configuration (nq) from θ (nv): (cos θ, sin θ) for continuous joints."""

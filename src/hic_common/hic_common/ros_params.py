@@ -62,8 +62,9 @@ def _ros_value(p: Param, value: Any) -> Any:
     return value
 
 
-def _fix_override_type(node, p: Param) -> None:
-    """An integer override of a double (``dt: 1``, ``[0, 1.5]``) as the double it means.
+def _fix_override_type(node, p: Param) -> bool:
+    """An integer override of a double (``dt: 1``, ``[0, 1.5]``) as the double it means; YAML's ``[]``
+    as the empty array of the parameter's type.
 
     rclpy refuses such an override at declaration with a bare InvalidParameterTypeException.
     """
@@ -71,12 +72,18 @@ def _fix_override_type(node, p: Param) -> None:
 
     ov = node._parameter_overrides.get(p.name)
     if ov is None:
-        return
-    if p.type is PType.DOUBLE and ov.type_ is Parameter.Type.INTEGER:
+        return False
+    if p.type.is_array and (ov.type_ is Parameter.Type.NOT_SET or (ov.value is not None and len(ov.value) == 0)):
+        # YAML's [] (rcl cannot type an empty list: it arrives unset): declared with its default, then set
+        # to [] directly (rclpy types an empty override as a byte array and refuses it)
+        del node._parameter_overrides[p.name]
+        return True
+    elif p.type is PType.DOUBLE and ov.type_ is Parameter.Type.INTEGER:
         node._parameter_overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE, float(ov.value))
     elif p.type is PType.DOUBLE_ARRAY and ov.type_ is Parameter.Type.INTEGER_ARRAY:
         node._parameter_overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY,
                                                       [float(x) for x in ov.value])
+    return False
 
 
 def _map_overrides(node, p: Param) -> dict[str, Any]:
@@ -128,7 +135,7 @@ class NodeParameters(Generic[T]):
             if p.type.is_map:
                 self._declare_map(p, defaults.get(p.name, p.default))
                 continue
-            _fix_override_type(node, p)
+            emptied = _fix_override_type(node, p)
             default = defaults.get(p.name, p.default)
             try:
                 node.declare_parameter(p.name, _ros_value(p, default), _descriptor(p))
@@ -140,6 +147,8 @@ class NodeParameters(Generic[T]):
             if p.type.is_array:
                 try:
                     _ = node.get_parameter(p.name).value
+                    if emptied:
+                        raise ParameterUninitializedException(p.name)
                 except ParameterUninitializedException:
                     # An empty array cannot be a declared default (rclpy infers bytes): declare it typed,
                     # then make it [] so that every parameter service (get, list, ros2 param) answers. Set

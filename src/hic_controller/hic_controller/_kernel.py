@@ -391,14 +391,16 @@ if AVAILABLE:
         return math.isfinite(s)
 
     @_jit
-    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, vlimits, iopt, fopt, V0):
+    def cycle(q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, Ct, Cj, limits, vlimits, dx_clip, iopt, fopt, V0):
         """One control cycle from Pinocchio's raw terms.
 
         q, v, h (m,); M (m, m), only the upper triangle read; J6 (6, m) and a6 = J̇₆θ̇ (6,) at the
         frame, world-aligned; p (3,), R (3, 3) frame pose; f (l,) task wrench; x_d, R_d, q_d the
-        reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured (m each)];
+        reference; rates = [Ẋ_d, Ẍ_d (l each), θ̇_d, θ̈_d, θ̈_measured, τ_extra (m each)], τ_extra a joint
+        torque added to τ*_add before the projection (the joint limits' repulsion);
         Ct = [Me⁻¹Be, Me⁻¹Ke, Me⁻¹] (3, l, l); Cj = [W⁻², Mj, Bj, Kj] (4, m, m); limits |τ| (inf: none);
-        vlimits |θ̇| per joint above which the loop is a runaway (inf: none);
+        vlimits |θ̇| per joint above which the loop is a runaway (inf: none); dx_clip (l,) the largest
+        |dX_i| the stiffness acts on (inf: none; dX itself is returned unclipped);
         iopt indexed by OPT_HIC, OPT_TASK_COMP, OPT_ACCEL (ACCEL_*), OPT_TASK (TASK_*);
         fopt indexed by FOPT_SINGULAR, FOPT_MAX_ERR; V0 (l, l) the eigenvectors of
         Λ⁻¹ from the previous cycle (the Jacobi start), overwritten with this cycle's.
@@ -429,7 +431,10 @@ if AVAILABLE:
         Lam, w, singular = task_inertia(B, J, V0, fopt[FOPT_SINGULAR])
         # a = Ẍ_d − Me⁻¹(Be dẊ + Ke dX) − J̇θ̇;  τ_e = Jᵀ(Λ(a + Me⁻¹F) − F)
         t1 = _mv(Ct[0], dX_dot)
-        t2 = _mv(Ct[1], dX)
+        dXc = np.empty(l)
+        for i in range(l):
+            dXc[i] = min(max(dX[i], -dx_clip[i]), dx_clip[i])
+        t2 = _mv(Ct[1], dXc)
         t3 = _mv(Ct[2], f)
         a_f = np.empty(l)
         for i in range(l):
@@ -461,7 +466,7 @@ if AVAILABLE:
             b3 = _mv(Cj[3], dq)
             base = np.empty(m)
             for i in range(m):
-                base[i] = b1[i] - b2[i] - b3[i]
+                base[i] = b1[i] - b2[i] - b3[i] + rates[o + 3 * m + i]
             tau_star, ok2 = subtask_torque(iopt[OPT_ACCEL], Gamma, Minv, h, JTf, tau_ec, base, Cj[1],
                                            rates[o + 2 * m:o + 3 * m])
             ok = ok and ok2

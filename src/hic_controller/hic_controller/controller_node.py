@@ -22,7 +22,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hic_common.errors import HicError
-from hic_common.model import Task
 from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
@@ -34,12 +33,14 @@ from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
 from hic_common.schema import ParamValues
 from hic_msgs.msg import HicStatus
 
+from .controller import HicController, SafetyOptions, ramp_down
 from .law import HicLaw, Reference
-from .parameters import SCHEMA, build_law, default_gains, sizes_of
+from .parameters import SCHEMA, build_law, build_safety, default_gains, sizes_of
 
 SYNC_WATCHDOG_PERIOD = 0.005  # [s] wall clock: how often a cycle waiting for its wrench is checked
 MAX_PENDING = 8  # states waiting for their wrench at most (more only with stray publishers: the oldest runs)
 STALE_WATCHDOG_PERIOD = 0.02  # [s] node clock (sim time under use_sim_time): how often inputs are aged
+RAMP_DOWN_PERIOD = 0.001  # [s] wall clock: a fault's ramp of the efforts to zero, one step per period
 
 
 class FaultLog:
@@ -96,15 +97,17 @@ class HicControllerNode(ParameterizedNode, Node):
         self.robot, self.urdf = resolve_robot(self, early_values(self, ROBOT_SCHEMA))
         robot_name = self.robot.name
         # declared and validated at start (HicError: exit 2) and on every set (refused: the old values stay)
-        self.params: NodeParameters[HicLaw] = NodeParameters(
+        self.params: NodeParameters[tuple[HicLaw, SafetyOptions]] = NodeParameters(
             self, SCHEMA, defaults=default_gains(robot_name, self.robot.dim, self.robot.nv),
-            sizes=sizes_of(self.robot), check=lambda values: build_law(self.robot, values),
+            sizes=sizes_of(self.robot), check=lambda values: (build_law(self.robot, values),
+                                                              build_safety(self.robot, values)),
             on_change=self._on_parameters)
-        self.law: HicLaw = self.params.built
+        self.ctrl = HicController(self.robot, *self.params.built)
+        if self.values.joint_targets:
+            self.ctrl.set_joint_targets(np.array(self.values.joint_targets))
         self._warm_up()
 
         self.faults = FaultLog(self.get_logger())
-        self.ref: Reference | None = None
         self.wrench = np.zeros(6)
         self.wrench_stamp: float | None = None
         self.wrench_recv: float | None = None
@@ -127,6 +130,8 @@ class HicControllerNode(ParameterizedNode, Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._index: tuple[tuple[str, ...], np.ndarray] | None = None
         self._prev_v: tuple[float, np.ndarray] | None = None
+        self._t_command: float | None = None  # stamp of the state the last command answered [s]
+        self._cycle_flags = (False, False, False)  # effort rate limited, joint limit active, clamped
 
         self._effort_msg = Float64MultiArray()
         self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=self.robot.nv, stride=self.robot.nv)]
@@ -140,6 +145,10 @@ class HicControllerNode(ParameterizedNode, Node):
                                                         INPUT)
         self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, INPUT)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
+        self.create_subscription(JointState, "~/joint_targets", self._on_joint_targets, DEEP_RELIABLE)
+        self.create_subscription(WrenchStamped, "~/wrench_feedforward", self._on_wrench_feedforward, DEEP_RELIABLE)
+        self._ramp_timer = self.create_timer(RAMP_DOWN_PERIOD, self._ramp_down_tick, clock=self._wall)
+        self._ramp_timer.cancel()  # runs only while a fault ramps the efforts to zero
         self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
         self.create_timer(STALE_WATCHDOG_PERIOD, self._stale_watchdog)  # node clock
         self.get_logger().info(
@@ -161,16 +170,25 @@ class HicControllerNode(ParameterizedNode, Node):
         """Accepted parameter changes since start (HicStatus.parameter_revision: ``hic check`` replays them)."""
         return self.params.revision
 
-    def _on_parameters(self, old: ParamValues, new: ParamValues, law: HicLaw) -> None:
-        self.law = law
-        if new.joint_targets != old.joint_targets and self.ref is not None and new.joint_targets:
-            self.ref.q_d = np.array(new.joint_targets)
+    @property
+    def law(self) -> HicLaw:
+        return self.ctrl.law
+
+    @property
+    def ref(self) -> Reference | None:
+        return self.ctrl.ref
+
+    def _on_parameters(self, old: ParamValues, new: ParamValues, built: tuple[HicLaw, SafetyOptions]) -> None:
+        self.ctrl.reconfigure(*built)
+        if new.joint_targets != old.joint_targets and new.joint_targets:
+            self.ctrl.set_joint_targets(np.array(new.joint_targets))
 
     # ------------------------------------------------------------------ inputs
     def _on_wrench(self, msg: WrenchStamped) -> None:
         w = wrench_to_array(msg.wrench)
-        if not np.isfinite(w).all():
-            self.faults.set("input rejected", True, "wrench contains NaN or inf")
+        bad = self.ctrl.options.wrench.implausible(w)
+        if bad:
+            self.faults.set("input rejected", True, bad)
             self.rejected = True
             return
         self.wrench = w
@@ -181,6 +199,7 @@ class HicControllerNode(ParameterizedNode, Node):
             self._run_pending(lambda stamp, _wall: stamp <= arrived)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
+        """X_d's goal, approached through the target limiter (max_target_velocity, _acceleration)."""
         if self.ref is None:
             self.get_logger().warning("target pose ignored: no joint state received yet")
             return
@@ -192,8 +211,34 @@ class HicControllerNode(ParameterizedNode, Node):
             return
         import pinocchio as pin
 
-        self.ref.x_d = pos[:self.robot.dim] if self.robot.task is Task.PLANAR else pos
-        self.ref.R_d = pin.Quaternion(quat / np.linalg.norm(quat)).toRotationMatrix()
+        self.ctrl.set_target_pose(pos, pin.Quaternion(quat / np.linalg.norm(quat)).toRotationMatrix())
+
+    def _on_joint_targets(self, msg: JointState) -> None:
+        """theta_d's goal by joint name (the joints not named keep theirs), through its limiter."""
+        if len(msg.position) != len(msg.name) or not np.isfinite(np.asarray(msg.position, dtype=float)).all():
+            self.faults.set("input rejected", True, f"joint targets: {len(msg.name)} names, {len(msg.position)} "
+                                                    "positions, all finite expected")
+            return
+        unknown = [n for n in msg.name if n not in self.robot.joint_names]
+        if unknown:
+            self.faults.set("input rejected", True, f"joint targets name unknown joints {unknown} (the controller's: "
+                                                    f"{list(self.robot.joint_names)})")
+            return
+        goal = self.ctrl.joint_goal
+        goal = (np.array(self.values.joint_targets) if self.values.joint_targets else self.robot.default_q.copy()) \
+            if goal is None else goal.copy()
+        for name, value in zip(msg.name, msg.position, strict=True):
+            goal[self.robot.joint_names.index(name)] = value
+        self.ctrl.set_joint_targets(goal)
+
+    def _on_wrench_feedforward(self, msg: WrenchStamped) -> None:
+        """F_ff [N, N·m], task frame: pressed with on top of the impedance (zero: off)."""
+        w = wrench_to_array(msg.wrench)
+        bad = self.ctrl.options.wrench.implausible(w)
+        if bad:
+            self.faults.set("input rejected", True, f"wrench feed-forward: {bad}")
+            return
+        self.ctrl.set_wrench_feedforward(w)
 
     @timed("map joints")
     def _map_joints(self, msg: JointState) -> tuple[np.ndarray, np.ndarray] | str:
@@ -262,21 +307,19 @@ class HicControllerNode(ParameterizedNode, Node):
         self.rejected = False
         self.faults.set("input rejected", False)
         q, v = mapped
-        if self.ref is None:
-            self.ref = Reference.hold(self.robot, q)
-            if self.values.joint_targets:
-                self.ref.q_d = np.array(self.values.joint_targets)
+        if self._ramp_timer.is_canceled() is False:
+            self._ramp_timer.cancel()  # a cycle again: the ramp to zero ends, the rate limit goes on
         qdd_meas = None
         t = _stamp(msg.header.stamp)
         if self._prev_v is not None and t > self._prev_v[0]:
             qdd_meas = (v - self._prev_v[1]) / (t - self._prev_v[0])
         self._prev_v = (t, v)
-        f_task = self.robot.task_wrench(self.wrench)
+        limit_flags = (False, False)
         if self.runaway_stopped:
             tau, result = np.zeros(self.robot.nv), None
         else:
             try:
-                result = self.law.compute(q, v, f_task, self.ref, qdd_meas)
+                c = self.ctrl.cycle(t, q, v, self.wrench, qdd_meas)
             except HicError as exc:
                 self.faults.set("input rejected", True, str(exc))
                 self._publish_status(msg.header.stamp, None)
@@ -284,10 +327,10 @@ class HicControllerNode(ParameterizedNode, Node):
             except Exception as exc:  # noqa: BLE001 - never die in the loop: stop safely instead
                 self.runaway_stopped = True
                 self.get_logger().error(f"control law failed ({type(exc).__name__}: {exc}); safe stop (zero efforts)")
-                self._publish_effort(np.zeros(self.robot.nv))
+                self._publish_effort(self.ctrl.command(np.zeros(self.robot.nv), immediate=True))
                 self._publish_status(msg.header.stamp, None, np.zeros(self.robot.nv))
                 return
-            tau = result.tau
+            result, tau, limit_flags = c.result, c.tau, (c.joint_limit_active, c.joint_limit_clamped)
             self._update_stats(q, result)
             if result.runaway:
                 self.faults.set("runaway stopped", True, result.runaway_reason)
@@ -298,6 +341,10 @@ class HicControllerNode(ParameterizedNode, Node):
         stale_now = self._input_stale()
         if stale_now:
             tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.last_tau
+        dt = None if self._t_command is None else t - self._t_command
+        self._t_command = t
+        tau = self.ctrl.command(tau, dt, immediate=self.runaway_stopped)  # the rate limit, after every other term
+        self._cycle_flags = (self.ctrl.rate_limited, *limit_flags)
         self._publish_effort(tau, nanoseconds(msg.header.stamp))
         self.cycles += 1
         every = self.values.status_every
@@ -347,12 +394,28 @@ class HicControllerNode(ParameterizedNode, Node):
             if not self.stale:
                 self.stale = True
                 self.faults.set("input stale", True, f"no joint state for more than input_timeout {timeout} s")
-                if self.values.stale_action == "zero":
-                    self._publish_effort(np.zeros(self.robot.nv))
+                if self.values.stale_action == "zero" and not self.runaway_stopped:
+                    self._start_ramp_down()
                 self._publish_status_now()
         elif self.stale and (self.wrench_recv is None or now - self.wrench_recv <= timeout):
             self.stale = False
             self.faults.set("input stale", False)
+
+    def _start_ramp_down(self) -> None:
+        """Zero efforts without a cycle to carry them: at once without a rate limit, else a ramp on the
+        wall clock (RAMP_DOWN_PERIOD steps of max_effort_rate·period) until zero or the next cycle."""
+        if self.ctrl.options.max_effort_rate is None or not self.ctrl.tau_prev.any():
+            self._publish_effort(self.ctrl.command(np.zeros(self.robot.nv), immediate=True))
+            return
+        self._ramp_down_tick()
+        self._ramp_timer.reset()
+
+    def _ramp_down_tick(self) -> None:
+        tau = ramp_down(self.ctrl.tau_prev, self.ctrl.options.max_effort_rate, RAMP_DOWN_PERIOD)
+        self.ctrl.tau_prev = tau
+        self._publish_effort(tau)
+        if not tau.any():
+            self._ramp_timer.cancel()
 
     def _now_wall(self) -> float:
         return self._wall.now().nanoseconds * 1e-9
@@ -409,6 +472,9 @@ class HicControllerNode(ParameterizedNode, Node):
             s.nullspace_leak = s.lambda_condition = s.manipulability = s.compute_time_us = 0.0
             s.singular = s.torque_saturated = False
         s.parameter_revision = self.parameter_revision
+        s.effort_rate_limited, s.joint_limit_active, s.joint_limit_clamped = self._cycle_flags
+        s.gain_ramp_active = self.ctrl.ramp_active
+        s.target_moving = self.ctrl.target_moving
         s.input_stale = self.stale
         s.input_rejected = self.rejected
         s.runaway_stopped = self.runaway_stopped

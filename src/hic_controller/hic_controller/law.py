@@ -153,6 +153,10 @@ class HicOptions:
     max_joint_velocity: float = 50.0  # runaway when any |θ̇_i| exceeds it [rad/s]
     velocity_limits: np.ndarray | None = None  # per joint, lowers max_joint_velocity (inf: none) [rad/s]
     max_task_error: float = 2.0  # runaway when ‖dX‖ exceeds it [m, rad]
+    # the largest |dX_i| the stiffness acts on, per task axis [m, rad] (inf: none); None: no clipping.
+    # Caps the restoring force at Ke_i·clip_i: a far target pulls no harder than a near one (crisp's
+    # error clipping), at the price of the stiffness felt beyond the clip (and the reachable Ke·dX)
+    max_task_error_step: np.ndarray | None = None
     backend: str = "auto"  # numba: compiled kernel (hic_controller._kernel); numpy; auto: numba if installed
 
     def __post_init__(self) -> None:
@@ -174,7 +178,7 @@ class HicOptions:
             raise ConfigError("backend", "numba is not installed")
         if self.backend == "auto":
             object.__setattr__(self, "backend", "numba" if _kernel.AVAILABLE else "numpy")
-        for name in ("effort_limits", "velocity_limits"):
+        for name in ("effort_limits", "velocity_limits", "max_task_error_step"):
             if getattr(self, name) is not None:
                 lim = np.asarray(getattr(self, name), dtype=float)
                 if np.isnan(lim).any() or not (lim > 0).all():
@@ -242,10 +246,12 @@ class HicLaw:
         self.options = options or HicOptions()
         self.set_gains(gains)
         opt = self.options
-        for name in ("effort_limits", "velocity_limits"):
+        for name, n in (("effort_limits", robot.nv), ("velocity_limits", robot.nv), ("max_task_error_step", robot.dim)):
             lim = getattr(opt, name)
-            if lim is not None and lim.shape != (robot.nv,):
-                raise ConfigError(name, f"expected {robot.nv} values, got {lim.size}")
+            if lim is not None and lim.shape != (n,):
+                raise ConfigError(name, f"expected {n} values, got {lim.size}")
+        self._dx_clip = np.full(robot.dim, np.inf) if opt.max_task_error_step is None else np.ascontiguousarray(
+            opt.max_task_error_step, dtype=float)
         self._limits = np.full(robot.nv, np.inf) if opt.effort_limits is None else np.ascontiguousarray(
             opt.effort_limits, dtype=float)
         vlim = np.full(robot.nv, opt.max_joint_velocity)
@@ -261,7 +267,7 @@ class HicLaw:
         self._fopt = np.zeros(k.N_FOPT)
         self._fopt[k.FOPT_SINGULAR] = opt.singular_threshold
         self._fopt[k.FOPT_MAX_ERR] = opt.max_task_error
-        self._rates = np.zeros(2 * robot.dim + 3 * robot.nv)  # [Ẋ_d, Ẍ_d, θ̇_d, θ̈_d, θ̈_measured]
+        self._rates = np.zeros(2 * robot.dim + 4 * robot.nv)  # [Ẋ_d, Ẍ_d, θ̇_d, θ̈_d, θ̈_measured, τ_extra]
         self._eye3 = np.eye(3)
         self._V = np.eye(robot.dim)  # eigenvectors of Λ⁻¹ from the last cycle: the kernel's Jacobi start
         self._I_m = np.eye(robot.nv)
@@ -286,10 +292,18 @@ class HicLaw:
         self._W2inv = Winv @ Winv.T
         self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
 
+    @property
+    def Me_inv(self) -> np.ndarray:
+        """Me⁻¹ [1/kg]: a task wrench F [N] wanted on top of the impedance is the acceleration Me⁻¹F."""
+        return self._Me_inv
+
     @timed("law")
     def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
-                qdd_measured: np.ndarray | None = None) -> HicResult:
+                qdd_measured: np.ndarray | None = None, tau_extra: np.ndarray | None = None) -> HicResult:
         """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m].
+
+        ``tau_extra`` [N·m]: a joint torque added to τ*_add before the projection (HIC mode; the
+        joint limits' repulsion), so that it acts only where it cannot move the end-effector.
 
         Written for few numpy calls (each costs ~1–3 µs at these sizes). With B = J M⁻¹:
         Λ⁻¹ = B Jᵀ and, since J̄ᵀ = Λ B, Γ = I − W⁻² Bᵀ (B W⁻² Bᵀ)⁻¹ B needs no Λ.
@@ -301,7 +315,7 @@ class HicLaw:
         v = np.asarray(v, dtype=float)
         f = np.asarray(f_ext, dtype=float)
         if opt.backend == "numba":
-            return self._compute_kernel(t0, q, v, f, ref, qdd_measured)
+            return self._compute_kernel(t0, q, v, f, ref, qdd_measured, tau_extra)
         robot.check_state(q, v)
         if f.shape != (robot.dim,) or not math.isfinite(f.sum()):
             raise InputError(f"f_ext must be {robot.dim} finite values, got {f}")
@@ -319,7 +333,8 @@ class HicLaw:
 
         dX = robot.task_error(kin, ref.x_d, ref.R_d)
         dX_dot = J @ v if ref.xd_dot is None else J @ v - ref.xd_dot
-        a_cmd = -(self._MeBe @ dX_dot) - self._MeKe @ dX - kin.dJdq
+        dXc = dX if opt.max_task_error_step is None else np.clip(dX, -self._dx_clip, self._dx_clip)
+        a_cmd = -(self._MeBe @ dX_dot) - self._MeKe @ dXc - kin.dJdq
         if ref.xd_ddot is not None:
             a_cmd = a_cmd + ref.xd_ddot
         Bh = B @ h
@@ -339,6 +354,8 @@ class HicLaw:
             base = -(g.Bj @ dqd) - g.Kj @ dq
             if ref.qd_ddot is not None:
                 base = base + g.Mj @ ref.qd_ddot
+            if tau_extra is not None:
+                base = base + tau_extra
             if opt.accel_source is AccelSource.MODEL:
                 MjMinv = g.Mj @ Minv
                 rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + base)
@@ -363,7 +380,7 @@ class HicLaw:
                             manip, singular)
 
     def _compute_kernel(self, t0: float, q: np.ndarray, v: np.ndarray, f: np.ndarray, ref: Reference,
-                        qdd_measured: np.ndarray | None) -> HicResult:
+                        qdd_measured: np.ndarray | None, tau_extra: np.ndarray | None) -> HicResult:
         """``compute`` with the algebra in the compiled kernel (same maths, same result).
 
         Per cycle: the shape checks here, Pinocchio's terms (:meth:`RobotModel.terms`), one kernel
@@ -376,10 +393,10 @@ class HicLaw:
             raise InputError(f"f_ext must be {dim} finite values, got {f}")
         rates = self._rates
         if (ref.xd_dot is not None or ref.xd_ddot is not None or ref.qd_dot is not None
-                or ref.qd_ddot is not None or qdd_measured is not None):
+                or ref.qd_ddot is not None or qdd_measured is not None or tau_extra is not None):
             rates = np.zeros_like(rates)
             for k, (x, n) in enumerate(((ref.xd_dot, dim), (ref.xd_ddot, dim), (ref.qd_dot, nv), (ref.qd_ddot, nv),
-                                        (qdd_measured, nv))):
+                                        (qdd_measured, nv), (tau_extra, nv))):
                 if x is not None:
                     start = min(k, 2) * dim + max(k - 2, 0) * nv
                     rates[start:start + n] = x
@@ -391,7 +408,7 @@ class HicLaw:
         R_d = self._eye3 if ref.R_d is None else np.asarray(ref.R_d, dtype=float)
         status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err = _kernel.cycle(
             q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, self._Cj, self._limits, self._vlimits,
-            self._iopt, self._fopt, self._V)
+            self._dx_clip, self._iopt, self._fopt, self._V)
         if status == _kernel.BAD_INPUT:
             raise InputError(f"state or f_ext contains NaN or inf (q {q}, v {v}, f_ext {f})")
         reason = "" if status == _kernel.OK else self._runaway_reason(status != _kernel.NOT_FINITE, v, err)

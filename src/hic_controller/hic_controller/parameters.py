@@ -16,9 +16,12 @@ from hic_common.model import RobotModel
 from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, ParamValues, PType, Schema
 
+from .controller import HicController, SafetyOptions
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions
+from .safety import JointLimitGuard, WrenchConditioner
 
-__all__ = ["SCHEMA", "GAIN_PARAMS", "default_gains", "sizes_of", "build_law"]
+__all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "default_gains", "sizes_of", "build_law", "build_safety",
+           "build_controller"]
 
 GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
                "joint_damping": "Bj", "joint_stiffness": "Kj", "nullspace_weights": "W"}
@@ -35,6 +38,60 @@ _GAINS = (  # name, unit, description, size symbol: l = dim task coordinates, m 
     ("nullspace_weights", "", "W of the least-squares projection (eq. 11); positive definite (identity for "
      "robots other than planar4)", "nv"),
 )
+
+def _positive(v: tuple[float, ...]) -> str | None:
+    return "every value must be > 0 ([] switches it off)" if any(x <= 0.0 for x in v) else None
+
+
+SAFETY_PARAMS = (
+    Param("max_effort_rate", PType.DOUBLE_ARRAY, (1000.0,), "N·m/s", "Torque-rate limit |tau_k - tau_k-1| <= "
+          "rate*dt on every joint, every cycle, after every other term (flagged effort_rate_limited); also ramps a "
+          "fault's zero effort (never a runaway stop's). One value for all joints or one per joint; [] = off. "
+          "Default: 1 N·m per 1 ms cycle, franka_ros's", size="0|1|nv", min=0.0, validator=_positive),
+    Param("max_target_velocity", PType.DOUBLE_ARRAY, (0.25, 1.0), "m/s, rad/s", "Target limiter: "
+          "~/target_pose is approached with at most this speed [linear, angular] (second order, no overshoot, "
+          "SO(3) for the orientation), X_d, dX_d, ddX_d fed to the law; [] = off (a new target is jumped to)",
+          size="0|2", min=0.0, validator=_positive),
+    Param("max_target_acceleration", PType.DOUBLE_ARRAY, (1.0, 4.0), "m/s², rad/s²", "Target limiter's "
+          "acceleration bound [linear, angular]; [] = none (speed only)", size="0|2", min=0.0,
+          validator=_positive),
+    Param("max_joint_target_velocity", PType.DOUBLE, 0.5, "rad/s", "theta_d's limiter: a new joint target "
+          "(~/joint_targets, the joint_targets parameter) is approached per joint with at most this speed; 0 = off",
+          min=0.0, max=100.0),
+    Param("max_joint_target_acceleration", PType.DOUBLE, 2.0, "rad/s²", "theta_d's limiter's acceleration "
+          "bound; 0 = none", min=0.0, max=1e4),
+    Param("gain_ramp_time", PType.DOUBLE, 0.0, "s", "An accepted change of any gain blends from the old to the "
+          "new matrices over this time (SPD all the way; HicStatus.gain_ramp_active); 0 = at once (max_effort_rate "
+          "still bounds the torque step)", min=0.0, max=60.0),
+    Param("joint_limit_margin", PType.DOUBLE, 0.1, "rad", "Inside this distance of a position limit a repulsion "
+          "acts in the sub-task (never on the end-effector), and inside half of it a hard clamp; 0 = off "
+          "(HIC mode only for the repulsion)", min=0.0, max=10.0),
+    Param("joint_limit_stiffness", PType.DOUBLE, 50.0, "N·m/rad", "Repulsion k*(margin - distance)", min=0.0,
+          max=1e6),
+    Param("joint_limit_damping", PType.DOUBLE, 5.0, "N·m·s/rad", "Repulsion's damping of motion towards the limit",
+          min=0.0, max=1e5),
+    Param("position_limits_lower", PType.DOUBLE_ARRAY, (), "rad", "Lower position limit per joint", size="0|nv",
+          default_doc="[] = the URDF's &lt;limit lower&gt;"),
+    Param("position_limits_upper", PType.DOUBLE_ARRAY, (), "rad", "Upper position limit per joint", size="0|nv",
+          default_doc="[] = the URDF's &lt;limit upper&gt;"),
+    Param("ft_filter_cutoff", PType.DOUBLE, 0.0, "Hz", "First-order low-pass of the measured wrench "
+          "(white noise std drops by sqrt(a/(2-a)), a = 1-exp(-2 pi fc dt)); 0 = off", min=0.0, max=1e5),
+    Param("ft_dead_band", PType.DOUBLE_ARRAY, (), "N, N·m", "Wrench dead band [force, torque]: |w_i| <= band -> "
+          "0, else shrunk by band; [] = off", size="0|2", min=0.0),
+    Param("payload_mass", PType.DOUBLE, 0.0, "kg", "Tool/payload weight subtracted from the measured wrench",
+          min=0.0, max=1e3),
+    Param("payload_com", PType.DOUBLE_ARRAY, (0.0, 0.0, 0.0), "m", "Payload centre of mass in the end-effector "
+          "frame", size="3"),
+    Param("max_wrench", PType.DOUBLE_ARRAY, (2000.0, 500.0), "N, N·m", "A measured wrench above [force, torque] "
+          "is refused (input rejected, the last good one stays in use): a sensor fault or a unit error",
+          size="2", min=0.0, validator=_positive),
+    Param("max_task_error_step", PType.DOUBLE_ARRAY, (), "m, rad", "Clip of the end-effector error the "
+          "stiffness acts on, per task axis (one value or dim): caps the pull at Ke*clip, so a far target pulls "
+          "no harder than a near one, at the price of the stiffness felt beyond it; [] = off", size="0|1|dim",
+          min=0.0, validator=_positive),
+)
+"""The protections' parameters (:mod:`hic_controller.safety`), all live-tunable like the gains."""
+
 
 SCHEMA = Schema("hic_controller", (
     *ROBOT_PARAMS,
@@ -67,6 +124,7 @@ SCHEMA = Schema("hic_controller", (
           choices=("zero", "hold")),
     Param("wrench_sync_timeout", PType.DOUBLE, 0.05, "s",
           "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
+    *SAFETY_PARAMS,
     Param("status_every", PType.INT, 1, "cycles", "Publish the full HicStatus every N cycles (and at once when a "
           "fault starts or clears); its running statistics and faults stay exact every cycle. 1: every cycle, "
           "what hic check replays; N > 1 saves the status's cost in a fast loop", min=1, max=10000),
@@ -105,8 +163,52 @@ def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> Hic
                       singular_threshold=values.singular_threshold,
                       effort_limits=_limits(values.effort_limits, robot.effort_limits),
                       max_joint_velocity=values.max_joint_velocity, max_task_error=values.max_task_error,
-                      velocity_limits=_limits(values.velocity_limits, robot.velocity_limits))
+                      velocity_limits=_limits(values.velocity_limits, robot.velocity_limits),
+                      max_task_error_step=_per(values.max_task_error_step, robot.dim))
     return HicLaw(robot, gains, opts)
+
+
+def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> SafetyOptions:
+    """The protections a parameter set configures (the node's and ``hic check``'s recipe)."""
+    if not isinstance(values, ParamValues):
+        values = SCHEMA.validate(values, sizes_of(robot), default_gains(robot.name, robot.dim, robot.nv))
+    v = values
+    lower = np.array(v.position_limits_lower) if v.position_limits_lower else robot.lower
+    upper = np.array(v.position_limits_upper) if v.position_limits_upper else robot.upper
+    if (lower >= upper).any():
+        from hic_common.errors import ConfigError
+
+        j = int(np.argmax(lower >= upper))
+        raise ConfigError("position_limits_lower", f"joint {robot.joint_names[j]}: lower limit {lower[j]:g} rad is "
+                                                   f"not below the upper {upper[j]:g} rad")
+    band = v.ft_dead_band or (0.0, 0.0)
+    return SafetyOptions(
+        max_effort_rate=_per(v.max_effort_rate, robot.nv),
+        max_target_velocity=tuple(v.max_target_velocity) or None,
+        max_target_acceleration=tuple(v.max_target_acceleration) or None,
+        max_joint_target_velocity=v.max_joint_target_velocity or None,
+        max_joint_target_acceleration=v.max_joint_target_acceleration or None,
+        gain_ramp_time=v.gain_ramp_time,
+        joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
+                                     v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
+        wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,
+                                 payload_com=tuple(v.payload_com), max_force=v.max_wrench[0],
+                                 max_torque=v.max_wrench[1], gravity=tuple(robot.gravity_in_base())),
+    )
+
+
+def build_controller(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> HicController:
+    """The law and its protections a parameter set configures (the offline loop's and ``hic check``'s)."""
+    if not isinstance(values, ParamValues):
+        values = SCHEMA.validate(values, sizes_of(robot), default_gains(robot.name, robot.dim, robot.nv))
+    return HicController(robot, build_law(robot, values), build_safety(robot, values))
+
+
+def _per(given: tuple[float, ...], n: int) -> np.ndarray | None:
+    """One value for all or one each, as n values; [] → None."""
+    if not given:
+        return None
+    return np.full(n, given[0]) if len(given) == 1 else np.array(given, dtype=float)
 
 
 def _limits(given: tuple[float, ...], urdf: np.ndarray) -> np.ndarray | None:

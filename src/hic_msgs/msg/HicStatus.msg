@@ -33,6 +33,13 @@ bool torque_saturated           # at least one joint clipped to effort_limits
 bool runaway_stopped            # runaway detected: controller in safe stop
 string fault_message            # human-readable reason of the most recently raised active fault, "" if none
 
+# Protections acting this cycle (not faults: the controller works as configured; see the README's safety section)
+bool effort_rate_limited        # max_effort_rate clipped at least one joint's step
+bool gain_ramp_active           # a gain change is being blended in (gain_ramp_time)
+bool target_moving              # the target limiter is moving X_d or theta_d towards a new goal
+bool joint_limit_active         # a joint is inside joint_limit_margin: repulsion in the sub-task
+bool joint_limit_clamped        # the hard joint-limit clamp changed tau (may move the end-effector)
+
 # Since the controller started: what `scripts/hic run` summarises from the newest status
 uint64 cycles                   # control cycles run so far
 float64 max_nullspace_leak      # largest nullspace_leak so far [N·m-equivalent]

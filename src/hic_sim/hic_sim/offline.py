@@ -10,12 +10,14 @@ the simulator and disturbance nodes depend on hic_common only.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from hic_common.model import RobotModel
+from hic_controller.controller import HicController
 from hic_controller.law import HicLaw, Reference
 
 from .dynamics import SimState, step
@@ -43,34 +45,45 @@ class ClosedLoopResult:
     extra: dict = field(default_factory=dict)
 
 
-def run_closed_loop(law: HicLaw, plant: RobotModel, q0: np.ndarray, duration: float, dt: float,
-                    disturbance: Callable[[float], np.ndarray], ref: Reference | None = None,
-                    method: str = "rk4", substeps: int = 1) -> ClosedLoopResult:
+def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarray, duration: float, dt: float,
+                    disturbance: Callable[..., np.ndarray], ref: Reference | None = None,
+                    method: str = "rk4", substeps: int = 1,
+                    on_cycle: Callable[[float, HicController], None] | None = None) -> ClosedLoopResult:
     """Simulate ``duration`` [s] at control period ``dt`` [s]; stop early on a runaway.
 
+    ``law``: the bare law, or a :class:`HicController` (the law with its protections, as the
+    node runs it: rate limit, target limiters, gain ramps, joint limits, F/T conditioning).
+    ``disturbance(t)`` [N, N·m], or ``disturbance(t, q, v)`` for an environment that depends on
+    the state (a wall); ``on_cycle(t, controller)`` before each cycle (a live target, a gain change).
     ``plant`` must be its own :class:`RobotModel` (its Pinocchio data is used by the step).
     A runaway is reported (``runaway``, ``runaway_time``, ``runaway_reason``), never NaN.
     """
-    robot = law.robot
+    ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)
+    robot = ctrl.robot
     if plant is robot or plant.data is robot.data:
         raise ValueError("plant and controller need separate RobotModel instances")
     q0 = np.asarray(q0, dtype=float)
-    ref = ref or Reference.hold(robot, q0)
+    if not ctrl.started:
+        ctrl.start(q0, ref=ref)
+    stateful = len(inspect.signature(disturbance).parameters) >= 3
     n = int(round(duration / dt)) + 1
     rows: dict[str, list] = {k: [] for k in ("t", "q", "v", "tau", "tau_add", "x", "dX", "wrench", "leak", "singular")}
     state = SimState(0.0, q0.copy(), np.zeros_like(q0))
     result = ClosedLoopResult(*(np.empty(0) for _ in range(10)))
     for k in range(n):
         t = k * dt
-        wrench = np.asarray(disturbance(t), dtype=float)
-        r = law.compute(state.q, state.v, robot.task_wrench(wrench), ref)
+        wrench = np.asarray(disturbance(t, state.q, state.v) if stateful else disturbance(t), dtype=float)
+        if on_cycle is not None:
+            on_cycle(t, ctrl)
+        c, tau = ctrl.step(t, state.q, state.v, wrench)
+        r = c.result
         if r.runaway:
             result.runaway, result.runaway_time, result.runaway_reason = True, t, r.runaway_reason
             break
         rows["t"].append(t)
         rows["q"].append(state.q)
         rows["v"].append(state.v)
-        rows["tau"].append(r.tau)
+        rows["tau"].append(tau)
         rows["tau_add"].append(r.tau_add)
         rows["x"].append(plant.frame_pose(state.q)[0])
         rows["dX"].append(r.dX)
@@ -79,7 +92,7 @@ def run_closed_loop(law: HicLaw, plant: RobotModel, q0: np.ndarray, duration: fl
         rows["singular"].append(r.singular)
         if k == n - 1:
             break
-        nxt = step(plant, state, r.tau, wrench, dt, method=method, substeps=substeps)
+        nxt = step(plant, state, tau, wrench, dt, method=method, substeps=substeps)
         if not (np.isfinite(nxt.q).all() and np.isfinite(nxt.v).all()):
             result.runaway, result.runaway_time = True, nxt.t
             result.runaway_reason = "simulation state became non-finite"

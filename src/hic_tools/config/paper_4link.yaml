@@ -23,6 +23,9 @@ hic_controller:
     nullspace_weights: [50.0, 1.0, 50.0, 1.0]    # W
     compensation: task              # the paper's tau_comp = (Jbar J)^T h
     accel_source: model
+    # the paper's behaviour: no torque-rate limit (its HIC gains need >= 1.5 kN·m/s of torque slew for the
+    # 15 N step: at the 1 kN·m/s default the exact loop runs away, see the README's safety section)
+    max_effort_rate: []
 
 hic_disturbance:
   ros__parameters:

@@ -1,0 +1,239 @@
+"""The law with its protections, one cycle per joint state: the controller node's and the offline loop's.
+
+Per cycle at t [s] (dt = t − t_previous)::
+
+    gains      ← GainRamp (a live change blended over gain_ramp_time)
+    X_d, Ẋ_d, Ẍ_d ← target limiter (target_pose through max_target_velocity/acceleration)
+    θ_d, θ̇_d, θ̈_d ← joint-target limiter (joint_targets through max_joint_target_velocity/acceleration)
+    Ẍ_d       += Me⁻¹ F_ff     (wrench feed-forward: Me dẌ + Be dẊ + Ke dX = F_ext + F_ff)
+    F_ext      ← WrenchConditioner (payload, low-pass, dead band) of the measured wrench
+    τ          ← HicLaw.compute(..., tau_extra = joint-limit repulsion)   (effort limits inside)
+    τ          ← joint-limit clamp
+    τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
+
+A runaway stop is immediate (zero, not ramped). Everything here is rclpy-free: the node
+converts messages and calls it; ``hic_sim.offline`` closes the same loop without ROS, so a
+lockstep run still equals the offline loop step for step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from hic_common.model import RobotModel, Task
+
+from .law import HicGains, HicLaw, HicResult, Reference
+from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
+
+__all__ = ["SafetyOptions", "HicController", "Cycle", "FIRST_CYCLE_DT"]
+
+FIRST_CYCLE_DT = 0.001  # [s] the dt the rate limit grants the first command (from zero), 1 kHz
+
+
+@dataclass
+class SafetyOptions:
+    """The protections' settings (see :mod:`hic_controller.safety`); None/0 switch one off."""
+
+    max_effort_rate: np.ndarray | None = None  # per joint [N·m/s]
+    max_target_velocity: tuple[float, float] | None = None  # [m/s, rad/s]
+    max_target_acceleration: tuple[float, float] | None = None  # [m/s², rad/s²]
+    max_joint_target_velocity: float | None = None  # [rad/s]
+    max_joint_target_acceleration: float | None = None  # [rad/s²]
+    gain_ramp_time: float = 0.0  # [s]
+    joint_limits: JointLimitGuard | None = None
+    wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
+
+
+class Cycle(NamedTuple):
+    """One cycle's outcome before the rate limit: the law's result and the torque it asks for."""
+
+    result: HicResult
+    tau: np.ndarray  # [N·m] after the joint-limit clamp
+    f_task: np.ndarray  # the conditioned task wrench the law used [N, N·m]
+    joint_limit_active: bool  # a joint inside its margin: repulsion in the sub-task
+    joint_limit_clamped: bool  # the hard clamp acted (may move the end-effector)
+
+
+class HicController:
+    """:class:`HicLaw` plus the protections, with the reference they shape (see the module)."""
+
+    def __init__(self, robot: RobotModel, law: HicLaw, options: SafetyOptions | None = None) -> None:
+        self.robot = robot
+        self.law = law
+        self.options = options or SafetyOptions()
+        self.ramp = GainRamp()
+        self.ref: Reference | None = None
+        self.pos: MotionLimiter | None = None
+        self.rot: OrientationLimiter | None = None
+        self.joints: MotionLimiter | None = None
+        self.wrench_ff = np.zeros(robot.dim)  # [N, N·m] task frame
+        self.tau_prev = np.zeros(robot.nv)  # the last command [N·m]
+        self.t_prev: float | None = None
+        self.rate_limited = False
+        self._pending_q_d: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ configuration
+    def reconfigure(self, law: HicLaw, options: SafetyOptions) -> None:
+        """A new law and options (an accepted parameter change): gains ramp from where they stand."""
+        old, new = self.law.gains, law.gains  # old: the gains in force now (during a ramp, the blend)
+        self.law, self.options = law, options
+        if self.ramp.active and _same_gains(new, self.ramp.new):  # another parameter changed: the ramp goes on
+            law.set_gains(old)
+        elif options.gain_ramp_time > 0.0 and not _same_gains(old, new):
+            self.ramp.start(old, new, options.gain_ramp_time)
+            law.set_gains(old)  # the new law starts from the gains in force; the ramp moves them
+        else:
+            self.ramp.stop()
+        self._limits_to_limiters()
+
+    def _limits_to_limiters(self) -> None:
+        o = self.options
+        lin, ang = o.max_target_velocity or (None, None)
+        alin, aang = o.max_target_acceleration or (None, None)
+        if self.pos is not None:
+            self.pos.set_limits(lin, alin)
+        if self.rot is not None:
+            self.rot.set_limits(ang, aang)
+        if self.joints is not None:
+            self.joints.set_limits(o.max_joint_target_velocity, o.max_joint_target_acceleration)
+
+    def start(self, q: np.ndarray, q_d: np.ndarray | None = None, ref: Reference | None = None) -> None:
+        """Hold the pose and posture at q (θ_d = ``q_d`` if given), or start from ``ref``: the reference
+        and its limiters (which then move it towards goals set later)."""
+        self.ref = Reference.hold(self.robot, q) if ref is None else ref
+        if q_d is not None:
+            self.ref.q_d = np.array(q_d, dtype=float)
+        self.pos = MotionLimiter(self.ref.x_d, None, None)
+        self.rot = OrientationLimiter(self.ref.R_d, None, None) if self.robot.task is Task.POSE else None
+        self.joints = MotionLimiter(self.ref.q_d, None, None)  # the norm bounded: a straight line in joint space
+        self._limits_to_limiters()
+        if self._pending_q_d is not None:
+            self.set_joint_targets(self._pending_q_d)
+            self._pending_q_d = None
+
+    @property
+    def started(self) -> bool:
+        return self.ref is not None
+
+    # ------------------------------------------------------------------ live targets
+    def set_target_pose(self, position: np.ndarray, R: np.ndarray | None) -> None:
+        """X_d's goal: ``position`` [m] (3 values; the planar task takes x, y), ``R`` the orientation."""
+        x = np.asarray(position, dtype=float)
+        self.pos.set_goal(x[:2] if self.robot.task is Task.PLANAR else x[:3])
+        if self.rot is not None and R is not None:
+            self.rot.set_goal(R)
+
+    def set_joint_targets(self, q_d: np.ndarray) -> None:
+        """θ_d's goal [rad], every joint (a partial target is merged by the caller); before the first
+        cycle it waits for it."""
+        if self.joints is None:
+            self._pending_q_d = np.array(q_d, dtype=float)
+            return
+        self.joints.set_goal(q_d)
+
+    @property
+    def joint_goal(self) -> np.ndarray | None:
+        return None if self.joints is None else self.joints.goal
+
+    def set_wrench_feedforward(self, wrench6: np.ndarray) -> None:
+        """F_ff [N, N·m], task frame: the end-effector pushes with it on top of its impedance."""
+        self.wrench_ff = self.robot.task_wrench(np.asarray(wrench6, dtype=float))
+
+    @property
+    def target_moving(self) -> bool:
+        return any(lim is not None and lim.moving for lim in (self.pos, self.rot, self.joints))
+
+    # ------------------------------------------------------------------ the cycle
+    def cycle(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
+              qdd_measured: np.ndarray | None = None) -> Cycle:
+        """The law's cycle at t [s] with the protections before it (see the module); raises what
+        :meth:`HicLaw.compute` raises (InputError)."""
+        if self.ref is None:
+            self.start(q)
+        dt = FIRST_CYCLE_DT if self.t_prev is None else t - self.t_prev
+        self.t_prev = t
+        gains = self.ramp.at(t)
+        if gains is not None:
+            self.law.set_gains(gains)
+        ref, o = self.ref, self.options
+        xd_ddot = None
+        if self.pos.moving or (self.rot is not None and self.rot.moving):
+            self.pos.step(dt)
+            ref.x_d = self.pos.x
+            if self.rot is not None:
+                self.rot.step(dt)
+                ref.R_d = self.rot.R
+                ref.xd_dot = np.concatenate([self.pos.vel, self.rot.vel])
+                xd_ddot = np.concatenate([self.pos.acc, self.rot.acc])
+            else:
+                ref.xd_dot, xd_ddot = self.pos.vel.copy(), self.pos.acc.copy()
+        else:
+            ref.x_d = self.pos.x
+            if self.rot is not None:
+                ref.R_d = self.rot.R
+            ref.xd_dot = None
+        if self.joints.moving:
+            self.joints.step(dt)
+            ref.q_d, ref.qd_dot, ref.qd_ddot = self.joints.x, self.joints.vel.copy(), self.joints.acc.copy()
+        else:
+            ref.q_d, ref.qd_dot, ref.qd_ddot = self.joints.x, None, None
+        if self.wrench_ff.any():
+            ff = self.law.Me_inv @ self.wrench_ff
+            xd_ddot = ff if xd_ddot is None else xd_ddot + ff
+        ref.xd_ddot = xd_ddot
+        w = np.asarray(wrench6, dtype=float)
+        cond = o.wrench
+        if cond.cutoff > 0.0 or cond.payload_mass > 0.0 or cond._band.any():
+            R_ee = self.robot.frame_pose(q)[1] if cond.needs_pose else None
+            w = cond.condition(w, dt, R_ee)
+        f_task = self.robot.task_wrench(w)
+        guard = o.joint_limits
+        extra = guard.repulsion(q, v) if guard is not None else None
+        r = self.law.compute(q, v, f_task, ref, qdd_measured, extra)
+        tau, clamped = r.tau, False
+        if guard is not None and guard.enabled and not r.runaway:
+            near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
+            if near.any():
+                M_diag = np.diag(self.robot.compute(q, v).M).copy()
+                tau, clamped = guard.clamp(tau, q, v, r.qdd, M_diag, max(dt, 1e-6))
+        return Cycle(r, tau, f_task, extra is not None, clamped)
+
+    def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
+        """The effort to send for a wanted ``tau`` [N·m]: within max_effort_rate·dt of the last one
+        (``dt`` [s]: since the last command; None: the last cycle's). ``immediate``: no ramp (a
+        runaway stop)."""
+        rate = self.options.max_effort_rate
+        tau = np.asarray(tau, dtype=float)
+        self.rate_limited = False
+        if rate is not None and not immediate:
+            step = rate * (FIRST_CYCLE_DT if dt is None else max(dt, 0.0))
+            tau, self.rate_limited = limit_rate(tau, self.tau_prev, step)
+        self.tau_prev = np.array(tau, dtype=float)
+        return tau
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
+             qdd_measured: np.ndarray | None = None) -> tuple[Cycle, np.ndarray]:
+        """:meth:`cycle` then :meth:`command`: the offline loop's and ``hic check``'s whole cycle."""
+        t_before = self.t_prev
+        c = self.cycle(t, q, v, wrench6, qdd_measured)
+        dt = None if t_before is None else t - t_before
+        return c, self.command(c.tau, dt, immediate=c.result.runaway)
+
+    @property
+    def ramp_active(self) -> bool:
+        return self.ramp.active
+
+
+def _same_gains(a: HicGains, b: HicGains) -> bool:
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("Me", "Be", "Ke", "Mj", "Bj", "Kj", "W"))
+
+
+def ramp_down(tau_prev: np.ndarray, rate: np.ndarray | None, dt: float) -> np.ndarray:
+    """One step of a fault's ramp to zero [N·m] (none: zero at once)."""
+    if rate is None:
+        return np.zeros_like(tau_prev)
+    return limit_rate(np.zeros_like(tau_prev), tau_prev, rate * dt)[0]
+
