@@ -165,8 +165,10 @@ def test_live_stiffness_change_moves_steady_state_and_bad_values_are_refused(spa
 
 
 @pytest.fixture
-def controller(rclpy_context):
-    """An in-process hic_controller (wall time) and a test node to drive it, in one executor."""
+def controller(rclpy_context, request):
+    """An in-process hic_controller (wall time) and a test node to drive it, in one executor. Without the
+    torque-rate limit (the efforts are the law's at once) unless the test passes its own overrides
+    (``@pytest.mark.parametrize("controller", [{...}], indirect=True)``)."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -176,8 +178,10 @@ def controller(rclpy_context):
     from hic_controller.controller_node import HicControllerNode
     from hic_msgs.msg import HicStatus
 
-    ctl = HicControllerNode(context=rclpy_context,
-                            parameter_overrides=[Parameter("input_timeout", value=0.3)])
+    overrides = {"input_timeout": 0.3, "max_effort_rate": [], **getattr(request, "param", {})}
+    ctl = HicControllerNode(context=rclpy_context, parameter_overrides=[
+        Parameter(k, Parameter.Type.DOUBLE_ARRAY, v) if isinstance(v, list) else Parameter(k, value=v)
+        for k, v in overrides.items()])
     drv = Node("test_driver", context=rclpy_context)
     ex = SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(ctl)
@@ -248,6 +252,23 @@ def test_stale_input_zeroes_efforts(controller):
              what="the stale flag")
     assert not np.any(controller.got["effort"][-1].data)
     assert "input_timeout" in controller.got["status"][-1].fault_message
+
+
+@pytest.mark.parametrize("controller", [{"max_effort_rate": [2000.0]}], indirect=True)
+def test_stale_input_ramps_efforts_to_zero_at_the_rate_limit(controller):
+    """With max_effort_rate, a fault's zero effort is a ramp (2 N·m per 1 ms wall-timer step), not a jump."""
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    for _ in range(200):  # the rate limit lets the efforts build up: 2 N·m per cycle
+        controller.send(NAMES, PAPER_Q0 + 0.05, np.zeros(4))
+    peak = np.abs(controller.got["effort"][-1].data).max()
+    assert peak > 10.0
+    n0 = len(controller.got["effort"])
+    wait_for(lambda: not np.any(controller.got["effort"][-1].data), timeout=10, spin=controller.spin,
+             what="the efforts ramped to zero")
+    ramp = np.array([m.data for m in controller.got["effort"][n0 - 1:]])
+    assert len(ramp) >= peak / 2.0  # one step per period, no jump
+    assert np.abs(np.diff(ramp, axis=0)).max() <= 2.0 + 1e-9
+    assert controller.got["status"][-1].input_stale
 
 
 def test_runaway_latches_safe_stop(controller):

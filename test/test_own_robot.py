@@ -27,6 +27,13 @@ def hic_run(config: pathlib.Path, tmp: pathlib.Path, *args: str, bag: str = "bag
     return tmp / bag
 
 
+def controller_params(cfg: dict, key: str) -> dict:
+    """A config's controller parameters as the node takes them (schema names only)."""
+    from hic_controller.parameters import SCHEMA
+
+    return {k: v for k, v in cfg[key]["ros__parameters"].items() if k in SCHEMA.by_name}
+
+
 def own_config(tmp: pathlib.Path, duration: float = 1.0, source: str = "file") -> pathlib.Path:
     """The test arm's config; the controller takes the robot from a file, its URDF text as a parameter, or
     the /robot_description topic the simulator publishes (``source``)."""
@@ -51,7 +58,7 @@ def own_config(tmp: pathlib.Path, duration: float = 1.0, source: str = "file") -
 @pytest.mark.parametrize("source", ["file", "param", "topic"])
 def test_own_urdf_over_ros_follows_the_target_and_equals_the_offline_loop(tmp_path, source):
     from hic_common.model import load_urdf
-    from hic_controller.law import HicGains, HicLaw, HicOptions
+    from hic_controller.parameters import build_controller
     from hic_sim.offline import run_closed_loop
     from hic_tools.bag import read_messages
     from hic_tools.plot import analytic, load_run
@@ -64,13 +71,12 @@ def test_own_urdf_over_ros_follows_the_target_and_equals_the_offline_loop(tmp_pa
     assert np.abs(run.dX - target).max() < 1e-3  # within 1 mm of the target impedance's own response
     assert np.abs(run.dX).max() > 5e-3  # and it did move
     assert run.leak.max() < 1e-9
-    # the same as the offline loop, step for step
+    # the same as the offline loop, step for step: the node's own controller (law and protections, the
+    # default torque-rate limit included) from the config's parameters
     mk = lambda: load_urdf(small_arm_urdf(), task="position")  # noqa: E731
-    g = HicGains.from_values(3, 4, Me=[ME] * 3, Be=[BE] * 3, Ke=[KE] * 3, Mj=[0.02] * 4, Bj=[2.0] * 4,
-                             Kj=[20.0] * 4, W=[1.0] * 4)
-    law = HicLaw(mk(), g, HicOptions(compensation="full", effort_limits=np.full(4, 500.0),
-                                     velocity_limits=np.full(4, 20.0)))
-    off = run_closed_loop(law, mk(), np.array(Q0), 1.0, 1e-3,
+    ctrl = build_controller(mk(), controller_params(yaml.safe_load((tmp_path / "small_arm.yaml").read_text()),
+                                                    "hic_controller"))
+    off = run_closed_loop(ctrl, mk(), np.array(Q0), 1.0, 1e-3,
                           lambda t: np.array([*F, 0, 0, 0]) * (t >= 0.1 - 1e-9))
     q = np.array([m.position for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
     assert q.shape == off.q.shape
@@ -115,20 +121,17 @@ def test_two_arms_two_controllers_each_follows_its_own_push(tmp_path):
     # the offline loop of one arm alone (the other locked) gives the same motion
     from hic_common.model import load_urdf
     from hic_common.robot_source import resolve_uri
-    from hic_controller.law import HicGains, HicLaw, HicOptions
+    from hic_controller.parameters import build_controller
     from hic_sim.offline import run_closed_loop
     from hic_tools.bag import read_messages
 
     urdf = resolve_uri("package://example-robot-data/robots/baxter_description/urdf/baxter.urdf")
     joints = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
     mk = lambda: load_urdf(urdf, joints=joints, ee_frame="left_gripper", task="position")  # noqa: E731
-    robot = mk()
-    g = HicGains.from_values(3, 7, Me=[2.0] * 3, Be=[56.6] * 3, Ke=[400.0] * 3, Mj=[0.05] * 7, Bj=[5.0] * 7,
-                             Kj=[50.0] * 7, W=[1.0] * 7)
-    law = HicLaw(robot, g, HicOptions(compensation="full", effort_limits=robot.effort_limits,
-                                      velocity_limits=robot.velocity_limits))
+    ctrl = build_controller(mk(), controller_params(yaml.safe_load((ROOT / "config" / "baxter_dual.yaml").read_text()),
+                                                    "left_arm/hic_controller"))
     q0 = np.array([0.3, -0.9, -0.2, 1.9, 0.1, 0.6, 0.0])
-    off = run_closed_loop(law, mk(), q0, 0.8, 1e-3, lambda t: np.array([0, 0, -6.0, 0, 0, 0]) * (t >= 0.1 - 1e-9))
+    off = run_closed_loop(ctrl, mk(), q0, 0.8, 1e-3, lambda t: np.array([0, 0, -6.0, 0, 0, 0]) * (t >= 0.1 - 1e-9))
     q = np.array([m.position[:7] for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
     assert q.shape == off.q.shape
     np.testing.assert_allclose(q, off.q, rtol=0, atol=1e-9)

@@ -153,7 +153,8 @@ class HicController:
         :meth:`HicLaw.compute` raises (InputError)."""
         if self.ref is None:
             self.start(q)
-        dt = FIRST_CYCLE_DT if self.t_prev is None else t - self.t_prev
+        first = self.t_prev is None
+        dt = FIRST_CYCLE_DT if first else t - self.t_prev
         self.t_prev = t
         gains = self.ramp.at(t)
         if gains is not None:
@@ -193,6 +194,10 @@ class HicController:
         guard = o.joint_limits
         extra = guard.repulsion(q, v) if guard is not None else None
         r = self.law.compute(q, v, f_task, ref, qdd_measured, extra)
+        if first and not r.runaway:
+            # the rate limit starts from what held the arm before the first command (brakes, the controller
+            # before): its compensation torque (gravity), clipped to the effort limits; only the rest ramps in
+            self.tau_prev = np.clip(r.tau_comp, -self.law._limits, self.law._limits)
         tau, clamped = r.tau, False
         if guard is not None and guard.enabled and not r.runaway:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)

@@ -326,7 +326,7 @@ def test_defaults_do_not_distort_an_ordinary_contact_on_panda():
     runs = [run_closed_loop(build_controller(load_robot("panda"), values), load_robot("panda"), robot.default_q, 1.2,
                             DT, push) for values in ({}, off)]
     assert not runs[0].runaway and not runs[1].runaway
-    # the start: efforts ramp up from zero at 1 N·m per ms, so the gravity-loaded arm sags ~3 mm for ~0.1 s
-    assert 1e-3 < np.abs(runs[0].x - runs[1].x)[:100].max() < 5e-3
-    after = runs[0].t >= 0.45  # then the contact: the same response
-    assert np.abs(runs[0].x - runs[1].x)[after].max() < 1e-4
+    # the start: the rate limit starts from the first cycle's compensation (gravity), so nothing sags (a start
+    # from zero torque let the gravity-loaded Kinova reach its 0.84 rad/s velocity limit in ms); then the contact
+    assert np.abs(runs[0].x - runs[1].x)[runs[0].t < 0.5].max() == 0.0
+    assert np.abs(runs[0].x - runs[1].x).max() < 1e-4

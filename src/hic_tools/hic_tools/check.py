@@ -3,6 +3,10 @@
 Parameters: the controller's snapshot in the bag and the changes on ``/parameter_events``,
 applied in order; each HicStatus says how many changes were in force (``parameter_revision``).
 ``-p NAME:=VALUE`` replaces a recorded value: "what would this gain have commanded, and where".
+The cycles run in order through the node's own :class:`~hic_controller.controller.HicController`
+(the protections included: gain ramps, F/T filter, the rate limit from the recorded previous τ);
+live targets (``target_pose``, ``joint_targets``, ``wrench_feedforward``) are not replayed: a run
+that used them checks exactly only up to the first.
 """
 
 from __future__ import annotations
@@ -37,7 +41,8 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
               controller: str = CONTROLLER_NODE) -> CheckResult:
     """Recompute every recorded cycle of one controller (see the module docstring); HicError if the bag
     cannot be checked. ``controller``: its node (``left_arm/hic_controller`` in a two-arm run)."""
-    from hic_controller.law import Reference
+    from hic_controller.controller import HicController
+    from hic_controller.parameters import build_safety
 
     recorded = recorded_controller(bag, [], controller)  # HicError before the pass if it has no parameters
     ft_topic, status = f"{recorded.namespace}/ft_sensor/wrench", recorded.status_topic
@@ -58,9 +63,10 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
         elif (change := parameter_change(m, controller)) is not None:
             changes.append(change)
     robot = recorded.robot()
-    laws: dict[int, object] = {}
-    ref = None
+    ctrl: HicController | None = None
+    rev_in_force = -1
     prev = None
+    tau_prev: np.ndarray | None = None
     worst, where, cycles, skipped = 0.0, "", 0, 0
     zero = np.zeros(6)
     for s in statuses:
@@ -72,26 +78,35 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
         idx = {n: i for i, n in enumerate(st.name)}
         q = np.array([st.position[idx[n]] for n in robot.joint_names])
         v = np.array([st.velocity[idx[n]] for n in robot.joint_names])
-        if ref is None:
-            ref = Reference.hold(robot, q)
-            if recorded.values.get("joint_targets"):
-                ref.q_d = np.array(recorded.values["joint_targets"])
         rev = s.parameter_revision
-        if rev not in laws:
+        if rev != rev_in_force:
             if rev > len(changes):
                 raise HicError(f"status at t = {seconds(s.header.stamp):.4f} s has parameter revision {rev} but "
                                f"the bag holds {len(changes)} parameter events")
-            laws[rev] = recorded.law(robot, rev, overrides)
+            law = recorded.law(robot, rev, overrides)
+            safety = build_safety(robot, recorded.controller_values(rev, overrides))
+            if ctrl is None:
+                ctrl = HicController(robot, law, safety)
+                if recorded.values.get("joint_targets"):
+                    ctrl.start(q, q_d=np.array(recorded.values["joint_targets"]))
+            else:
+                ctrl.reconfigure(law, safety)
+            rev_in_force = rev
         t = seconds(s.header.stamp)
+        dt = None if prev is None else t - prev[0]
         qdd = None if prev is None or t <= prev[0] else (v - prev[1]) / (t - prev[0])
         prev = (t, v)
-        r = laws[rev].compute(q, v, robot.task_wrench(wrenches.get(key, zero)), ref, qdd)
-        diff = np.abs(r.tau - np.array(s.tau))
+        c = ctrl.cycle(t, q, v, wrenches.get(key, zero), qdd)
+        if tau_prev is not None:
+            ctrl.tau_prev = tau_prev  # the rate limit from what was commanded, not from a recomputation
+        tau = ctrl.command(c.tau, dt, immediate=c.result.runaway)
+        tau_prev = np.array(s.tau)
+        diff = np.abs(tau - tau_prev)
         cycles += 1
         j = int(np.argmax(diff))
         if diff[j] > worst:
             worst = float(diff[j])
-            where = f"t = {t:.4f} s, joint {robot.joint_names[j]}: recorded {s.tau[j]:.6g}, recomputed {r.tau[j]:.6g}"
+            where = f"t = {t:.4f} s, joint {robot.joint_names[j]}: recorded {s.tau[j]:.6g}, recomputed {tau[j]:.6g}"
     return CheckResult(cycles, worst, where, skipped)
 
 

@@ -69,15 +69,21 @@ class RecordedController:
                 given[p.name] = v[p.name]
         return build_robot(description_of(ROBOT_SCHEMA.validate(given), self.urdf))
 
-    def law(self, robot: RobotModel, revision: int = 0, overrides: dict[str, Any] | None = None):
-        """The law in force at ``revision`` (the node's own recipe, :func:`hic_controller.parameters.build_law`)."""
-        from hic_controller.parameters import SCHEMA, build_law
+    def controller_values(self, revision: int = 0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The controller's schema parameters in force at ``revision`` (an unknown override: ConfigError)."""
+        from hic_controller.parameters import SCHEMA
 
         for name in overrides or {}:
             if name not in SCHEMA.by_name:
                 raise SCHEMA.unknown(name)
         v = self.values_at(revision, overrides)
-        return build_law(robot, {k: v[k] for k in SCHEMA.names if k in v})
+        return {k: v[k] for k in SCHEMA.names if k in v}
+
+    def law(self, robot: RobotModel, revision: int = 0, overrides: dict[str, Any] | None = None):
+        """The law in force at ``revision`` (the node's own recipe, :func:`hic_controller.parameters.build_law`)."""
+        from hic_controller.parameters import build_law
+
+        return build_law(robot, self.controller_values(revision, overrides))
 
     def target_impedance(self, robot: RobotModel,
                          revision: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
