@@ -294,6 +294,11 @@ class RobotModel:
             return data.M, data.nle, J6, a6, p, R
         return data.M, data.nle, J6, self._acc.vector, oMf.translation, oMf.rotation
 
+    def inertia_diagonal(self) -> np.ndarray:
+        """diag M [kg·m²] at the θ of the last :meth:`compute` or :meth:`terms` call (Pinocchio's CRBA
+        result in this model's data): a cycle's law has just computed it, no second pass needed."""
+        return np.diag(self.data.M).copy()
+
     def _to_base(self, J6, a6, p, R):
         RbT, pb, R6 = self._base
         return R6 @ J6, R6 @ a6, RbT @ (p - pb), RbT @ R

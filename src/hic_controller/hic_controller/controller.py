@@ -25,7 +25,7 @@ import numpy as np
 
 from hic_common.model import RobotModel, Task
 
-from .law import HicGains, HicLaw, HicResult, Reference
+from .law import HicLaw, HicResult, Reference
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
 
 __all__ = ["SafetyOptions", "HicController", "Cycle", "FIRST_CYCLE_DT"]
@@ -80,9 +80,9 @@ class HicController:
         """A new law and options (an accepted parameter change): gains ramp from where they stand."""
         old, new = self.law.gains, law.gains  # old: the gains in force now (during a ramp, the blend)
         self.law, self.options = law, options
-        if self.ramp.active and _same_gains(new, self.ramp.new):  # another parameter changed: the ramp goes on
+        if self.ramp.active and new.same_as(self.ramp.new):  # another parameter changed: the ramp goes on
             law.set_gains(old)
-        elif options.gain_ramp_time > 0.0 and not _same_gains(old, new):
+        elif options.gain_ramp_time > 0.0 and not old.same_as(new):
             self.ramp.start(old, new, options.gain_ramp_time)
             law.set_gains(old)  # the new law starts from the gains in force; the ramp moves them
         else:
@@ -187,7 +187,7 @@ class HicController:
         ref.xd_ddot = xd_ddot
         w = np.asarray(wrench6, dtype=float)
         cond = o.wrench
-        if cond.cutoff > 0.0 or cond.payload_mass > 0.0 or cond._band.any():
+        if cond.active:
             R_ee = self.robot.frame_pose(q)[1] if cond.needs_pose else None
             w = cond.condition(w, dt, R_ee)
         f_task = self.robot.task_wrench(w)
@@ -197,13 +197,12 @@ class HicController:
         if first and not r.runaway:
             # the rate limit starts from what held the arm before the first command (brakes, the controller
             # before): its compensation torque (gravity), clipped to the effort limits; only the rest ramps in
-            self.tau_prev = np.clip(r.tau_comp, -self.law._limits, self.law._limits)
+            self.tau_prev = np.clip(r.tau_comp, -self.law.torque_limits, self.law.torque_limits)
         tau, clamped = r.tau, False
         if guard is not None and guard.enabled and not r.runaway:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
-                M_diag = np.diag(self.robot.compute(q, v).M).copy()
-                tau, clamped = guard.clamp(tau, q, v, r.qdd, M_diag, max(dt, 1e-6))
+                tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
         return Cycle(r, tau, f_task, extra is not None, clamped)
 
     def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
@@ -231,14 +230,4 @@ class HicController:
     def ramp_active(self) -> bool:
         return self.ramp.active
 
-
-def _same_gains(a: HicGains, b: HicGains) -> bool:
-    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("Me", "Be", "Ke", "Mj", "Bj", "Kj", "W"))
-
-
-def ramp_down(tau_prev: np.ndarray, rate: np.ndarray | None, dt: float) -> np.ndarray:
-    """One step of a fault's ramp to zero [N·m] (none: zero at once)."""
-    if rate is None:
-        return np.zeros_like(tau_prev)
-    return limit_rate(np.zeros_like(tau_prev), tau_prev, rate * dt)[0]
 

@@ -33,7 +33,7 @@ from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value
 from hic_common.schema import ParamValues
 from hic_msgs.msg import HicStatus
 
-from .controller import HicController, SafetyOptions, ramp_down
+from .controller import HicController, SafetyOptions
 from .law import HicLaw, Reference
 from .parameters import SCHEMA, build_law, build_safety, default_gains, sizes_of
 
@@ -118,7 +118,6 @@ class HicControllerNode(ParameterizedNode, Node):
         # arrival [s]). More than one only when a second publisher (a stray script, a replay) mixes its
         # states in: each waits for its own wrench, none displaces another (the awaited one is never lost).
         self.pending: dict[int, tuple[JointState, tuple[np.ndarray, np.ndarray], float]] = {}
-        self.last_tau = np.zeros(self.robot.nv)
         self.runaway_stopped = False
         self.rejected = False
         self.stale = False
@@ -307,7 +306,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self.rejected = False
         self.faults.set("input rejected", False)
         q, v = mapped
-        if self._ramp_timer.is_canceled() is False:
+        if not self._ramp_timer.is_canceled():
             self._ramp_timer.cancel()  # a cycle again: the ramp to zero ends, the rate limit goes on
         qdd_meas = None
         t = _stamp(msg.header.stamp)
@@ -340,7 +339,7 @@ class HicControllerNode(ParameterizedNode, Node):
             self.faults.set("torque saturated", result.saturated, "efforts clipped to effort_limits")
         stale_now = self._input_stale()
         if stale_now:
-            tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.last_tau
+            tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.ctrl.tau_prev
         dt = None if self._t_command is None else t - self._t_command
         self._t_command = t
         tau = self.ctrl.command(tau, dt, immediate=self.runaway_stopped)  # the rate limit, after every other term
@@ -411,8 +410,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self._ramp_timer.reset()
 
     def _ramp_down_tick(self) -> None:
-        tau = ramp_down(self.ctrl.tau_prev, self.ctrl.options.max_effort_rate, RAMP_DOWN_PERIOD)
-        self.ctrl.tau_prev = tau
+        tau = self.ctrl.command(np.zeros(self.robot.nv), RAMP_DOWN_PERIOD)  # one rate-limited step towards zero
         self._publish_effort(tau)
         if not tau.any():
             self._ramp_timer.cancel()
@@ -433,7 +431,6 @@ class HicControllerNode(ParameterizedNode, Node):
         msg.data = _f64(tau)
         msg.layout.dim[0].label = "joints" if answers is None else f"joints@{answers}"
         self.effort_pub.publish(msg)
-        self.last_tau = np.array(tau, dtype=float)
 
     def _publish_status_now(self) -> None:
         """A status without a cycle (a rejected or missing input): stamped like the last state cycled (the

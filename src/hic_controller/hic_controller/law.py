@@ -33,7 +33,7 @@ from __future__ import annotations
 import enum
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
@@ -139,6 +139,15 @@ class HicGains:
     def paper(cls) -> HicGains:
         """Section 4 of the paper: planar 4-link arm (:data:`PAPER_GAINS`)."""
         return cls.from_values(2, 4, **PAPER_GAINS)
+
+    def blend(self, other: HicGains, s: float) -> HicGains:
+        """(1 − s)·self + s·other, matrix by matrix, for s in [0, 1]: a convex combination of symmetric positive
+        (semi-)definite matrices is one too, so the blend is valid without a check (a gain ramp's step)."""
+        return HicGains(*((1.0 - s) * getattr(self, f.name) + s * getattr(other, f.name) for f in fields(self)))
+
+    def same_as(self, other: HicGains) -> bool:
+        """Every matrix equal (dataclass ``==`` cannot compare arrays)."""
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
 
 
 @dataclass(frozen=True)
@@ -291,6 +300,11 @@ class HicLaw:
         Winv = np.linalg.inv(gains.W)
         self._W2inv = Winv @ Winv.T
         self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """|τ_i| ≤ this [N·m] per joint (inf: none): the effort limits the law clips to."""
+        return self._limits
 
     @property
     def Me_inv(self) -> np.ndarray:

@@ -73,16 +73,33 @@ class MotionLimiter:
     X_d, Ẋ_d, Ẍ_d); a new goal (anywhere, any time, also while moving) is approached from the
     current state, braking ahead of it. ``vmax`` None: no limiter, a goal is taken at once.
 
-    Units are the coordinate's: [m, m/s, m/s²], [rad, rad/s, rad/s²]."""
+    Units are the coordinate's: [m, m/s, m/s²], [rad, rad/s, rad/s²]. The space is a vector
+    space here; :class:`OrientationLimiter` changes its error and update (``_error``, ``_advance``,
+    ``_close``) for SO(3)."""
 
     def __init__(self, x: np.ndarray, vmax: float | np.ndarray | None, amax: float | np.ndarray | None,
                  per_axis: bool = False) -> None:
         self.x = np.array(x, dtype=float)
         self.goal = self.x.copy()
-        self.vel = np.zeros_like(self.x)
-        self.acc = np.zeros_like(self.x)
+        self.vel = np.zeros(self._rate_size())
+        self.acc = np.zeros_like(self.vel)
         self.per_axis = per_axis
         self.set_limits(vmax, amax)
+
+    def _rate_size(self) -> int:
+        return self.x.size
+
+    def _error(self) -> np.ndarray:
+        """The goal seen from the state, in rate coordinates."""
+        return self.goal - self.x
+
+    def _advance(self, delta: np.ndarray) -> np.ndarray:
+        """The state moved by ``delta`` (rate × dt)."""
+        return self.x + delta
+
+    def _close(self) -> bool:
+        """The state equals the goal up to rounding (then it is snapped to it)."""
+        return bool((np.abs(self.goal - self.x) <= 1e-12 * (1.0 + np.abs(self.goal))).all())
 
     def set_limits(self, vmax: float | np.ndarray | None, amax: float | np.ndarray | None) -> None:
         self.vmax = vmax
@@ -91,7 +108,7 @@ class MotionLimiter:
     @property
     def moving(self) -> bool:
         """True until the reference rests at its goal."""
-        return bool(self.vel.any() or self.acc.any() or (self.goal != self.x).any())
+        return bool(self.vel.any() or self.acc.any() or not np.array_equal(self.goal, self.x))
 
     def set_goal(self, goal: np.ndarray) -> None:
         self.goal = np.array(goal, dtype=float)
@@ -102,14 +119,14 @@ class MotionLimiter:
         """Advance by ``dt`` [s] (a cycle's)."""
         if self.vmax is None or dt <= 0.0:
             return
-        if not (self.vel.any() or (self.goal != self.x).any()):
+        if not self.vel.any() and np.array_equal(self.goal, self.x):
             self.acc[:] = 0.0
             return
-        vel = approach_step(self.goal - self.x, self.vel, self.vmax, self.amax_finite(dt), dt, self.per_axis)
+        vel = approach_step(self._error(), self.vel, self.vmax, self.amax_finite(dt), dt, self.per_axis)
         self.acc = (vel - self.vel) / dt
         self.vel = vel
-        self.x = self.x + vel * dt
-        if (np.abs(self.goal - self.x) <= 1e-12 * (1.0 + np.abs(self.goal))).all() and not vel.any():
+        self.x = self._advance(vel * dt)
+        if not vel.any() and self._close():
             self.x = self.goal.copy()
 
     def amax_finite(self, dt: float) -> float | np.ndarray:
@@ -119,47 +136,34 @@ class MotionLimiter:
         return np.asarray(self.vmax, dtype=float) / dt + 1.0
 
 
-class OrientationLimiter:
+class OrientationLimiter(MotionLimiter):
     """:class:`MotionLimiter` on SO(3): R_d follows R_goal with |ω| ≤ vmax [rad/s], |ω̇| ≤ amax
     [rad/s²], along the geodesic, no overshoot. The error is the rotation vector log(R_goal R_dᵀ)
     (world frame, the law's convention); R_d advances as exp(ω dt) R_d."""
 
     def __init__(self, R: np.ndarray, vmax: float | None, amax: float | None) -> None:
-        self.R = np.array(R, dtype=float)
-        self.goal = self.R.copy()
-        self.vel = np.zeros(3)
-        self.acc = np.zeros(3)
-        self.set_limits(vmax, amax)
-
-    def set_limits(self, vmax: float | None, amax: float | None) -> None:
-        self.vmax = vmax
-        self.amax = np.inf if amax is None else amax
+        super().__init__(R, vmax, amax)
 
     @property
-    def moving(self) -> bool:
-        return bool(self.vel.any() or self.acc.any() or not np.array_equal(self.goal, self.R))
+    def R(self) -> np.ndarray:
+        """R_d, the limited orientation (the state)."""
+        return self.x
 
-    def set_goal(self, R: np.ndarray) -> None:
-        self.goal = np.array(R, dtype=float)
-        if self.vmax is None:
-            self.R, self.vel[:], self.acc[:] = self.goal.copy(), 0.0, 0.0
+    def _rate_size(self) -> int:
+        return 3
 
-    def step(self, dt: float) -> None:
+    def _error(self) -> np.ndarray:
         import pinocchio as pin
 
-        if self.vmax is None or dt <= 0.0:
-            return
-        if not self.vel.any() and np.array_equal(self.goal, self.R):
-            self.acc[:] = 0.0
-            return
-        err = pin.log3(self.goal @ self.R.T)
-        amax = self.amax if math.isfinite(self.amax) else self.vmax / dt + 1.0
-        vel = approach_step(err, self.vel, self.vmax, amax, dt, per_axis=False)
-        self.acc = (vel - self.vel) / dt
-        self.vel = vel
-        self.R = pin.exp3(vel * dt) @ self.R
-        if not vel.any() and np.linalg.norm(pin.log3(self.goal @ self.R.T)) < 1e-12:
-            self.R = self.goal.copy()
+        return pin.log3(self.goal @ self.x.T)
+
+    def _advance(self, delta: np.ndarray) -> np.ndarray:
+        import pinocchio as pin
+
+        return pin.exp3(delta) @ self.x
+
+    def _close(self) -> bool:
+        return bool(np.linalg.norm(self._error()) < 1e-12)
 
 
 class GainRamp:
@@ -188,8 +192,6 @@ class GainRamp:
 
     def at(self, t: float):
         """The gains at time ``t`` [s] (None: no ramp); the ramp ends when it reaches the new ones."""
-        from .law import HicGains
-
         if self.new is None:
             return None
         if self.t0 is None:
@@ -199,9 +201,7 @@ class GainRamp:
             new, self.old, self.new = self.new, None, None
             return new
         s = max(s, 0.0)
-        o, n = self.old, self.new
-        return HicGains(*((1.0 - s) * getattr(o, f) + s * getattr(n, f) for f in ("Me", "Be", "Ke", "Mj", "Bj", "Kj",
-                                                                                   "W")))
+        return self.old.blend(self.new, s)
 
 
 @dataclass
@@ -289,6 +289,7 @@ class WrenchConditioner:
         self._y: np.ndarray | None = None
         self._band = np.repeat(np.asarray(self.dead_band, dtype=float), 3)
         self.needs_pose = self.payload_mass > 0.0
+        self.active = self.cutoff > 0.0 or self.needs_pose or bool(self._band.any())  # else condition() is identity
 
     def implausible(self, w: np.ndarray) -> str:
         """Why ``w`` is not a measurement to use ('' when it is)."""

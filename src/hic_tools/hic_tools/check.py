@@ -42,7 +42,7 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
     """Recompute every recorded cycle of one controller (see the module docstring); HicError if the bag
     cannot be checked. ``controller``: its node (``left_arm/hic_controller`` in a two-arm run)."""
     from hic_controller.controller import HicController
-    from hic_controller.parameters import build_safety
+    from hic_controller.parameters import build_controller
 
     recorded = recorded_controller(bag, [], controller)  # HicError before the pass if it has no parameters
     ft_topic, status = f"{recorded.namespace}/ft_sensor/wrench", recorded.status_topic
@@ -83,14 +83,13 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
             if rev > len(changes):
                 raise HicError(f"status at t = {seconds(s.header.stamp):.4f} s has parameter revision {rev} but "
                                f"the bag holds {len(changes)} parameter events")
-            law = recorded.law(robot, rev, overrides)
-            safety = build_safety(robot, recorded.controller_values(rev, overrides))
+            fresh = build_controller(robot, recorded.controller_values(rev, overrides))  # the node's recipe
             if ctrl is None:
-                ctrl = HicController(robot, law, safety)
+                ctrl = fresh
                 if recorded.values.get("joint_targets"):
                     ctrl.start(q, q_d=np.array(recorded.values["joint_targets"]))
             else:
-                ctrl.reconfigure(law, safety)
+                ctrl.reconfigure(fresh.law, fresh.options)
             rev_in_force = rev
         t = seconds(s.header.stamp)
         dt = None if prev is None else t - prev[0]

@@ -54,7 +54,8 @@ FAULTS: tuple[Fault, ...] = (
           "input rejected: wrench contains NaN or inf", "hic_controller", 0),
     Fault("stale_input", "no joint state for longer than `input_timeout` (a driver that stopped sending: the "
           "lockstep sim held up by its disturbance stopped with SIGSTOP, the controller on the wall clock)",
-          "efforts zeroed once (or held: `stale_action`), `input_stale`; cleared when states flow again",
+          "efforts zeroed (a ramp at `max_effort_rate` when it is on; or held: `stale_action`), `input_stale`; "
+          "cleared when states flow again",
           "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
     Fault("non_spd_gain", "a live gain that is not positive semi-definite (`ee_stiffness [-100, 100]`)",
           "refused: the old gains stay in force, the reason goes back to the caller",
