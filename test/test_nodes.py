@@ -164,6 +164,34 @@ def test_live_stiffness_change_moves_steady_state_and_bad_values_are_refused(spa
     assert r.returncode == 0 and "ee_stiffness" in r.stdout and "N/m" in r.stdout
 
 
+def test_wrench_feedforward_adds_to_the_impedance_in_closed_loop(spawn, latest):
+    """Paper scenario (F_ext = [-15, 15] N from 0.1 s) with F_ff = [5, 0] N on ~/wrench_feedforward:
+    Me dẌ + Be dẊ + Ke dX = F_ext + F_ff settles at dX = (F_ext + F_ff) / Ke = [-0.10, 0.15] m;
+    a NaN feed-forward is refused and the one in force stays."""
+    from geometry_msgs.msg import WrenchStamped
+
+    listener = latest
+    spawn(node_cmd("hic_controller", "hic_controller", CONFIG))
+    spawn(node_cmd("hic_sim", "hic_disturbance", CONFIG))
+    status = listener.got["/hic_controller/status"]
+    pub = listener.node.create_publisher(WrenchStamped, "/hic_controller/wrench_feedforward", 10)
+    listener.wait(lambda: pub.get_subscription_count() > 0, what="the controller's feed-forward subscription")
+    ff = WrenchStamped()
+    ff.wrench.force.x = 5.0
+    pub.publish(ff)  # before the sim starts: the first cycle already has it
+    spawn(node_cmd("hic_sim", "hic_sim", CONFIG, "duration:=0.0"))
+    listener.wait(lambda: status and stamp(status[-1]) >= 1.5, timeout=120, what="sim time 1.5 s")
+    np.testing.assert_allclose(status[-1].ee_error, [-0.10, 0.15], atol=2e-3)
+    bad = WrenchStamped()
+    bad.wrench.force.y = float("nan")
+    pub.publish(bad)
+    # (the refusal's own status may be dropped by this depth-1 listener; the faults seen so far are kept)
+    listener.wait(lambda: "input rejected" in status[-1].faults_seen, timeout=30, what="the refusal in the status")
+    t = stamp(status[-1])
+    listener.wait(lambda: stamp(status[-1]) >= t + 0.5, timeout=120, what="0.5 s more")
+    np.testing.assert_allclose(status[-1].ee_error, [-0.10, 0.15], atol=2e-3)
+
+
 @pytest.fixture
 def controller(rclpy_context, request):
     """An in-process hic_controller (wall time) and a test node to drive it, in one executor. Without the
@@ -195,7 +223,7 @@ def controller(rclpy_context, request):
         pass
 
     rig = Rig()
-    rig.ctl, rig.got, rig.pub, rig.ex = ctl, got, pub, ex
+    rig.ctl, rig.got, rig.pub, rig.ex, rig.drv = ctl, got, pub, ex, drv
     rig.spin = lambda: ex.spin_once(timeout_sec=0.02)
 
     def send(names, pos, vel):
@@ -207,6 +235,14 @@ def controller(rclpy_context, request):
         return got["status"][-1]
 
     rig.send = send
+
+    def publisher(mtype, topic):
+        """A publisher of the driver, matched with the controller's subscription before it is used."""
+        p = drv.create_publisher(mtype, topic, 10)
+        wait_for(lambda: p.get_subscription_count() > 0, spin=rig.spin, what=f"{topic} matched")
+        return p
+
+    rig.publisher = publisher
     wait_for(lambda: pub.get_subscription_count() > 0, spin=rig.spin, what="controller subscription")
     yield rig
     ex.shutdown()
@@ -269,6 +305,97 @@ def test_stale_input_ramps_efforts_to_zero_at_the_rate_limit(controller):
     assert len(ramp) >= peak / 2.0  # one step per period, no jump
     assert np.abs(np.diff(ramp, axis=0)).max() <= 2.0 + 1e-9
     assert controller.got["status"][-1].input_stale
+
+
+def _drive_until_settled(controller, names, q, what, max_cycles=3000):
+    """Send the same state until the target limiter has moved and come to rest; (stamps [s], statuses)."""
+    seen, out = False, []
+    for _ in range(max_cycles):
+        st = controller.send(names, q, np.zeros(len(q)))
+        out.append(st)
+        seen |= st.target_moving
+        if seen and not st.target_moving:
+            return out
+    raise AssertionError(f"{what}: the target limiter did not settle in {max_cycles} cycles")
+
+
+def test_target_pose_goes_through_the_limiter_at_max_target_velocity(controller):
+    """A target 0.1 m away on ~/target_pose: X_d (seen as ee_error = X - X_d with the arm held still)
+    moves there at most at max_target_velocity (0.25 m/s default) and stops on it; a NaN target is refused."""
+    from geometry_msgs.msg import PoseStamped
+
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    x0 = controller.ctl.ref.x_d.copy()
+    pub = controller.publisher(PoseStamped, "/hic_controller/target_pose")
+    offset = np.array([0.06, 0.08])  # |offset| = 0.1 m, not along an axis: the bound is on the speed's norm
+    m = PoseStamped()
+    m.pose.position.x, m.pose.position.y = float(x0[0] + offset[0]), float(x0[1] + offset[1])
+    m.pose.orientation.w = 1.0
+    pub.publish(m)
+    wait_for(lambda: np.linalg.norm(controller.ctl.ctrl.pos.goal - x0) > 0.0, spin=controller.spin, what="the goal")
+    out = _drive_until_settled(controller, NAMES, PAPER_Q0, "target pose")
+    t = np.array([stamp(s) for s in out])
+    err = np.array([s.ee_error for s in out])
+    speed = np.linalg.norm(np.diff(err, axis=0), axis=1) / np.diff(t)
+    vmax = controller.ctl.values.max_target_velocity[0]
+    assert speed.max() <= vmax * (1 + 1e-9), speed.max()
+    assert speed.max() >= 0.9 * vmax  # it cruised: the bound, not a slow filter
+    np.testing.assert_allclose(err[-1], -offset, atol=1e-9)  # on the goal, no overshoot left
+    assert np.linalg.norm(err, axis=1).max() <= np.linalg.norm(offset) + 1e-9, np.linalg.norm(err, axis=1).max()
+
+    bad = PoseStamped()
+    bad.pose.position.x = float("nan")
+    bad.pose.orientation.w = 1.0
+    n = len(controller.got["status"])
+    pub.publish(bad)
+    wait_for(lambda: len(controller.got["status"]) > n, spin=controller.spin, what="the rejection status")
+    st = controller.got["status"][-1]
+    assert st.input_rejected and "target pose" in st.fault_message, st.fault_message
+    st = controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    np.testing.assert_allclose(st.ee_error, -offset, atol=1e-9)  # the target stayed
+
+
+def test_joint_targets_move_theta_d_by_name_through_their_limiter(controller):
+    """~/joint_targets naming one joint moves that joint's theta_d at most at max_joint_target_velocity,
+    the others keep theirs; the law runs with the new theta_d; unknown names are refused."""
+    from sensor_msgs.msg import JointState
+
+    from hic_controller.law import Reference
+
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    pub = controller.publisher(JointState, "/hic_controller/joint_targets")
+    pub.publish(JointState(name=["joint2"], position=[float(PAPER_Q0[1] + 0.2)]))
+    wait_for(lambda: controller.ctl.ctrl.joint_goal[1] != PAPER_Q0[1], spin=controller.spin, what="the joint goal")
+    q_d = []
+    seen = False
+    for _ in range(3000):
+        st = controller.send(NAMES, PAPER_Q0, np.zeros(4))
+        q_d.append((stamp(st), controller.ctl.ref.q_d.copy()))
+        seen |= st.target_moving
+        if seen and not st.target_moving:
+            break
+    t = np.array([a for a, _ in q_d])
+    qd = np.array([b for _, b in q_d])
+    expected = PAPER_Q0.copy()
+    expected[1] += 0.2
+    np.testing.assert_allclose(qd[-1], expected, atol=1e-12)
+    np.testing.assert_allclose(qd[:, [0, 2, 3]], np.tile(PAPER_Q0[[0, 2, 3]], (len(qd), 1)), atol=1e-15)
+    speed = np.abs(np.diff(qd[:, 1])) / np.diff(t)
+    wmax = controller.ctl.values.max_joint_target_velocity
+    assert speed.max() <= wmax * (1 + 1e-9) and speed.max() >= 0.9 * wmax, speed.max()
+    # the efforts are the law's with that theta_d (the same law, so to rounding)
+    law = controller.ctl.law
+    ref = Reference(x_d=controller.ctl.ref.x_d.copy(), q_d=expected)
+    r = law.compute(PAPER_Q0, np.zeros(4), np.zeros(2), ref)
+    np.testing.assert_allclose(controller.got["effort"][-1].data, r.tau, rtol=1e-9, atol=1e-9)
+    assert abs(r.tau_add_star[1]) > 1.0  # the new theta_d really pulls (Kj 100 N·m/rad x 0.2 rad)
+
+    n = len(controller.got["status"])
+    pub.publish(JointState(name=["joint9"], position=[0.0]))
+    wait_for(lambda: len(controller.got["status"]) > n, spin=controller.spin, what="the rejection status")
+    st = controller.got["status"][-1]
+    assert st.input_rejected and "joint9" in st.fault_message, st.fault_message
+    np.testing.assert_allclose(controller.ctl.ctrl.joint_goal, expected, atol=1e-12)  # the goal stayed
 
 
 def test_runaway_latches_safe_stop(controller):

@@ -200,13 +200,14 @@ class HicControllerNode(ParameterizedNode, Node):
     def _on_target_pose(self, msg: PoseStamped) -> None:
         """X_d's goal, approached through the target limiter (max_target_velocity, _acceleration)."""
         if self.ref is None:
-            self.get_logger().warning("target pose ignored: no joint state received yet")
+            self._reject_input("target pose before the first joint state: X_d starts as the first state's pose; "
+                               "send the target after it")
             return
         p, o = msg.pose.position, msg.pose.orientation
         pos = np.array([p.x, p.y, p.z])
         quat = np.array([o.x, o.y, o.z, o.w])
         if not (np.isfinite(pos).all() and np.isfinite(quat).all()) or np.linalg.norm(quat) < 1e-6:
-            self.faults.set("input rejected", True, "target pose contains NaN or a zero quaternion")
+            self._reject_input("target pose contains NaN or a zero quaternion (the target stays)")
             return
         import pinocchio as pin
 
@@ -215,17 +216,25 @@ class HicControllerNode(ParameterizedNode, Node):
     def _on_joint_targets(self, msg: JointState) -> None:
         """theta_d's goal by joint name (the joints not named keep theirs), through its limiter."""
         if len(msg.position) != len(msg.name) or not np.isfinite(np.asarray(msg.position, dtype=float)).all():
-            self.faults.set("input rejected", True, f"joint targets: {len(msg.name)} names, {len(msg.position)} "
-                                                    "positions, all finite expected")
+            self._reject_input(f"joint targets: {len(msg.name)} names, {len(msg.position)} positions, all finite "
+                               "expected (the targets stay)")
             return
         unknown = [n for n in msg.name if n not in self.robot.joint_names]
         if unknown:
-            self.faults.set("input rejected", True, f"joint targets name unknown joints {unknown} (the controller's: "
-                                                    f"{list(self.robot.joint_names)})")
+            self._reject_input(f"joint targets name unknown joints {unknown} (the controller's: "
+                               f"{list(self.robot.joint_names)})")
             return
         goal = self.ctrl.joint_goal
-        goal = (np.array(self.values.joint_targets) if self.values.joint_targets else self.robot.default_q.copy()) \
-            if goal is None else goal.copy()
+        if goal is None:  # before the first state: theta_d is not known yet, the joints not named would jump
+            if self.values.joint_targets:
+                goal = np.array(self.values.joint_targets)
+            elif set(msg.name) >= set(self.robot.joint_names):
+                goal = np.zeros(self.robot.nv)
+            else:
+                self._reject_input("partial joint targets before the first joint state (theta_d of the joints not "
+                                   "named is the first state's): name every joint, or send them after it")
+                return
+        goal = goal.copy()
         for name, value in zip(msg.name, msg.position, strict=True):
             goal[self.robot.joint_names.index(name)] = value
         self.ctrl.set_joint_targets(goal)
@@ -235,7 +244,7 @@ class HicControllerNode(ParameterizedNode, Node):
         w = wrench_to_array(msg.wrench)
         bad = self.ctrl.options.wrench.implausible(w)
         if bad:
-            self.faults.set("input rejected", True, f"wrench feed-forward: {bad}")
+            self._reject_input(f"wrench feed-forward: {bad} (the feed-forward stays)")
             return
         self.ctrl.set_wrench_feedforward(w)
 
@@ -262,14 +271,14 @@ class HicControllerNode(ParameterizedNode, Node):
         self.state_recv = self._now_node()
         mapped = self._map_joints(msg)
         if isinstance(mapped, str):  # rejected at once: a malformed state waits for nothing
-            self._reject_state(mapped)
+            self._reject_input(mapped)
             return
         stamp = _stamp(msg.header.stamp)
         sim_time = self.use_sim_time_active()
         if sim_time and 0.0 < self.state_recv < stamp - self.values.input_timeout:
             # on sim time the clock is the simulator's: a state stamped ahead of it by more than
             # input_timeout is not the simulator's (a stray script, a replay of another run)
-            self._reject_state(f"joint state stamped {stamp:.3f} s, more than input_timeout "
+            self._reject_input(f"joint state stamped {stamp:.3f} s, more than input_timeout "
                                f"{self.values.input_timeout} s ahead of the clock")
             return
         sync = self.values.wrench_sync_timeout
@@ -283,8 +292,9 @@ class HicControllerNode(ParameterizedNode, Node):
             return  # the wrench for this stamp is on its way: _on_wrench or the watchdog runs it
         self._cycle(msg, mapped)
 
-    def _reject_state(self, reason: str) -> None:
-        """A JointState not used: flagged, and a status without a cycle (its stamp is not trusted either)."""
+    def _reject_input(self, reason: str) -> None:
+        """A message not used (a state, a target, a feed-forward): flagged, and said at once in a status
+        without a cycle (a rejected state's stamp is not trusted either); the next good cycle clears the flag."""
         self.rejected = True
         self.faults.set("input rejected", True, reason)
         self._publish_status_now()

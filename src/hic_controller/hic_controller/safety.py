@@ -72,6 +72,8 @@ class MotionLimiter:
     The state is the reference x with its rate ẋ and acceleration ẍ (what the law is fed as
     X_d, Ẋ_d, Ẍ_d); a new goal (anywhere, any time, also while moving) is approached from the
     current state, braking ahead of it. ``vmax`` None: no limiter, a goal is taken at once.
+    The goal is never passed, also when dt varies (wall-clock cycles): the cycle that reaches it
+    lands there at rest, its velocity change the one exception to amax (at a steady dt ≤ 3·amax·dt).
 
     Units are the coordinate's: [m, m/s, m/s²], [rad, rad/s, rad/s²]. The space is a vector
     space here; :class:`OrientationLimiter` changes its error and update (``_error``, ``_advance``,
@@ -122,10 +124,22 @@ class MotionLimiter:
         if not self.vel.any() and np.array_equal(self.goal, self.x):
             self.acc[:] = 0.0
             return
-        vel = approach_step(self._error(), self.vel, self.vmax, self.amax_finite(dt), dt, self.per_axis)
+        err = self._error()
+        vel = approach_step(err, self.vel, self.vmax, self.amax_finite(dt), dt, self.per_axis)
+        delta = vel * dt
+        # a step that reaches the goal lands on it and stops there (at rest, at once): the braking is
+        # planned with this cycle's dt, and a longer next one (jitter on the wall clock) would leave too
+        # little room to brake within amax; the goal is the hard bound, amax yields on that one cycle
+        # (by the speed left: at a steady dt a few amax·dt)
+        if self.per_axis:
+            over = (delta * err > 0.0) & (np.abs(delta) >= np.abs(err))
+            if over.any():
+                delta[over], vel[over] = err[over], 0.0
+        elif float(delta @ err) >= float(err @ err) > 0.0:
+            delta, vel = err.copy(), np.zeros_like(vel)
         self.acc = (vel - self.vel) / dt
         self.vel = vel
-        self.x = self._advance(vel * dt)
+        self.x = self._advance(delta)
         if not vel.any() and self._close():
             self.x = self.goal.copy()
 

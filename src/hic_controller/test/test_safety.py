@@ -162,7 +162,8 @@ def test_motion_limiter_bounds_speed_acceleration_and_never_overshoots(seed):
             v_before = lim.vel.copy()
             lim.step(dt)
             assert np.linalg.norm(lim.vel) <= vmax * (1 + 1e-9)
-            assert np.linalg.norm(lim.vel - v_before) <= amax * dt * (1 + 1e-9)
+            landed = np.linalg.norm(lim.goal - lim.x) <= 1e-12  # the last cycle lands and stops (not passes)
+            assert np.linalg.norm(lim.vel - v_before) <= (3 if landed else 1) * amax * dt * (1 + 1e-9)
             dist.append(np.linalg.norm(lim.goal - lim.x))
     for _k in range(int(10.0 / dt)):  # the last goal: reached, at rest, no overshoot while braking
         lim.step(dt)
@@ -170,6 +171,26 @@ def test_motion_limiter_bounds_speed_acceleration_and_never_overshoots(seed):
     assert np.array_equal(lim.x, lim.goal) and not lim.moving
     tail = np.array(dist[-int(2.0 / dt):])
     assert (np.diff(tail) <= 1e-12).all()
+
+
+@pytest.mark.parametrize("per_axis", [False, True])
+def test_motion_limiter_never_passes_its_goal_when_the_cycle_time_jitters(per_axis):
+    """Wall-clock cycles (0.2 to 8 ms, seeded): the braking is planned with this cycle's dt, a longer next
+    one leaves too little room; the limiter then lands on the goal instead of passing it (seen through a
+    real node: 0.14 mm past a 0.1 m goal before)."""
+    rng = np.random.default_rng(7)
+    start, goal = np.zeros(2), np.array([0.06, 0.08])
+    lim = MotionLimiter(start, 0.25, 1.0, per_axis=per_axis)
+    lim.set_goal(goal)
+    u = goal / np.linalg.norm(goal)
+    along = []
+    while lim.moving:
+        lim.step(float(rng.uniform(2e-4, 8e-3)))
+        along.append((lim.x - start) @ u if not per_axis else (lim.x - start) / goal)
+        assert len(along) < 10000
+    along = np.array(along)
+    assert along.max() <= (np.linalg.norm(goal) if not per_axis else 1.0) + 1e-12, along.max()
+    assert np.array_equal(lim.x, goal)
 
 
 def test_orientation_limiter_follows_the_geodesic_within_its_bounds():
@@ -183,7 +204,8 @@ def test_orientation_limiter_follows_the_geodesic_within_its_bounds():
         w_before = lim.vel.copy()
         lim.step(dt)
         assert np.linalg.norm(lim.vel) <= 1.0 + 1e-9
-        assert np.linalg.norm(lim.vel - w_before) <= 4.0 * dt + 1e-9
+        landed = np.linalg.norm(pin.log3(goal @ lim.R.T)) <= 1e-12  # the last cycle lands and stops
+        assert np.linalg.norm(lim.vel - w_before) <= (3 if landed else 1) * 4.0 * dt + 1e-9
         angles.append(np.linalg.norm(pin.log3(goal @ lim.R.T)))
     assert angles[-1] < 1e-9 and (np.diff(angles) <= 1e-12).all()
     assert abs(lim.vel[:2]).max() < 1e-12  # about z only: the geodesic

@@ -247,3 +247,28 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
     # the controller answers every state; after the sim's end its watchdog may add a zero command
     assert n <= counts["/effort_controller/commands"] <= n + 1, counts
     assert n <= counts["/hic_controller/status"] <= n + 1, counts
+
+
+def test_max_effort_rate_bounds_every_recorded_command_step(tmp_path):
+    """The paper scenario, conventional impedance, max_effort_rate 200 N·m/s at 1 kHz: in the bag every
+    command differs from the one before by at most 0.2 N·m per joint (the 15 N step asks for 120 N·m at
+    once without it), the limit is flagged in the status, and the run ends ok (no runaway, at F/K)."""
+    from hic_tools.bag import read_messages
+
+    bag = tmp_path / "rate"
+    r = subprocess.run([*HIC, "run", str(CONFIG), "--duration", "1.5", "--quiet", "--bag", str(bag),
+                        "--logdir", str(tmp_path / "logs"), "-p", "hic_controller.mode:=impedance",
+                        "-p", "hic_controller.max_effort_rate:=[200.0]"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    commands, status = [], []
+    for topic, _type, _t, msg in read_messages(bag, ["/effort_controller/commands", "/hic_controller/status"]):
+        (commands if topic == "/effort_controller/commands" else status).append(msg)
+    tau = np.array([m.data for m in commands if len(m.data)])
+    assert len(tau) >= 1501
+    steps = np.abs(np.diff(tau, axis=0))
+    assert steps.max() <= 0.2 + 1e-9, steps.max()
+    assert steps.max() >= 0.2 - 1e-9  # the limit acted (the step asks for far more)
+    assert any(s.effort_rate_limited for s in status)
+    assert not any(s.runaway_stopped for s in status)
+    np.testing.assert_allclose(status[-1].ee_error, [-0.15, 0.15], atol=5e-3)  # F / K, 1.4 s after the step
