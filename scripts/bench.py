@@ -34,28 +34,30 @@ def _trajectory(robot, n: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray
     return q, v
 
 
-def _with_every_protection(robot, Q, V, f):
-    """One HicController cycle + command per state with every protection on and acting: a moving target and
-    joint target, a gain ramp, joints inside their limit margin, F/T payload, filter and dead band, error
-    clipping, a wrench feed-forward, the rate limit."""
+def _with_every_protection(robot, Q, V, f, acting: bool = True):
+    """One HicController cycle + command per state with every protection on: the rate limit, joint limits,
+    F/T payload, filter and dead band, error clipping; ``acting``: also a moving target and joint target, a
+    gain ramp, a wrench feed-forward (else they are on but idle, a loop's steady state)."""
     from hic_common.model import load_robot
-    from hic_controller.parameters import SCHEMA, build_controller, build_law, build_safety, sizes_of
+    from hic_controller.parameters import SCHEMA, build_controller, build_law, build_safety, default_gains, sizes_of
 
     own = load_robot(robot.name)
     margin = 0.1
-    values = dict(max_effort_rate=[1000.0], gain_ramp_time=100.0, joint_limit_margin=margin,
+    values = dict(max_effort_rate=[1000.0], gain_ramp_time=60.0, joint_limit_margin=margin,
                   position_limits_lower=list(Q.min(axis=0) - 0.5 * margin), position_limits_upper=list(Q.max(axis=0)
                                                                                                      + 5.0),
                   ft_filter_cutoff=30.0, ft_dead_band=[0.5, 0.05], payload_mass=1.0, payload_com=[0.0, 0.0, 0.05],
                   max_task_error_step=[0.05])
     ctrl = build_controller(own, values)
     ctrl.start(Q[0])
-    stiffer = SCHEMA.validate({**values, "ee_stiffness": [800.0] * own.dim}, sizes_of(own))
-    ctrl.reconfigure(build_law(own, stiffer), build_safety(own, stiffer))  # a 100 s ramp: active throughout
-    p, R = own.frame_pose(Q[0])
-    ctrl.set_target_pose(p + [0.3, 0.0, 0.0], R.T)
-    ctrl.set_joint_targets(Q[0] + 0.5)
-    ctrl.set_wrench_feedforward(np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    stiffer = SCHEMA.validate({**values, "ee_stiffness": [800.0] * own.dim}, sizes_of(own),
+                              default_gains(own.name, own.dim, own.nv))
+    if acting:
+        ctrl.reconfigure(build_law(own, stiffer), build_safety(own, stiffer))  # a 60 s ramp: active throughout
+        p, R = own.frame_pose(Q[0])
+        ctrl.set_target_pose(p + [0.3, 0.0, 0.0], R.T)
+        ctrl.set_joint_targets(Q[0] + 0.5)
+        ctrl.set_wrench_feedforward(np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
     w = np.concatenate([f[:3], np.zeros(3)]) if f.size < 6 else f
 
     def cycle(i):
@@ -105,9 +107,10 @@ def bench_law(n: int = 3000) -> None:
         t_naive = _median_us(lambda i: naive_torque(other, gains, opts, Q[i], V[i], f, ref), n)
         print(f"{name:8} {t_hic:9.1f} {t_floor:15.1f} {t_naive:11.1f} {t_hic / t_floor:10.2f} {t_naive / t_hic:10.2f}")
         if name == "panda":
-            t_all = _median_us(_with_every_protection(robot, Q, V, f), n)
-            print(f"{name:8} {t_all:9.1f} {t_floor:15.1f} {'':>11} {t_all / t_floor:10.2f}   <- HicController, every "
-                  f"protection on and acting (target: <= 5x floor)")
+            for acting, what in ((False, "on, idle (steady state)"), (True, "on and acting")):
+                t_all = _median_us(_with_every_protection(robot, Q, V, f, acting), n)
+                print(f"{name:8} {t_all:9.1f} {t_floor:15.1f} {'':>11} {t_all / t_floor:10.2f}   <- HicController, "
+                      f"every protection {what} (target: <= 5x floor)")
     d = Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1)
     q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
     law = HicLaw(load_robot("planar4"), HicGains.paper())
@@ -120,13 +123,13 @@ def bench_law(n: int = 3000) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("sections", nargs="*", default=["law", "dds", "recorder"])
+    parser.add_argument("sections", nargs="*", default=["law", "latency", "dds", "recorder"])
     args = parser.parse_args()
     table = {"law": bench_law}
     try:
         sys.path.insert(0, str(pathlib.Path(__file__).parent))
-        from bench_ros import bench_dds, bench_recorder  # noqa: F401
-        table.update(dds=bench_dds, recorder=bench_recorder)
+        from bench_ros import bench_dds, bench_latency, bench_recorder
+        table.update(dds=bench_dds, latency=bench_latency, recorder=bench_recorder)
     except ImportError:
         pass
     for s in args.sections:

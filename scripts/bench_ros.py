@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import pathlib
 import subprocess
@@ -9,6 +10,8 @@ import sys
 import tempfile
 import textwrap
 import time
+
+import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -157,6 +160,128 @@ def realtime_run(duration: float = 3.0, *params: str) -> tuple[float | None, flo
     missed = float(report.split("(", 1)[1].split("%", 1)[0])
     cycles = int(summary.split("(", 1)[1].split(" controller cycles", 1)[0]) if "controller cycles" in summary else 0
     return missed, 100.0 * cycles / (duration / 1e-3 + 1), report
+
+
+ECHO = textwrap.dedent("""
+    # The controller node's stand-in with no work: the same topics (JointState on /joint_states in,
+    # Float64MultiArray on /effort_controller/commands out), QoS and executor (LeanExecutor via run_node).
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from hic_common.node import run_node
+    from hic_common.qos import DEEP_RELIABLE, INPUT
+
+    class Echo(Node):
+        def __init__(self):
+            super().__init__("bench_echo")
+            self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
+            self.out = Float64MultiArray()
+            self.create_subscription(JointState, "/joint_states", self.answer, INPUT)
+
+        def answer(self, m):
+            self.out.data = m.position
+            self.pub.publish(self.out)
+
+    raise SystemExit(run_node("bench_echo", Echo))
+""")
+
+
+def answer_latency(cmd: list[str], count: int = 3000, rate: float = 1000.0) -> np.ndarray:
+    """Wall-clock latency [us] from a JointState published on /joint_states to the Float64MultiArray on
+    /effort_controller/commands answering it, of the node ``cmd`` starts; ``count`` states paced at
+    ``rate`` Hz (a robot's driver), a fresh wrench on ft_sensor/wrench between them (the controller's
+    input stays fresh); the first 200 answers (warm-up) are not counted."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from hic_common.executor import LeanExecutor
+    from hic_common.qos import DEEP_RELIABLE, INPUT
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = Node("bench_driver")
+    got = [0, 0.0]
+
+    def on_cmd(_m) -> None:
+        got[0] += 1
+        got[1] = time.perf_counter()
+
+    node.create_subscription(Float64MultiArray, "/effort_controller/commands", on_cmd, DEEP_RELIABLE)
+    js_pub = node.create_publisher(JointState, "/joint_states", INPUT)
+    ft_pub = node.create_publisher(WrenchStamped, "/ft_sensor/wrench", INPUT)
+    ex = LeanExecutor(node)
+    q0 = [1.5707963267948966, -0.7853981633974483, -0.7853981633974483, -0.7853981633974483]
+    js = JointState(name=["joint1", "joint2", "joint3", "joint4"], position=list(q0), velocity=[0.0] * 4)
+    ft = WrenchStamped()
+    clock = node.get_clock()
+    while js_pub.get_subscription_count() < 1 or node.count_publishers("/effort_controller/commands") < 1:
+        ex.spin_once(0.05)
+    time.sleep(1.0)
+    lat = []
+    t_next = time.perf_counter()
+    for k in range(200 + count):
+        time.sleep(max(0.0, t_next - time.perf_counter()))  # not a busy wait: it would take a core from the node
+        t_next = max(t_next + 1.0 / rate, time.perf_counter())
+        js.header.stamp = clock.now().to_msg()
+        want = got[0] + 1
+        t0 = time.perf_counter()
+        js_pub.publish(js)
+        while got[0] < want:
+            ex.spin_once(0.5)
+            if time.perf_counter() - t0 > 0.5:
+                break  # lost (reported as 500 ms)
+        if k >= 200:
+            lat.append((got[1] - t0) * 1e6 if got[0] >= want else 5e5)
+        # the next state and a fresh wrench, sent between the answer and the next period (an F/T sensor's
+        # wrench arrives on its own; its handling is not the state's latency)
+        js.position = [q + 0.01 * math.sin(0.01 * k + i) for i, q in enumerate(q0)]
+        ft.header.stamp = clock.now().to_msg()
+        ft_pub.publish(ft)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    proc.send_signal(2)
+    proc.wait(timeout=10)
+    return np.array(lat)
+
+
+def _latency_pair(rounds: int, label: str) -> None:
+    ctrl = [str(ROOT / "install/lib/hic_controller/hic_controller"), "--ros-args", "--params-file",
+            str(ROOT / "config/paper_4link.yaml"), "-p", "use_sim_time:=false", "-p", "input_timeout:=1.0"]
+    echo = [sys.executable, "-c", ECHO]
+    runs: dict[str, list[np.ndarray]] = {"echo": [], "controller": []}
+    for _ in range(rounds):  # interleaved: the machine's state drifts
+        runs["echo"].append(answer_latency(echo))
+        runs["controller"].append(answer_latency(ctrl))
+    pct = {k: np.concatenate(v) for k, v in runs.items()}
+    stats = {k: (np.percentile(x, 50), np.percentile(x, 99), x.max()) for k, x in pct.items()}
+    for k, (p50, p99, mx) in stats.items():
+        print(f"  {k:10s} p50 {p50:7.0f} us  p99 {p99:7.0f} us  max {mx:8.0f} us  ({len(pct[k])} answers)")
+    added = [c - e for c, e in zip(stats["controller"], stats["echo"], strict=True)]
+    print(f"controller-added-latency{label}: p50 {added[0]:.0f} us, p99 {added[1]:.0f} us, max {added[2]:.0f} us  "
+          "(target: p50 <= 60 us, p99 <= 300 us; paper config: law, protections, fault checks, status)")
+
+
+def bench_latency(rounds: int = 3) -> None:
+    """The controller node's added latency against an echo node (same topics, executor and driver)."""
+    import os
+
+    from hic_common.realtime import hold_cpu_latency
+
+    print("== latency: JointState in -> effort out, wall clock, 1 kHz driver (controller vs echo, same run) ==")
+    _latency_pair(rounds, "")
+    fd, why = hold_cpu_latency(0)
+    if fd is None:
+        print(f"  (not run with the CPU wake-up latency held at 0: {why})")
+        return
+    print("  the same with /dev/cpu_dma_latency held at 0 (no deep CPU idle between cycles):")
+    try:
+        _latency_pair(rounds, " (cpu_dma_latency 0)")
+    finally:
+        os.close(fd)
 
 
 def bench_dds() -> None:

@@ -199,7 +199,7 @@ class HicController:
             # before): its compensation torque (gravity), clipped to the effort limits; only the rest ramps in
             self.tau_prev = np.clip(r.tau_comp, -self.law.torque_limits, self.law.torque_limits)
         tau, clamped = r.tau, False
-        if guard is not None and guard.enabled and not r.runaway:
+        if extra is not None and not r.runaway:  # a joint inside its margin; the clamp acts inside half of it
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))

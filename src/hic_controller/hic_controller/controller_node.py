@@ -340,21 +340,24 @@ class HicControllerNode(ParameterizedNode, Node):
                 self._publish_status(msg.header.stamp, None, np.zeros(self.robot.nv))
                 return
             result, tau, limit_flags = c.result, c.tau, (c.joint_limit_active, c.joint_limit_clamped)
-            self._update_stats(q, result)
             if result.runaway:
-                self.faults.set("runaway stopped", True, result.runaway_reason)
                 self.runaway_stopped = True
-                self.get_logger().error(f"runaway: {result.runaway_reason}; safe stop (zero efforts) until restart")
-            self.faults.set("singular posture", result.singular, "J near singular: damped inverse in use")
-            self.faults.set("torque saturated", result.saturated, "efforts clipped to effort_limits")
         stale_now = self._input_stale()
         if stale_now:
             tau = np.zeros(self.robot.nv) if self.values.stale_action == "zero" else self.ctrl.tau_prev
         dt = None if self._t_command is None else t - self._t_command
         self._t_command = t
         tau = self.ctrl.command(tau, dt, immediate=self.runaway_stopped)  # the rate limit, after every other term
-        self._cycle_flags = (self.ctrl.rate_limited, *limit_flags)
         self._publish_effort(tau, nanoseconds(msg.header.stamp))
+        # the command is out: the bookkeeping after it (it is not the robot's latency)
+        self._cycle_flags = (self.ctrl.rate_limited, *limit_flags)
+        if result is not None:
+            self._update_stats(q, result)
+            if result.runaway:
+                self.faults.set("runaway stopped", True, result.runaway_reason)
+                self.get_logger().error(f"runaway: {result.runaway_reason}; safe stop (zero efforts) until restart")
+            self.faults.set("singular posture", result.singular, "J near singular: damped inverse in use")
+            self.faults.set("torque saturated", result.saturated, "efforts clipped to effort_limits")
         self.cycles += 1
         every = self.values.status_every
         faults = self.faults.changes

@@ -143,7 +143,12 @@ class HicGains:
     def blend(self, other: HicGains, s: float) -> HicGains:
         """(1 − s)·self + s·other, matrix by matrix, for s in [0, 1]: a convex combination of symmetric positive
         (semi-)definite matrices is one too, so the blend is valid without a check (a gain ramp's step)."""
-        return HicGains(*((1.0 - s) * getattr(self, f.name) + s * getattr(other, f.name) for f in fields(self)))
+        mats = []
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            # a matrix the ramp does not change stays the same object: set_gains then keeps what it derived
+            mats.append(a if a is b or np.array_equal(a, b) else (1.0 - s) * a + s * b)
+        return HicGains(*mats)
 
     def same_as(self, other: HicGains) -> bool:
         """Every matrix equal (dataclass ``==`` cannot compare arrays)."""
@@ -292,14 +297,19 @@ class HicLaw:
             if mat.shape != (n, n):
                 raise GainError(name, f"expected {n}x{n} for robot '{self.robot.name}' task "
                                       f"'{self.robot.task.value}', got {mat.shape[0]}x{mat.shape[1]}")
-        self.gains = gains
-        self._Me_inv = np.linalg.inv(gains.Me)
-        self._MeBe = self._Me_inv @ gains.Be
-        self._MeKe = self._Me_inv @ gains.Ke
-        self._Ct = np.ascontiguousarray(np.stack([self._MeBe, self._MeKe, self._Me_inv]))
-        Winv = np.linalg.inv(gains.W)
-        self._W2inv = Winv @ Winv.T
-        self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
+        old, self.gains = getattr(self, "gains", None), gains
+        # what is derived from a matrix is derived again only when it changed (a gain ramp's cycles blend a few)
+        if old is None or not (gains.Me is old.Me and gains.Be is old.Be and gains.Ke is old.Ke):
+            if old is None or gains.Me is not old.Me:
+                self._Me_inv = np.linalg.inv(gains.Me)
+            self._MeBe = self._Me_inv @ gains.Be
+            self._MeKe = self._Me_inv @ gains.Ke
+            self._Ct = np.ascontiguousarray(np.stack([self._MeBe, self._MeKe, self._Me_inv]))
+        if old is None or not (gains.W is old.W and gains.Mj is old.Mj and gains.Bj is old.Bj and gains.Kj is old.Kj):
+            if old is None or gains.W is not old.W:
+                Winv = np.linalg.inv(gains.W)
+                self._W2inv = Winv @ Winv.T
+            self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
 
     @property
     def torque_limits(self) -> np.ndarray:

@@ -18,7 +18,7 @@ state machines that :class:`hic_controller.controller.HicController` chains arou
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -86,6 +86,7 @@ class MotionLimiter:
         self.vel = np.zeros(self._rate_size())
         self.acc = np.zeros_like(self.vel)
         self.per_axis = per_axis
+        self._rest = True  # known to rest at its goal (then `moving` costs nothing: it is asked every cycle)
         self.set_limits(vmax, amax)
 
     def _rate_size(self) -> int:
@@ -106,14 +107,20 @@ class MotionLimiter:
     def set_limits(self, vmax: float | np.ndarray | None, amax: float | np.ndarray | None) -> None:
         self.vmax = vmax
         self.amax = np.inf if amax is None else amax
+        self._amax_finite = bool(np.all(np.isfinite(self.amax)))
+        self._rest = False  # (asked again below)
 
     @property
     def moving(self) -> bool:
         """True until the reference rests at its goal."""
-        return bool(self.vel.any() or self.acc.any() or not np.array_equal(self.goal, self.x))
+        if self._rest:
+            return False
+        self._rest = not (self.vel.any() or self.acc.any() or not np.array_equal(self.goal, self.x))
+        return not self._rest
 
     def set_goal(self, goal: np.ndarray) -> None:
         self.goal = np.array(goal, dtype=float)
+        self._rest = False
         if self.vmax is None:
             self.x, self.vel[:], self.acc[:] = self.goal.copy(), 0.0, 0.0
 
@@ -123,6 +130,7 @@ class MotionLimiter:
             return
         if not self.vel.any() and np.array_equal(self.goal, self.x):
             self.acc[:] = 0.0
+            self._rest = True
             return
         err = self._error()
         vel = approach_step(err, self.vel, self.vmax, self.amax_finite(dt), dt, self.per_axis)
@@ -145,7 +153,7 @@ class MotionLimiter:
 
     def amax_finite(self, dt: float) -> float | np.ndarray:
         """amax, or for "no acceleration limit" one that stops from vmax within a cycle."""
-        if np.all(np.isfinite(self.amax)):
+        if self._amax_finite:
             return self.amax
         return np.asarray(self.vmax, dtype=float) / dt + 1.0
 
@@ -198,7 +206,12 @@ class GainRamp:
         return self.new is not None
 
     def start(self, old, new, duration: float) -> None:
-        """``old``, ``new``: :class:`~hic_controller.law.HicGains`; the ramp's clock starts at the next cycle."""
+        """``old``, ``new``: :class:`~hic_controller.law.HicGains`; the ramp's clock starts at the next cycle.
+        The matrices the change leaves alone are shared (``new`` gets ``old``'s): the blend and the law
+        recompute only the ones that move."""
+        same = {f.name: getattr(old, f.name) for f in fields(old)
+                if np.array_equal(getattr(old, f.name), getattr(new, f.name))}
+        new = replace(new, **same) if same else new
         self.old, self.new, self.duration, self.t0 = old, new, duration, None
 
     def stop(self) -> None:
@@ -242,10 +255,11 @@ class JointLimitGuard:
         self.lower = np.asarray(self.lower, dtype=float)
         self.upper = np.asarray(self.upper, dtype=float)
         self.enabled = self.margin > 0.0 and bool(np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
+        self._inner = (self.lower + self.margin, self.upper - self.margin)  # outside these: inside a margin
 
     def repulsion(self, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
         """τ_rep [N·m] (None: no joint inside its margin)."""
-        if not self.enabled:
+        if not self.enabled or not ((q < self._inner[0]).any() or (q > self._inner[1]).any()):
             return None
         d_lo = q - self.lower
         d_up = self.upper - q
@@ -304,6 +318,11 @@ class WrenchConditioner:
         self._band = np.repeat(np.asarray(self.dead_band, dtype=float), 3)
         self.needs_pose = self.payload_mass > 0.0
         self.active = self.cutoff > 0.0 or self.needs_pose or bool(self._band.any())  # else condition() is identity
+        fg = self.payload_mass * np.asarray(self.gravity, dtype=float)  # the payload's weight [N]
+        self._fg = fg
+        # (R c) × f_g = −[f_g]× (R c): the moment as one product with the pose's R, no np.cross per cycle
+        self._moment = -np.array([[0.0, -fg[2], fg[1]], [fg[2], 0.0, -fg[0]], [-fg[1], fg[0], 0.0]])
+        self._com = np.asarray(self.payload_com, dtype=float)
 
     def implausible(self, w: np.ndarray) -> str:
         """Why ``w`` is not a measurement to use ('' when it is)."""
@@ -323,8 +342,9 @@ class WrenchConditioner:
     def condition(self, w: np.ndarray, dt: float, R_ee: np.ndarray | None = None) -> np.ndarray:
         """The wrench the law should use, one cycle of ``dt`` [s] after the last."""
         if self.payload_mass > 0.0 and R_ee is not None:
-            fg = self.payload_mass * np.asarray(self.gravity)
-            w = w - np.concatenate([fg, np.cross(R_ee @ np.asarray(self.payload_com), fg)])
+            w = w.copy()
+            w[:3] -= self._fg
+            w[3:] -= self._moment @ (R_ee @ self._com)
         if self.cutoff > 0.0:
             if self._y is None or dt <= 0.0:
                 self._y = np.array(w, dtype=float)
