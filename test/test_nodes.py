@@ -355,6 +355,39 @@ def test_target_pose_goes_through_the_limiter_at_max_target_velocity(controller)
     np.testing.assert_allclose(st.ee_error, -offset, atol=1e-9)  # the target stayed
 
 
+def test_target_twist_stream_moves_the_target_and_stops_with_the_stream(controller):
+    """~/target_twist at 0.1 m/s along y, one per cycle for 0.3 s: X_d moves along y at that speed; after the
+    last twist it moves for at most target_twist_timeout (0.1 s) more, then rests; a NaN twist is refused."""
+    from geometry_msgs.msg import TwistStamped
+
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    x0 = controller.ctl.ref.x_d.copy()
+    pub = controller.publisher(TwistStamped, "/hic_controller/target_twist")
+    tw = TwistStamped()
+    tw.twist.linear.y = 0.1
+    t_first = time.monotonic()
+    while time.monotonic() - t_first < 0.3:
+        pub.publish(tw)
+        controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    span = time.monotonic() - t_first
+    out = _drive_until_settled(controller, NAMES, PAPER_Q0, "target twist")
+    moved = controller.ctl.ref.x_d - x0
+    assert abs(moved[0]) < 1e-12 and 0.1 * (span - 0.05) <= moved[1] <= 0.1 * (span + 0.1 + 0.05), (moved, span)
+    err = np.array([s.ee_error for s in out])
+    t = np.array([stamp(s) for s in out])
+    # X_d follows the moving goal through the limiter: it may catch up on a lag faster than the twist, never
+    # faster than max_target_velocity
+    assert (np.linalg.norm(np.diff(err, axis=0), axis=1) / np.diff(t)).max() <= 0.25 * (1 + 1e-9)
+
+    bad = TwistStamped()
+    bad.twist.angular.z = float("inf")
+    n = len(controller.got["status"])
+    pub.publish(bad)
+    wait_for(lambda: len(controller.got["status"]) > n, spin=controller.spin, what="the rejection status")
+    st = controller.got["status"][-1]
+    assert st.input_rejected and "target twist" in st.fault_message, st.fault_message
+
+
 def test_joint_targets_move_theta_d_by_name_through_their_limiter(controller):
     """~/joint_targets naming one joint moves that joint's theta_d at most at max_joint_target_velocity,
     the others keep theirs; the law runs with the new theta_d; unknown names are refused."""

@@ -3,7 +3,8 @@
 Per cycle at t [s] (dt = t − t_previous)::
 
     gains      ← GainRamp (a live change blended over gain_ramp_time)
-    X_d, Ẋ_d, Ẍ_d ← target limiter (target_pose through max_target_velocity/acceleration)
+    X_d, Ẋ_d, Ẍ_d ← target limiter (target_pose, or target_twist moving the goal, through
+                    max_target_velocity/acceleration)
     θ_d, θ̇_d, θ̈_d ← joint-target limiter (joint_targets through max_joint_target_velocity/acceleration)
     Ẍ_d       += Me⁻¹ F_ff     (wrench feed-forward: Me dẌ + Be dẊ + Ke dX = F_ext + F_ff)
     F_ext      ← WrenchConditioner (payload, low-pass, dead band) of the measured wrench
@@ -43,8 +44,15 @@ class SafetyOptions:
     max_joint_target_velocity: float | None = None  # [rad/s]
     max_joint_target_acceleration: float | None = None  # [rad/s²]
     gain_ramp_time: float = 0.0  # [s]
+    target_twist_timeout: float = 0.1  # [s] a target twist holds this long
     joint_limits: JointLimitGuard | None = None
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
+
+
+def _capped(x: np.ndarray, bound: float) -> np.ndarray:
+    """x scaled down to norm ``bound`` if it is longer."""
+    n = float(np.linalg.norm(x))
+    return x * (bound / n) if n > bound else x
 
 
 class Cycle(NamedTuple):
@@ -70,6 +78,8 @@ class HicController:
         self.rot: OrientationLimiter | None = None
         self.joints: MotionLimiter | None = None
         self.wrench_ff = np.zeros(robot.dim)  # [N, N·m] task frame
+        self._twist: tuple[np.ndarray, np.ndarray | None] | None = None  # the goal's rate [m/s], [rad/s]
+        self._twist_left = 0.0  # [s] it holds this much longer
         self.tau_prev = np.zeros(robot.nv)  # the last command [N·m]
         self.t_prev: float | None = None
         self.rate_limited = False
@@ -122,9 +132,41 @@ class HicController:
     def set_target_pose(self, position: np.ndarray, R: np.ndarray | None) -> None:
         """X_d's goal: ``position`` [m] (3 values; the planar task takes x, y), ``R`` the orientation."""
         x = np.asarray(position, dtype=float)
+        self._twist = None  # a pose ends a twist in progress
         self.pos.set_goal(x[:2] if self.robot.task is Task.PLANAR else x[:3])
         if self.rot is not None and R is not None:
             self.rot.set_goal(R)
+
+    def set_target_twist(self, linear: np.ndarray, angular: np.ndarray | None = None,
+                         hold: float | None = None) -> None:
+        """The target's goal moves at [v; ω] [m/s, rad/s] (task/world frame; the planar task takes v_x, v_y)
+        for ``hold`` [s] (default ``target_twist_timeout``) from the next cycle: teleoperation, a stream of
+        twists each refreshing it, so a stream that stops stops the goal. Each part is capped at
+        max_target_velocity's, so the goal never runs ahead of what X_d can follow; X_d follows it
+        through the target limiter (smooth starts and stops)."""
+        lin = np.asarray(linear, dtype=float)[: 2 if self.robot.task is Task.PLANAR else 3]
+        ang = None if angular is None or self.robot.task is not Task.POSE else np.asarray(angular, dtype=float)[:3]
+        vmax = self.options.max_target_velocity
+        if vmax is not None:
+            lin = _capped(lin, vmax[0])
+            ang = None if ang is None else _capped(ang, vmax[1])
+        self._twist = (lin, ang)
+        self._twist_left = self.options.target_twist_timeout if hold is None else float(hold)
+
+    def _move_goal_by_twist(self, dt: float) -> None:
+        """A cycle of the target twist: the goals advance by its rate for dt (or what is left of it)."""
+        step = min(dt, self._twist_left)
+        self._twist_left -= step
+        lin, ang = self._twist
+        if self._twist_left <= 0.0:
+            self._twist = None
+        if step <= 0.0:
+            return
+        self.pos.set_goal(self.pos.goal + lin * step)
+        if ang is not None and self.rot is not None and ang.any():
+            import pinocchio as pin
+
+            self.rot.set_goal(pin.exp3(ang * step) @ self.rot.goal)
 
     def set_joint_targets(self, q_d: np.ndarray) -> None:
         """θ_d's goal [rad], every joint (a partial target is merged by the caller); before the first
@@ -160,6 +202,9 @@ class HicController:
         if gains is not None:
             self.law.set_gains(gains)
         ref, o = self.ref, self.options
+        twist = self._twist
+        if twist is not None:
+            self._move_goal_by_twist(dt)
         xd_ddot = None
         if self.pos.moving or (self.rot is not None and self.rot.moving):
             self.pos.step(dt)
@@ -176,6 +221,10 @@ class HicController:
             if self.rot is not None:
                 ref.R_d = self.rot.R
             ref.xd_dot = None
+            if twist is not None and self.pos.vmax is None:  # no limiter: X_d moves with the twist itself
+                lin, ang = twist
+                ref.xd_dot = lin.copy() if self.rot is None else np.concatenate(
+                    [lin, np.zeros(3) if ang is None else ang])
         if self.joints.moving:
             self.joints.step(dt)
             ref.q_d, ref.qd_dot, ref.qd_ddot = self.joints.x, self.joints.vel.copy(), self.joints.acc.copy()

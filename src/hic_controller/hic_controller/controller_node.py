@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -144,6 +144,7 @@ class HicControllerNode(ParameterizedNode, Node):
                                                         INPUT)
         self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, INPUT)
         self.create_subscription(PoseStamped, "~/target_pose", self._on_target_pose, DEEP_RELIABLE)
+        self.create_subscription(TwistStamped, "~/target_twist", self._on_target_twist, DEEP_RELIABLE)
         self.create_subscription(JointState, "~/joint_targets", self._on_joint_targets, DEEP_RELIABLE)
         self.create_subscription(WrenchStamped, "~/wrench_feedforward", self._on_wrench_feedforward, DEEP_RELIABLE)
         self._ramp_timer = self.create_timer(RAMP_DOWN_PERIOD, self._ramp_down_tick, clock=self._wall)
@@ -212,6 +213,19 @@ class HicControllerNode(ParameterizedNode, Node):
         import pinocchio as pin
 
         self.ctrl.set_target_pose(pos, pin.Quaternion(quat / np.linalg.norm(quat)).toRotationMatrix())
+
+    def _on_target_twist(self, msg: TwistStamped) -> None:
+        """The target's goal moves at [v; ω] [m/s, rad/s] (task frame) for target_twist_timeout: teleoperation."""
+        if self.ref is None:
+            self._reject_input("target twist before the first joint state: X_d starts as the first state's pose; "
+                               "send it after that")
+            return
+        lin, ang = msg.twist.linear, msg.twist.angular
+        v = np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
+        if not np.isfinite(v).all():
+            self._reject_input("target twist contains NaN or inf (the target stops where its goal is)")
+            return
+        self.ctrl.set_target_twist(v[:3], v[3:])
 
     def _on_joint_targets(self, msg: JointState) -> None:
         """theta_d's goal by joint name (the joints not named keep theirs), through its limiter."""

@@ -55,9 +55,12 @@ SAFETY_PARAMS = (
     Param("max_target_acceleration", PType.DOUBLE_ARRAY, (1.0, 4.0), "m/s², rad/s²", "Target limiter's "
           "acceleration bound [linear, angular]; [] = none (speed only)", size="0|2", min=0.0,
           validator=_positive),
+    Param("target_twist_timeout", PType.DOUBLE, 0.1, "s", "A ~/target_twist (teleoperation: the target's goal moves "
+          "at it, capped at max_target_velocity) holds this long after its stamp's arrival; a stream that stops "
+          "stops the target within it", min=0.001, max=10.0),
     Param("max_joint_target_velocity", PType.DOUBLE, 0.5, "rad/s", "theta_d's limiter: a new joint target "
-          "(~/joint_targets, the joint_targets parameter) is approached per joint with at most this speed; 0 = off",
-          min=0.0, max=100.0),
+          "(~/joint_targets, the joint_targets parameter) is approached along a straight line in joint space with "
+          "|dtheta_d| (the norm over the joints) at most this speed; 0 = off", min=0.0, max=100.0),
     Param("max_joint_target_acceleration", PType.DOUBLE, 2.0, "rad/s²", "theta_d's limiter's acceleration "
           "bound; 0 = none", min=0.0, max=1e4),
     Param("gain_ramp_time", PType.DOUBLE, 0.0, "s", "An accepted change of any gain blends from the old to the "
@@ -189,6 +192,7 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         max_joint_target_velocity=v.max_joint_target_velocity or None,
         max_joint_target_acceleration=v.max_joint_target_acceleration or None,
         gain_ramp_time=v.gain_ramp_time,
+        target_twist_timeout=v.target_twist_timeout,
         joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
                                      v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
         wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,

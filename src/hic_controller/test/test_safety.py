@@ -150,6 +150,40 @@ def test_far_target_is_approached_at_the_limited_speed_and_reached():
     assert runs[()].runaway or jumped.max() > 2 * vmax
 
 
+def test_target_twist_stream_moves_the_target_capped_and_stops_when_the_stream_does():
+    """Panda, teleoperation: a twist [0.4 m/s along x, 0.5 rad/s about z] every 10 ms from 0.05 s to 0.55 s.
+    The goal moves at the capped 0.25 m/s (max_target_velocity) and 0.5 rad/s, for as long as the stream
+    lasts plus target_twist_timeout (0.1 s) after its last twist; X_d never exceeds the bound and the
+    end-effector ends on the goal (within 1 mm, 1 mrad)."""
+    import pinocchio as pin
+
+    robot = load_robot("panda")
+    x0, R0 = robot.frame_pose(robot.default_q)
+    sent = []
+
+    def on_cycle(t, ctrl):
+        k = round(t / DT)
+        if 50 <= k < 550 and k % 10 == 0:
+            ctrl.set_target_twist(np.array([0.4, 0.0, 0.0]), np.array([0.0, 0.0, 0.5]))
+            sent.append(t)
+        on_cycle.xd.append(ctrl.ref.x_d.copy() if ctrl.ref is not None else x0.copy())
+
+    on_cycle.xd = []
+    ctrl = build_controller(load_robot("panda"), {})
+    r = run_closed_loop(ctrl, load_robot("panda"), robot.default_q, 1.5, DT, lambda t: np.zeros(6), on_cycle=on_cycle)
+    assert not r.runaway
+    moved_for = sent[-1] + 0.1 - sent[0]  # the stream's span plus the last twist's hold [s]
+    np.testing.assert_allclose(ctrl.pos.goal - x0, [0.25 * moved_for, 0.0, 0.0], atol=0.25 * 2 * DT)
+    angle = pin.log3(ctrl.rot.goal @ R0.T)
+    np.testing.assert_allclose(angle, [0.0, 0.0, 0.5 * moved_for], atol=0.5 * 2 * DT)
+    xd = np.array(on_cycle.xd)
+    assert (np.linalg.norm(np.diff(xd, axis=0), axis=1) / DT).max() <= 0.25 * (1 + 1e-9)
+    assert np.linalg.norm(r.x[-1] - ctrl.pos.goal) < 1e-3
+    p_end, R_end = robot.frame_pose(r.q[-1])
+    assert np.linalg.norm(pin.log3(ctrl.rot.goal @ R_end.T)) < 1e-3
+    assert not ctrl.target_moving
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_motion_limiter_bounds_speed_acceleration_and_never_overshoots(seed):
     rng = np.random.default_rng(seed)

@@ -5,7 +5,7 @@ applied in order; each HicStatus says how many changes were in force (``paramete
 ``-p NAME:=VALUE`` replaces a recorded value: "what would this gain have commanded, and where".
 The cycles run in order through the node's own :class:`~hic_controller.controller.HicController`
 (the protections included: gain ramps, F/T filter, the rate limit from the recorded previous τ);
-live targets (``target_pose``, ``joint_targets``, ``wrench_feedforward``) are not replayed: a run
+live targets (``target_pose``, ``target_twist``, ``joint_targets``, ``wrench_feedforward``) are not replayed: a run
 that used them checks exactly only up to the first.
 """
 

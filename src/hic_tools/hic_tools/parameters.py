@@ -14,6 +14,9 @@ HIC_TOPICS = {
     "/external_wrench": "geometry_msgs/msg/WrenchStamped",
     "/hic_controller/status": "hic_msgs/msg/HicStatus",
     "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
+    "/hic_controller/target_twist": "geometry_msgs/msg/TwistStamped",
+    "/hic_controller/joint_targets": "sensor_msgs/msg/JointState",
+    "/hic_controller/wrench_feedforward": "geometry_msgs/msg/WrenchStamped",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/robot_description": "std_msgs/msg/String",
 }
@@ -38,7 +41,8 @@ RECORDER_SCHEMA = Schema("hic_recorder", (
 ))
 
 
-OPTIONAL_TOPICS = ("/hic_controller/target_pose",)
+OPTIONAL_TOPICS = ("/hic_controller/target_pose", "/hic_controller/target_twist", "/hic_controller/joint_targets",
+                   "/hic_controller/wrench_feedforward")
 """Topics nobody may publish: the recorder does not wait for a publisher of these (or their namespaced copies)."""
 
 

@@ -404,7 +404,9 @@ def recorder_topics(ctrls: list[str], disturbances: list[str]) -> str:
         pre = prefix(key)
         if key in ctrls:
             topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench",
-                       f"{pre}/hic_controller/status", f"{pre}/hic_controller/target_pose"]
+                       f"{pre}/hic_controller/status", f"{pre}/hic_controller/target_pose",
+                       f"{pre}/hic_controller/target_twist", f"{pre}/hic_controller/joint_targets",
+                       f"{pre}/hic_controller/wrench_feedforward"]
         else:
             topics.append(f"{pre}/external_wrench")
     return "topics:=" + repr(list(dict.fromkeys(topics)))
