@@ -227,12 +227,19 @@ def controller(rclpy_context, request):
     rig.spin = lambda: ex.spin_once(timeout_sec=0.02)
 
     def send(names, pos, vel):
+        """Publish a state; the status answering it (its cycle's, stamped like it; or, for a rejected state,
+        the rejection's): never another one that came meanwhile (a watchdog's, on a loaded machine)."""
         m = JointState(name=list(names), position=list(pos), velocity=list(vel))
         m.header.stamp = drv.get_clock().now().to_msg()
         n_before = len(got["status"])
+
+        def answer():
+            return next((s for s in got["status"][n_before:] if s.header.stamp == m.header.stamp
+                         or s.input_rejected), None)
+
         pub.publish(m)
-        wait_for(lambda: len(got["status"]) > n_before, timeout=10, spin=rig.spin, what="a status")
-        return got["status"][-1]
+        wait_for(lambda: answer() is not None, timeout=10, spin=rig.spin, what="the state's status")
+        return answer()
 
     rig.send = send
 

@@ -26,8 +26,9 @@ import numpy as np
 
 from hic_common.model import RobotModel, Task
 
-from .law import HicLaw, HicResult, Reference
+from .law import HicLaw, HicResult, Mode, Reference
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
+from .stability import StabilityGuard, subtask_scaled
 
 __all__ = ["SafetyOptions", "HicController", "Cycle", "FIRST_CYCLE_DT"]
 
@@ -44,6 +45,10 @@ class SafetyOptions:
     max_joint_target_velocity: float | None = None  # [rad/s]
     max_joint_target_acceleration: float | None = None  # [rad/s²]
     gain_ramp_time: float = 0.0  # [s]
+    stability_guard: bool = False  # fade the sub-task when the frozen closed loop grows (HIC mode)
+    stability_guard_rate: float = 1.0  # [1/s] the growth rate above which it acts
+    stability_guard_fade_time: float = 0.05  # [s]
+    stability_guard_restore_time: float = 0.5  # [s]
     target_twist_timeout: float = 0.1  # [s] a target twist holds this long
     joint_limits: JointLimitGuard | None = None
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
@@ -63,6 +68,7 @@ class Cycle(NamedTuple):
     f_task: np.ndarray  # the conditioned task wrench the law used [N, N·m]
     joint_limit_active: bool  # a joint inside its margin: repulsion in the sub-task
     joint_limit_clamped: bool  # the hard clamp acted (may move the end-effector)
+    guard_acting: bool = False  # the stability guard has (partly) faded the sub-task out
 
 
 class HicController:
@@ -72,6 +78,10 @@ class HicController:
         self.robot = robot
         self.law = law
         self.options = options or SafetyOptions()
+        self._gains = law.gains  # the gains in force before the stability guard (configured, or a ramp's blend)
+        self.guard: StabilityGuard | None = None
+        self._scaled: tuple | None = None  # (stage, gains, scaled gains): the guard's last fade
+        self._set_guard()
         self.ramp = GainRamp()
         self.ref: Reference | None = None
         self.pos: MotionLimiter | None = None
@@ -88,7 +98,7 @@ class HicController:
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, law: HicLaw, options: SafetyOptions) -> None:
         """A new law and options (an accepted parameter change): gains ramp from where they stand."""
-        old, new = self.law.gains, law.gains  # old: the gains in force now (during a ramp, the blend)
+        old, new = self._gains, law.gains  # old: the gains in force now (during a ramp, the blend)
         self.law, self.options = law, options
         if self.ramp.active and new.same_as(self.ramp.new):  # another parameter changed: the ramp goes on
             law.set_gains(old)
@@ -97,7 +107,22 @@ class HicController:
             law.set_gains(old)  # the new law starts from the gains in force; the ramp moves them
         else:
             self.ramp.stop()
+        self._gains = law.gains
+        self._scaled = None
+        self._set_guard()
         self._limits_to_limiters()
+
+    def _set_guard(self) -> None:
+        """The stability guard the options ask for (HIC mode only: impedance mode has no sub-task); a
+        reconfiguration keeps its fade where it stands."""
+        o = self.options
+        if not o.stability_guard or self.law.options.mode is not Mode.HIC:
+            self.guard = None
+            return
+        stage = self.guard.stage if self.guard is not None else 0.0
+        self.guard = StabilityGuard(self.law, o.stability_guard_rate, o.stability_guard_fade_time,
+                                    o.stability_guard_restore_time)
+        self.guard.stage = stage
 
     def _limits_to_limiters(self) -> None:
         o = self.options
@@ -200,7 +225,16 @@ class HicController:
         self.t_prev = t
         gains = self.ramp.at(t)
         if gains is not None:
-            self.law.set_gains(gains)
+            self._gains = gains
+        sg = self.guard
+        if sg is not None and sg.stage > 0.0:
+            cached = self._scaled
+            if cached is None or cached[0] != sg.stage or cached[1] is not self._gains:
+                self._scaled = cached = (sg.stage, self._gains, subtask_scaled(self._gains, sg.stage))
+            if self.law.gains is not cached[2]:
+                self.law.set_gains(cached[2])
+        elif self.law.gains is not self._gains:
+            self.law.set_gains(self._gains)
         ref, o = self.ref, self.options
         twist = self._twist
         if twist is not None:
@@ -252,7 +286,10 @@ class HicController:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
-        return Cycle(r, tau, f_task, extra is not None, clamped)
+        if sg is not None and not r.runaway:  # last: its probe law shares the model's Pinocchio data
+            sg.set_gains(self._gains)
+            sg.observe(t, dt, q, v, f_task, ref)
+        return Cycle(r, tau, f_task, extra is not None, clamped, sg is not None and sg.acting)
 
     def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
         """The effort to send for a wanted ``tau`` [N·m]: within max_effort_rate·dt of the last one

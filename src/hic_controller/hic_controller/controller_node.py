@@ -131,6 +131,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self._prev_v: tuple[float, np.ndarray] | None = None
         self._t_command: float | None = None  # stamp of the state the last command answered [s]
         self._cycle_flags = (False, False, False)  # effort rate limited, joint limit active, clamped
+        self._guard_acting = False
 
         self._effort_msg = Float64MultiArray()
         self._effort_msg.layout.dim = [MultiArrayDimension(label="joints", size=self.robot.nv, stride=self.robot.nv)]
@@ -365,6 +366,13 @@ class HicControllerNode(ParameterizedNode, Node):
         self._publish_effort(tau, nanoseconds(msg.header.stamp))
         # the command is out: the bookkeeping after it (it is not the robot's latency)
         self._cycle_flags = (self.ctrl.rate_limited, *limit_flags)
+        sg = self.ctrl.guard
+        if sg is not None and sg.acting != self._guard_acting:  # said when it starts (with its cause) and ends
+            self._guard_acting = sg.acting
+            self.faults.set("stability guard", sg.acting,
+                            f"the law's frozen closed loop grows at {sg.rate:.3g} 1/s (> stability_guard_rate "
+                            f"{sg.rate_limit:g}): fading the sub-task (W to I, then Mj, then Kj), the end-effector "
+                            "impedance kept; scripts/hic stability CONFIG tells why and which W is stable here")
         if result is not None:
             self._update_stats(q, result)
             if result.runaway:
@@ -498,6 +506,10 @@ class HicControllerNode(ParameterizedNode, Node):
         s.parameter_revision = self.parameter_revision
         s.effort_rate_limited, s.joint_limit_active, s.joint_limit_clamped = self._cycle_flags
         s.gain_ramp_active = self.ctrl.ramp_active
+        sg = self.ctrl.guard
+        s.stability_guard_active = sg is not None and sg.acting
+        s.stability_guard_stage = 0.0 if sg is None else sg.stage
+        s.growth_rate = math.nan if sg is None or not math.isfinite(sg.rate) else sg.rate
         s.target_moving = self.ctrl.target_moving
         s.input_stale = self.stale
         s.input_rejected = self.rejected

@@ -55,6 +55,17 @@ SAFETY_PARAMS = (
     Param("max_target_acceleration", PType.DOUBLE_ARRAY, (1.0, 4.0), "m/s², rad/s²", "Target limiter's "
           "acceleration bound [linear, angular]; [] = none (speed only)", size="0|2", min=0.0,
           validator=_positive),
+    Param("stability_guard", PType.BOOL, True, "", "HIC mode: watch the closed loop's frozen linearisation (one "
+          "probe law evaluation per cycle, 2n+1 cycles each) and, when it grows faster than stability_guard_rate, fade "
+          "the sub-task out (Mj first, then Bj, Kj) before a runaway; the end-effector impedance is kept "
+          "(HicStatus.stability_guard_active, growth_rate). false = the law exactly as configured"),
+    Param("stability_guard_rate", PType.DOUBLE, 1.0, "1/s", "The guard acts when the fastest mode of the frozen "
+          "closed loop grows faster than this (e^{rate·t}); it restores the sub-task below rate − 1",
+          min=0.0, max=1e4),
+    Param("stability_guard_fade_time", PType.DOUBLE, 0.05, "s", "The guard fades the sub-task out (and back in) "
+          "over this time", min=0.001, max=10.0),
+    Param("stability_guard_restore_time", PType.DOUBLE, 0.5, "s", "The full law must be predicted stable this "
+          "long before the guard fades the sub-task back in", min=0.0, max=60.0),
     Param("target_twist_timeout", PType.DOUBLE, 0.1, "s", "A ~/target_twist (teleoperation: the target's goal moves "
           "at it, capped at max_target_velocity) holds this long after its stamp's arrival; a stream that stops "
           "stops the target within it", min=0.001, max=10.0),
@@ -193,6 +204,10 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         max_joint_target_acceleration=v.max_joint_target_acceleration or None,
         gain_ramp_time=v.gain_ramp_time,
         target_twist_timeout=v.target_twist_timeout,
+        stability_guard=v.stability_guard,
+        stability_guard_rate=v.stability_guard_rate,
+        stability_guard_fade_time=v.stability_guard_fade_time,
+        stability_guard_restore_time=v.stability_guard_restore_time,
         joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
                                      v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
         wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["target_step_response"]
+__all__ = ["target_step_response", "target_response"]
 
 
 def target_step_response(t: np.ndarray, t0: float, force: np.ndarray, Me: float, Be: float,
@@ -39,3 +39,32 @@ def _unit_step(s: np.ndarray, Me: float, Be: float, Ke: float) -> np.ndarray:
     r1 = -wn * (zeta - np.sqrt(zeta**2 - 1.0))
     r2 = -wn * (zeta + np.sqrt(zeta**2 - 1.0))
     return 1.0 + (r2 * np.exp(r1 * s) - r1 * np.exp(r2 * s)) / (r1 - r2)
+
+
+def target_response(force: np.ndarray, dt: float, Me: np.ndarray, Be: np.ndarray, Ke: np.ndarray) -> np.ndarray:
+    """dX_k [m, rad] of Me dẌ + Be dẊ + Ke dX = F from rest, F held over each step (zero-order hold,
+    as the loop applies it): exact for any F(t) sampled at t_k = k·dt and full (coupled) gains.
+
+    ``force`` (N, l) [N, N·m]: F at t_0 … t_{N−1}; Me, Be, Ke (l, l). With z = [dX; dẊ],
+    ż = A z + B F, one step is z_{k+1} = e^{A dt} z_k + (∫₀^dt e^{As} ds) B F_k (one matrix exponential
+    of the augmented [[A, B], [0, 0]] dt, so a singular A, Ke = 0, needs no inverse)."""
+    from scipy.linalg import expm
+
+    F = np.atleast_2d(np.asarray(force, dtype=float))
+    n, l = F.shape
+    Mi = np.linalg.inv(np.asarray(Me, dtype=float))
+    A = np.zeros((2 * l, 2 * l))
+    A[:l, l:] = np.eye(l)
+    A[l:, :l] = -Mi @ np.asarray(Ke, dtype=float)
+    A[l:, l:] = -Mi @ np.asarray(Be, dtype=float)
+    aug = np.zeros((3 * l, 3 * l))
+    aug[:2 * l, :2 * l] = A
+    aug[l:2 * l, 2 * l:] = Mi
+    E = expm(aug * dt)
+    Ad, Bd = E[:2 * l, :2 * l], E[:2 * l, 2 * l:]
+    z = np.zeros(2 * l)
+    out = np.empty((n, l))
+    for k in range(n):
+        out[k] = z[:l]
+        z = Ad @ z + Bd @ F[k]
+    return out

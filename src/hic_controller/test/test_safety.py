@@ -51,10 +51,16 @@ def test_paper_config_keeps_the_jump_the_rate_limit_removes():
 
 def test_rate_limit_below_the_slew_the_paper_hic_gains_need_is_a_reported_runaway():
     """Measured: the paper's HIC gains need >= 1.5 kN·m/s for the 15 N step (stable at 1500, runs away
-    at 1000 and 200): the rate limit lags the exact loop. Stopped safely, at once, never NaN."""
-    slow, _ = paper_run(max_effort_rate=[200.0])
+    at 1000 and 200): the rate limit lags the exact loop. Stopped safely, at once, never NaN. With the
+    stability guard on (the default) it is bounded instead (the guard fades the sub-task from 0.41 s),
+    but the end-effector is not where the impedance would put it: the rate limit, not the sub-task, is
+    what is wrong there (measured dX at 1.5 s: [-0.49, -0.19] m for F/Ke = [-0.15, 0.15])."""
+    slow, _ = paper_run(max_effort_rate=[200.0], stability_guard=False)
     assert slow.runaway and "speed" in slow.runaway_reason
     assert np.isfinite(slow.tau).all() and steps(slow.tau).max() <= 0.2 + 1e-9
+    guarded, ctrl = paper_run(max_effort_rate=[200.0])
+    assert not guarded.runaway and ctrl.guard.stage > 0.0 and steps(guarded.tau).max() <= 0.2 + 1e-9
+    assert np.abs(guarded.dX[-1] - [-0.15, 0.15]).max() > 0.05
     fast, _ = paper_run(max_effort_rate=[2000.0])
     assert not fast.runaway and steps(fast.tau).max() <= 2.0 + 1e-9
     assert np.abs(fast.dX[-1] - [-0.15, 0.15]).max() < 1e-3

@@ -39,6 +39,9 @@ bool gain_ramp_active           # a gain change is being blended in (gain_ramp_t
 bool target_moving              # the target limiter is moving X_d or theta_d towards a new goal
 bool joint_limit_active         # a joint is inside joint_limit_margin: repulsion in the sub-task
 bool joint_limit_clamped        # the hard joint-limit clamp changed tau (may move the end-effector)
+bool stability_guard_active     # the stability guard has faded the sub-task (HIC mode; stability_guard)
+float64 stability_guard_stage   # how far: 0 none, 1 W -> I, 2 and no Mj, 3 and no Kj (a damper left)
+float64 growth_rate             # fastest growth rate of the law's frozen closed loop, last linearisation [1/s]; NaN: not watched
 
 # Since the controller started: what `scripts/hic run` summarises from the newest status
 uint64 cycles                   # control cycles run so far

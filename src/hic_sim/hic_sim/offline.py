@@ -48,14 +48,16 @@ class ClosedLoopResult:
 def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarray, duration: float, dt: float,
                     disturbance: Callable[..., np.ndarray], ref: Reference | None = None,
                     method: str = "rk4", substeps: int = 1,
-                    on_cycle: Callable[[float, HicController], None] | None = None) -> ClosedLoopResult:
+                    on_cycle: Callable[[float, HicController], None] | None = None,
+                    v0: np.ndarray | None = None) -> ClosedLoopResult:
     """Simulate ``duration`` [s] at control period ``dt`` [s]; stop early on a runaway.
 
     ``law``: the bare law, or a :class:`HicController` (the law with its protections, as the
     node runs it: rate limit, target limiters, gain ramps, joint limits, F/T conditioning).
     ``disturbance(t)`` [N, N·m], or ``disturbance(t, q, v)`` for an environment that depends on
     the state (a wall); ``on_cycle(t, controller)`` before each cycle (a live target, a gain change).
-    ``plant`` must be its own :class:`RobotModel` (its Pinocchio data is used by the step).
+    ``plant`` must be its own :class:`RobotModel` (its Pinocchio data is used by the step). ``v0``:
+    θ̇(0) [rad/s] (default at rest; the controller still holds the pose and posture at θ(0)).
     A runaway is reported (``runaway``, ``runaway_time``, ``runaway_reason``), never NaN.
     """
     ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)
@@ -68,7 +70,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     stateful = len(inspect.signature(disturbance).parameters) >= 3
     n = int(round(duration / dt)) + 1
     rows: dict[str, list] = {k: [] for k in ("t", "q", "v", "tau", "tau_add", "x", "dX", "wrench", "leak", "singular")}
-    state = SimState(0.0, q0.copy(), np.zeros_like(q0))
+    state = SimState(0.0, q0.copy(), np.zeros_like(q0) if v0 is None else np.array(v0, dtype=float))
     result = ClosedLoopResult(*(np.empty(0) for _ in range(10)))
     for k in range(n):
         t = k * dt

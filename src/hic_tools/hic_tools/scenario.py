@@ -1,0 +1,177 @@
+"""A run config as an offline scenario: the controller, the plant, θ(0), dt, the integrator and F(t).
+
+What ``hic run CONFIG`` would start over ROS, closed without ROS (``hic_sim.offline``, the same
+library the nodes use, so a lockstep run equals it step for step): ``hic stability`` and ``hic
+sweep`` analyse it. The config is checked like ``hic run`` checks it (the nodes' schemas; a
+misspelt key is an error naming the closest one), and ``-p NODE.PARAM:=VALUE`` overrides apply.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hic_common.errors import ConfigError
+from hic_common.model import RobotModel, build_robot
+from hic_common.robot_source import ROBOT_SCHEMA, description_of, needs_topic
+from hic_common.schema import ParamValues
+from hic_controller.controller import HicController
+from hic_controller.parameters import SCHEMA as CONTROLLER_SCHEMA
+from hic_controller.parameters import build_controller
+from hic_sim.disturbance import Disturbance
+from hic_sim.offline import ClosedLoopResult, run_closed_loop
+from hic_sim.parameters import DISTURBANCE_SCHEMA, SIM_SCHEMA
+
+from .config_check import check_config, check_overrides, load_config
+from .parameters import split_key
+
+__all__ = ["Scenario", "parse_params"]
+
+
+def parse_params(items: list[str] | None) -> dict[str, dict[str, Any]]:
+    """``NODE.PARAM:=VALUE`` items -> {node key: {param: value}}, checked against the nodes' schemas (as
+    ``hic run -p`` is; ConfigError naming the first problem); VALUE as YAML: ``[200, 200]``, ``true``."""
+    raw: dict[str, list[str]] = {}
+    for item in items or ():
+        if ":=" not in item or "." not in item.split(":=", 1)[0]:
+            raise ConfigError("-p", f"takes NODE.PARAM:=VALUE, got '{item}'")
+        lhs, value = item.split(":=", 1)
+        node, param = lhs.split(".", 1)
+        raw.setdefault(node.strip("/"), []).append(f"{param}:={value}")
+    check_overrides(raw)
+    out: dict[str, dict[str, Any]] = {}
+    for node, pairs in raw.items():
+        for pair in pairs:
+            param, value = pair.split(":=", 1)
+            out.setdefault(node, {})[param] = yaml.safe_load(value) if value.strip() else ""
+    return out
+
+
+def _section(cfg: Mapping[str, Any], key: str) -> dict[str, Any]:
+    sec = cfg.get(key) or cfg.get("/" + key) or {}
+    return dict((sec or {}).get("ros__parameters") or {})
+
+
+def _unflatten(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``a.b: 1`` (a -p override of a map parameter) into ``a: {b: 1}``, as the YAML nests it."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if "." in k:
+            head, rest = k.split(".", 1)
+            out.setdefault(head, {})[rest] = v
+        else:
+            out[k] = v
+    return out
+
+
+def _known(schema, values: Mapping[str, Any]) -> dict[str, Any]:
+    """The schema's own parameters (rclpy's use_sim_time and the like are not the schema's)."""
+    return {k: v for k, v in values.items() if k in schema.by_name}
+
+
+@dataclasses.dataclass
+class Scenario:
+    """One configured arm's closed loop (see the module)."""
+
+    config: pathlib.Path
+    controller_key: str
+    controller_values: dict[str, Any]  # the controller's parameters (schema names) as configured
+    sim: ParamValues
+    disturbance: Disturbance
+    robot_values: ParamValues  # where the controller's model comes from
+    q0: np.ndarray
+
+    @classmethod
+    def from_config(cls, config: str | pathlib.Path, params: list[str] | None = None,
+                    arm: str | None = None) -> Scenario:
+        """The scenario of ``config`` with ``params`` (``NODE.PARAM:=VALUE``) applied; ``arm``: which
+        controller (``NS/hic_controller``) of a config with several."""
+        path = pathlib.Path(config)
+        cfg = load_config(path)
+        check_config(cfg, path)
+        overrides = parse_params(params)
+        ctrls = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] == "hic_controller"]
+        ctrls += [k for k in overrides if split_key(k)[1] == "hic_controller" and k not in ctrls]
+        if arm is not None:
+            key = arm.strip("/")
+            key = key if key.endswith("hic_controller") else f"{key}/hic_controller"
+            if key not in ctrls:
+                raise ConfigError("--arm", f"no controller '{key}' in {path} (controllers: {ctrls})")
+        elif len(ctrls) > 1:
+            raise ConfigError("--arm", f"{path} configures {len(ctrls)} controllers {ctrls}: say which with --arm NS")
+        else:
+            key = ctrls[0] if ctrls else "hic_controller"
+        ns = split_key(key)[0]
+        sim_key = "hic_sim"
+        dist_key = f"{ns}/hic_disturbance" if ns else "hic_disturbance"
+        ctrl_v = {**_section(cfg, key), **_unflatten(overrides.get(key, {}))}
+        sim_v = {**_section(cfg, sim_key), **_unflatten(overrides.get(sim_key, {}))}
+        dist_v = {**_section(cfg, dist_key), **_unflatten(overrides.get(dist_key, {}))}
+        sim = SIM_SCHEMA.validate(_known(SIM_SCHEMA, sim_v))
+        if dist_key in cfg or "/" + dist_key in cfg or dist_key in overrides:
+            d = DISTURBANCE_SCHEMA.validate(_known(DISTURBANCE_SCHEMA, dist_v))
+            dist = Disturbance(d.profile, d.force, d.torque, d.start_time, d.duration, d.frequency, d.impulse_width)
+        else:
+            dist = Disturbance("none")
+        robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, ctrl_v))
+        if needs_topic(robot_v):  # the controller takes the simulator's /robot_description
+            robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, {k: v for k, v in sim_v.items()
+                                                                    if k in ROBOT_SCHEMA.by_name}))
+        scn = cls(path, key, _known(CONTROLLER_SCHEMA, ctrl_v), sim, dist, robot_v, np.zeros(0))
+        robot = scn.robot()
+        q0 = np.array(sim.initial_positions, dtype=float) if sim.initial_positions else robot.default_q.copy()
+        if q0.shape != (robot.nv,):
+            raise ConfigError("initial_positions", f"{q0.size} values for {robot.nv} joints")
+        for joint, value in sim.initial_positions_by_name.items():
+            if joint not in robot.joint_names:
+                raise ConfigError("initial_positions_by_name", f"'{joint}' is not a joint (joints: {robot.joint_names})")
+            q0[robot.joint_names.index(joint)] = value
+        scn.q0 = q0
+        scn.controller()  # every controller parameter checked now (ConfigError naming it)
+        return scn
+
+    # ------------------------------------------------------------------ the parts
+    def robot(self) -> RobotModel:
+        """A fresh model of the controller's robot (each use needs its own Pinocchio data)."""
+        return build_robot(description_of(self.robot_values))
+
+    def plant(self) -> RobotModel:
+        """The simulated arm: the same model (hic_sim simulates the robot the controller is given)."""
+        return self.robot()
+
+    def with_params(self, **controller: Any) -> Scenario:
+        """A copy with some controller parameters replaced (``ee_stiffness=[...]``); q0 by ``q0=``."""
+        q0 = controller.pop("q0", None)
+        return dataclasses.replace(self, controller_values={**self.controller_values, **controller},
+                                   q0=self.q0.copy() if q0 is None else np.asarray(q0, dtype=float))
+
+    def controller(self, robot: RobotModel | None = None) -> HicController:
+        """The controller the node would run (law and protections) from the configured parameters."""
+        return build_controller(self.robot() if robot is None else robot, self.controller_values)
+
+    @property
+    def dt(self) -> float:
+        return float(self.sim.dt)
+
+    @property
+    def duration(self) -> float:
+        """The configured duration [s] (hic_sim.duration; 2 s when it runs for ever)."""
+        return float(self.sim.duration) if self.sim.duration > 0 else 2.0
+
+    def wrench(self, t: float) -> np.ndarray:
+        """F(t) at the end-effector [N, N·m] (apply_frame other than the end-effector is not modelled here)."""
+        return self.disturbance(t)
+
+    def run(self, duration: float | None = None, ctrl: HicController | None = None,
+            kick: np.ndarray | None = None, on_cycle=None) -> ClosedLoopResult:
+        """The configured scenario offline for ``duration`` [s] (default :attr:`duration`); ``kick``: θ̇(0)
+        [rad/s] (a small push, to watch it grow or decay); ``on_cycle(t, ctrl)`` before each cycle."""
+        ctrl = self.controller() if ctrl is None else ctrl
+        return run_closed_loop(ctrl, self.plant(), self.q0, self.duration if duration is None else duration, self.dt,
+                               self.wrench, method=self.sim.integrator, substeps=self.sim.substeps, v0=kick,
+                               on_cycle=on_cycle)

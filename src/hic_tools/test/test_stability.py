@@ -1,0 +1,198 @@
+"""``hic stability`` and ``hic sweep``: the linearisation, the verdicts, the guard's effect, Ray sweeps."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+
+import numpy as np
+import pytest
+
+from hic_common.testing import PYTHON, share, wait_for
+from hic_tools import stability as S
+from hic_tools.scenario import Scenario
+
+CONFIG = share("hic_tools") / "config" / "paper_4link.yaml"
+HIC = [PYTHON, "-m", "hic_tools.cli"]
+OFF = "hic_controller.stability_guard:=false"
+# HIC_EQUATIONS.md: the paper's gains run away from these (the paper's own posture is stable)
+POSTURES = {
+    "A": [np.pi / 6, np.pi / 3, -np.pi / 6, np.pi / 3],
+    "B": [np.pi / 4] * 4,
+    "C": [np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2],
+}
+
+
+def at(q, *params: str) -> Scenario:
+    return Scenario.from_config(CONFIG, [f"hic_sim.initial_positions:={json.dumps([float(x) for x in q])}", *params])
+
+
+@pytest.mark.parametrize("params", [[], ["hic_controller.mode:=impedance"], ["hic_sim.integrator:=euler",
+                                                                               "hic_sim.substeps:=3"]])
+def test_one_step_map_equals_finite_differences_of_the_offline_step(params):
+    """Φ from Pinocchio's ABA derivatives through the integrator's stages and the law's torque Jacobian,
+    against central differences of the whole offline step (law + hic_sim.dynamics.step), at seeded random
+    states, with and without the force acting."""
+    rng = np.random.default_rng(3)
+    scn = Scenario.from_config(CONFIG, params)
+    for t in (0.0, 0.5):  # before and after the 15 N step
+        q = scn.q0 + 0.3 * rng.normal(size=4)
+        v = 0.5 * rng.normal(size=4)
+        Phi, fd = S.one_step_map(scn, q, v, t), S.fd_one_step_map(scn, q, v, t)
+        assert np.abs(Phi - np.eye(8)).max() > 1e-4  # it is a map, not the identity
+        np.testing.assert_allclose(Phi, fd, rtol=0, atol=1e-8)
+
+
+def test_one_step_map_of_panda_with_gravity_equals_finite_differences():
+    scn = Scenario.from_config(share("hic_tools") / "config" / "panda.yaml")
+    rng = np.random.default_rng(4)
+    q = scn.q0 + 0.2 * rng.normal(size=7)
+    v = 0.3 * rng.normal(size=7)
+    np.testing.assert_allclose(S.one_step_map(scn, q, v, 0.5), S.fd_one_step_map(scn, q, v, 0.5), rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("params,grows", [([], False),
+                                          (["hic_sim.dt:=0.005", "hic_controller.joint_damping:=[200, 20, 200, 20]"],
+                                           True)])
+def test_spectral_radius_predicts_how_a_small_kick_grows_or_decays(params, grows):
+    """At rest with no force, a 1e-7 kick along the dominant mode: the offline (nonlinear) run's
+    deviation changes per step by the spectral radius: the paper (rho 0.9907, decays) and a sampled loop made
+    unstable by stiff joint damping at dt 5 ms (rho 1.64: the zero-order hold, not the law, is unstable)."""
+    scn = Scenario.from_config(CONFIG, [*params, "hic_disturbance.profile:=none", OFF])
+    lo = S.local(scn)
+    assert (lo.spectral_radius > 1.0) is grows and lo.locally_stable is not grows
+    Phi = S.one_step_map(scn)
+    mu, vec = np.linalg.eig(Phi)
+    k = int(np.argmax(np.abs(mu)))
+    x0 = np.real(vec[:, k] * np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec[:, k])), k])))
+    if abs(mu[k].imag) > 1e-9:  # a complex pair: kick along its real part; the envelope grows at |mu| too
+        x0 = np.real(vec[:, k])
+    x0 *= 1e-7 / np.abs(x0).max()
+    steps = 14 if grows else 400  # (growing: 1.64^14 ~ 1000, still linear from 1e-7)
+    run = Scenario.from_config(CONFIG, [*params, "hic_disturbance.profile:=none", OFF,
+                                        f"hic_sim.initial_positions:={json.dumps(list(scn.q0 + x0[:4]))}"])
+    # the controller holds the kicked posture as its target: hold the unkicked one instead
+    ctrl = run.controller()
+    ctrl.start(scn.q0)
+    r = run.run(steps * run.dt, ctrl=ctrl, kick=x0[4:])
+    dev = np.linalg.norm(np.hstack([r.q - scn.q0, r.v]), axis=1)
+    per_step = (dev[-1] / dev[len(dev) // 2]) ** (1.0 / (len(dev) - 1 - len(dev) // 2))
+    assert per_step == pytest.approx(lo.spectral_radius, rel=2e-3), (per_step, lo.spectral_radius)
+
+
+@pytest.mark.parametrize("name", sorted(POSTURES))
+def test_the_three_runaway_postures_unstable_with_the_guard_off_stable_with_it(name):
+    """Guard off: hic stability's nonlinear verdict is 'unstable' at the time the offline run leaves the
+    target impedance's response (or runs away), although locally stable at rest (the force carries the arm
+    into the region where the law's loop grows). Guard on: bounded, the end-effector within 1 mm of the
+    analytic response, the guard acted."""
+    off = S.nonlinear(at(POSTURES[name], OFF))
+    assert not off.stable and off.runaway_time is not None and 0.1 < off.runaway_time < 0.5, off.runaway_reason
+    assert S.local(at(POSTURES[name], OFF)).locally_stable
+    on = S.nonlinear(at(POSTURES[name]))
+    assert on.stable and on.max_tracking_error < 1e-3 and on.guard_acted_at is not None, on.runaway_reason
+    assert on.guard_acted_at < off.runaway_time  # it acted before the runaway
+
+
+def test_the_papers_posture_is_stable_and_the_guard_never_acts():
+    v = S.nonlinear(at([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4]))
+    assert v.stable and v.guard_acted_at is None and v.max_tracking_error < 5e-4
+    off = S.nonlinear(at([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4], OFF))
+    np.testing.assert_array_equal(v.result.q, off.result.q)  # the guard watching changes nothing
+
+
+def test_stability_json_and_summary_from_the_command():
+    """The real command: --json's last line has the promised keys; posture A with the guard off is
+    unstable at the offline run's time; the human summary names both verdicts and the W that is stable."""
+    q = json.dumps(POSTURES["A"])
+    r = subprocess.run([*HIC, "stability", str(CONFIG), "-p", f"hic_sim.initial_positions:={q}", "-p", OFF, "--json",
+                        "--quick"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout.strip().splitlines()[-1])
+    for key in ("stable", "locally_stable", "spectral_radius", "runaway_time", "runaway_reason", "max_law_condition"):
+        assert key in j, key
+    assert j["stable"] is False and j["locally_stable"] is True and j["spectral_radius"] < 1.0
+    assert j["runaway_time"] == pytest.approx(S.nonlinear(at(POSTURES["A"], OFF)).runaway_time)
+    assert j["max_law_condition"] > 10.0  # the exact loop's system degrades on the way to the runaway
+    r = subprocess.run([*HIC, "stability", str(CONFIG), "-p", f"hic_sim.initial_positions:={q}", "-p", OFF],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "UNSTABLE at" in r.stdout and "the two verdicts differ" in r.stdout
+    assert "identity: stable" in r.stdout and "given: UNSTABLE" in r.stdout
+    bad = subprocess.run([*HIC, "stability", str(CONFIG), "-p", "hic_controller.ee_stifness:=[1, 1]"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "did you mean 'ee_stiffness'" in bad.stderr
+
+
+def test_largest_stable_scale_brackets_the_boundary():
+    """At posture A the given W is unstable and I (W^0) stable: the largest stable power s of W^s found by
+    bisection is stable itself and s + its resolution is not."""
+    scn = at(POSTURES["A"])
+    s = S.largest_stable_scale(scn, "nullspace_weights", steps=5)
+    assert 0.0 < s < 1.0
+    W = scn.controller().law.gains.W
+
+    def stable(c):
+        return S.nonlinear(at(POSTURES["A"], OFF).with_params(nullspace_weights=list(np.diag(S.matrix_power(W, c)))),
+                           every=10**9).stable
+
+    assert stable(s) and not stable(s + 1.0 / 32)
+
+
+@pytest.fixture
+def ray_tmp():
+    """Ray's session folder: short (its AF_UNIX socket paths must stay under 108 bytes), this test's own."""
+    d = tempfile.mkdtemp(prefix="hicray", dir="/tmp")
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+def _sweep(ray_tmp, out, workers, *extra):
+    return subprocess.run([*HIC, "sweep", str(CONFIG), "--grid", "hic_sim.initial_positions[1]=-1.5:1.5:3", "--grid",
+                           "hic_sim.initial_positions[3]=-1.5:1.5:3", "-p", OFF, "--out", str(out), "--workers",
+                           str(workers), "--duration", "0.6", *extra], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, RAY_TMPDIR=ray_tmp))
+
+
+def _table(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_sweep_on_ray_same_table_with_one_and_two_workers_and_a_map(tmp_path, ray_tmp):
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    r1 = _sweep(ray_tmp, one, 1)
+    assert r1.returncode == 0, r1.stderr
+    r2 = _sweep(ray_tmp, two, 2)
+    assert r2.returncode == 0, r2.stderr
+    t1, t2 = _table(one), _table(two)
+    assert len(t1) == 9 and t1 == t2
+    assert {row["stable"] for row in t1} == {"True", "False"}  # the map has both
+    assert (tmp_path / "one.png").stat().st_size > 10_000
+    assert "9 points" in r1.stdout
+
+
+def test_a_killed_sweep_resumes_where_it_stopped(tmp_path, ray_tmp):
+    out = tmp_path / "killed.csv"
+    p = subprocess.Popen([*HIC, "sweep", str(CONFIG), "--grid", "hic_sim.initial_positions[1]=-1.5:1.5:3", "--grid",
+                          "hic_sim.initial_positions[3]=-1.5:1.5:3", "-p", OFF, "--out", str(out), "--workers", "1",
+                          "--duration", "0.6"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, RAY_TMPDIR=ray_tmp), start_new_session=True)
+    try:
+        wait_for(lambda: out.exists() and len(_table(out)) >= 2, timeout=300, what="two points written")
+    finally:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    n_before = len(_table(out))
+    assert 2 <= n_before < 9
+    r = _sweep(ray_tmp, out, 2)
+    assert r.returncode == 0, r.stderr
+    assert f"{n_before} already in" in r.stderr and "resuming" in r.stderr
+    full = _sweep(ray_tmp, tmp_path / "full.csv", 2)
+    assert full.returncode == 0
+    assert _table(out) == _table(tmp_path / "full.csv")
