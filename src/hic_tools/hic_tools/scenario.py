@@ -129,7 +129,8 @@ class Scenario:
             raise ConfigError("initial_positions", f"{q0.size} values for {robot.nv} joints")
         for joint, value in sim.initial_positions_by_name.items():
             if joint not in robot.joint_names:
-                raise ConfigError("initial_positions_by_name", f"'{joint}' is not a joint (joints: {robot.joint_names})")
+                raise ConfigError("initial_positions_by_name",
+                                  f"'{joint}' is not a joint (joints: {robot.joint_names})")
             q0[robot.joint_names.index(joint)] = value
         scn.q0 = q0
         scn.controller()  # every controller parameter checked now (ConfigError naming it)

@@ -37,7 +37,8 @@ from hic_sim.offline import ClosedLoopResult
 
 from .scenario import Scenario
 
-__all__ = ["Verdict", "LoopMode", "Local", "Nonlinear", "analyse", "modes", "torque_jacobian", "nonlinear", "one_step_map", "fd_one_step_map", "local", "law_conditioning",
+__all__ = ["Verdict", "LoopMode", "Local", "Nonlinear", "analyse", "modes", "torque_jacobian", "nonlinear",
+           "one_step_map", "fd_one_step_map", "local", "law_conditioning",
            "largest_stable_scale", "w_choices", "matrix_power"]
 
 EPS = 1e-6  # central-difference step of the law's torque Jacobian [rad, rad/s]

@@ -23,34 +23,36 @@ def summary(v, scn) -> str:
     lines = [f"hic stability: {scn.config.name} ({scn.controller_key}, {v.mode} mode, dt {scn.dt:g} s, "
              f"{scn.sim.integrator}, theta(0) = {_shape(scn.q0)} rad)", ""]
     lines.append("well-posedness (along the run; at theta(0) in brackets):")
-    lines.append(f"  cond(I + Gamma Mj M^-1), the exact theta-ddot loop's system: max {n.max_law_condition:.3g} "
-                 f"[{c0[0]:.3g}]")
+    lines.append(f"  cond(I + Gamma Mj M^-1), the exact theta-ddot loop's system: max "
+                 f"{n.max_law_condition:.3g} [{c0[0]:.3g}]")
     lines.append(f"  cond(Lambda): max {n.max_lambda_condition:.3g} [{c0[1]:.3g}];  distance to a singularity, "
                  f"min sigma(J): {n.min_singular_value:.3g} [{c0[2]:.3g}]")
     lines.append("")
     verdict = "stable" if lo.locally_stable else ("MARGINAL" if lo.marginal else "UNSTABLE")
-    lines.append(f"local (the sampled loop linearised at theta(0), at rest, F(0)): spectral radius {lo.spectral_radius:.6f}"
-                 f" -> {verdict}")
+    lines.append(f"local (the sampled loop linearised at theta(0), at rest, F(0)): spectral radius "
+                 f"{lo.spectral_radius:.6f} -> {verdict}")
     lines.append(f"  slowest mode: |mu| {lo.slowest.magnitude:.6f} (rate {lo.slowest.rate:+.3g} 1/s, "
                  f"{lo.slowest.frequency:.3g} rad/s), joint shape {_shape(lo.slowest.shape)}")
     for m in lo.unstable:
-        lines.append(f"  unstable mode: |mu| {m.magnitude:.6f} (grows at {m.rate:.3g} 1/s), joint shape {_shape(m.shape)}")
+        lines.append(f"  unstable mode: |mu| {m.magnitude:.6f} (grows at {m.rate:.3g} 1/s), joint shape "
+                     f"{_shape(m.shape)}")
     if lo.marginal:
         lines.append("  (a mode that neither grows nor decays: a null space no term holds, e.g. impedance mode's)")
     lines.append("")
     if n.stable:
         settle = "not within the run" if n.settling_time is None else f"{n.settling_time:.3f} s"
-        lines.append(f"nonlinear (the scenario offline): STABLE: max |dX - target response| {n.max_tracking_error * 1e3:.3f} "
-                     f"mm, settled at {settle}")
+        lines.append(f"nonlinear (the scenario offline): STABLE: max |dX - target response| "
+                     f"{n.max_tracking_error * 1e3:.3f} mm, settled at {settle}")
     else:
         lines.append(f"nonlinear (the scenario offline): UNSTABLE at {n.runaway_time:.3f} s: {n.runaway_reason}")
     if n.guard_acted_at is not None:
-        lines.append(f"  the stability guard acted from {n.guard_acted_at:.3f} s (fade stage up to {n.guard_stage_max:.2f} "
-                     "of 3): without it see -p hic_controller.stability_guard:=false")
+        lines.append(f"  the stability guard acted from {n.guard_acted_at:.3f} s (fade stage up to "
+                     f"{n.guard_stage_max:.2f} of 3): without it see -p hic_controller.stability_guard:=false")
     if lo.locally_stable != n.stable:
-        lines.append("  (the two verdicts differ: the local one is about the start at rest, the nonlinear one about the "
-                     "whole scenario: the force carries the arm where the law's own loop grows)" if not n.stable else
-                     "  (the two verdicts differ: unstable at the start, the arm moves to where it is stable)")
+        why = ("the local one is about the start at rest, the nonlinear one about the whole scenario: the force "
+               "carries the arm where the law's own loop grows" if not n.stable else
+               "unstable at the start, the arm moves to where it is stable")
+        lines.append(f"  (the two verdicts differ: {why})")
     if v.scales:
         lines.append("")
         lines.append("largest stable scale of each gain (nonlinear run, guard off; W: the power s of W^s, 0 = none):")

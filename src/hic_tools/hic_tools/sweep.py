@@ -222,7 +222,7 @@ def plot_map(rows: list[dict[str, Any]], axes: list[Axis], path: pathlib.Path, m
     if len(axes) < 2:
         raise ConfigError("--grid", "a map needs two grid axes")
     ax_x, ax_y = axes[0], axes[1]
-    labels = sorted({r.get("W", "") for r in rows}, key=lambda s: [r.get("W", "") for r in rows].index(s))
+    labels = list(dict.fromkeys(r.get("W", "") for r in rows))  # in the table's order
     fig, panels = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 4.6), squeeze=False)
     xs, ys = np.array(ax_x.values), np.array(ax_y.values)
     for panel, label in zip(panels[0], labels, strict=True):
