@@ -44,10 +44,12 @@ class Disturbance:
             raise ConfigError("duration", "duration and frequency must be >= 0 and dt > 0")
         if self.profile in ("pulse", "ramp") and self.duration <= 0:
             raise ConfigError("duration", f"profile '{self.profile}' needs duration > 0")
+        amplitude = np.concatenate([np.asarray(self.force, float), np.asarray(self.torque, float)])
+        object.__setattr__(self, "_amplitude", amplitude)  # (frozen: set once, read every cycle)
 
     @property
     def amplitude(self) -> np.ndarray:
-        return np.concatenate([np.asarray(self.force, float), np.asarray(self.torque, float)])
+        return self._amplitude.copy()
 
     def scale(self, t: float) -> float:
         """The profile's factor at time t [s] (0 before start_time)."""
@@ -69,4 +71,4 @@ class Disturbance:
 
     def __call__(self, t: float) -> np.ndarray:
         """F(t) = [fx, fy, fz, nx, ny, nz] [N, N·m]."""
-        return self.scale(t) * self.amplitude
+        return self.scale(t) * self._amplitude

@@ -13,6 +13,7 @@ Integrators: ``rk4`` (classical Runge–Kutta on (θ, θ̇)) and ``euler`` (semi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -62,11 +63,12 @@ def step(robot: RobotModel, state: SimState, tau: np.ndarray, wrench: np.ndarray
     ``wrench`` acts at the end-effector frame, each of ``wrenches`` (frame id, [f; n]) at its frame.
     """
     tau = np.asarray(tau, dtype=float)
-    wrench = np.zeros(6) if wrench is None else np.asarray(wrench, dtype=float)
-    if tau.shape != (robot.nv,) or not np.isfinite(tau).all():
+    wrench = None if wrench is None else np.asarray(wrench, dtype=float)
+    # (a sum is NaN or inf when any element is: one call instead of isfinite + all)
+    if tau.shape != (robot.nv,) or not math.isfinite(tau.sum()):
         raise InputError(f"tau must be {robot.nv} finite values, got {tau}")
-    for w in [wrench, *(w for _f, w in wrenches)]:
-        if np.shape(w) != (6,) or not np.isfinite(w).all():
+    for w in (wrench, *(w for _f, w in wrenches)) if wrenches else (wrench,):
+        if w is not None and (np.shape(w) != (6,) or not math.isfinite(np.sum(w))):
             raise InputError(f"wrench must be 6 finite values [f; n], got {w}")
     if method not in INTEGRATORS:
         raise InputError(f"integrator '{method}' is not one of {INTEGRATORS}")
@@ -74,22 +76,47 @@ def step(robot: RobotModel, state: SimState, tau: np.ndarray, wrench: np.ndarray
         raise InputError("substeps must be >= 1")
     h = dt / substeps
     q, v = state.q, state.v
-    if not wrench.any():
+    if wrench is not None and not wrench.any():
         wrench = None  # no Jacobian to compute at the four stages
-    wrenches = [(f, np.asarray(w, dtype=float)) for f, w in wrenches if np.any(w)]
+    if wrenches:
+        wrenches = [(f, np.asarray(w, dtype=float)) for f, w in wrenches if np.any(w)]
+    acc = _accelerator(robot, tau, wrench, wrenches)
+    h2, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
         if method == "euler":
-            a = forward_dynamics(robot, q, v, tau, wrench, wrenches)
-            v = v + h * a
+            v = v + h * acc(q, v)
             q = q + h * v
-        else:
-            k1q, k1v = v, forward_dynamics(robot, q, v, tau, wrench, wrenches)
-            q2, v2 = q + 0.5 * h * k1q, v + 0.5 * h * k1v
-            k2q, k2v = v2, forward_dynamics(robot, q2, v2, tau, wrench, wrenches)
-            q3, v3 = q + 0.5 * h * k2q, v + 0.5 * h * k2v
-            k3q, k3v = v3, forward_dynamics(robot, q3, v3, tau, wrench, wrenches)
-            q4, v4 = q + h * k3q, v + h * k3v
-            k4q, k4v = v4, forward_dynamics(robot, q4, v4, tau, wrench, wrenches)
-            q = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
-            v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
+        else:  # classical RK4 on (θ, θ̇): k_q = θ̇ at each stage
+            a1 = acc(q, v)
+            v2 = v + h2 * a1
+            a2 = acc(q + h2 * v, v2)
+            v3 = v + h2 * a2
+            a3 = acc(q + h2 * v2, v3)
+            v4 = v + h * a3
+            a4 = acc(q + h * v3, v4)
+            q = q + h6 * (v + v4 + 2.0 * (v2 + v3))
+            v = v + h6 * (a1 + a4 + 2.0 * (a2 + a3))
     return SimState(t=state.t + dt, q=q, v=v)
+
+
+def _accelerator(robot: RobotModel, tau: np.ndarray, wrench: np.ndarray | None, wrenches: Wrenches):
+    """θ̈(θ, θ̇) with τ and the wrenches held: :func:`forward_dynamics` with its lookups done once (the
+    simulator's and the offline loop's hot path: four calls per RK4 step)."""
+    model, data, conf, fid = robot.model, robot.data, robot.configuration, robot.frame_id
+    aba, jac, lwa = pin.aba, pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED
+    if wrench is None and not wrenches:
+        return lambda q, v: aba(model, data, conf(q), v, tau).copy()
+
+    if not wrenches:
+        def acc_ee(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            c = conf(q)
+            return aba(model, data, c, v, tau + wrench @ jac(model, data, c, fid, lwa)).copy()  # Jᵀ F as F J
+        return acc_ee
+
+    def acc(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        c = conf(q)
+        t = tau if wrench is None else tau + wrench @ jac(model, data, c, fid, lwa)
+        for f, w in wrenches:
+            t = t + w @ jac(model, data, c, f, lwa)
+        return aba(model, data, c, v, t).copy()
+    return acc

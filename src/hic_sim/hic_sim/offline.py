@@ -11,6 +11,7 @@ the simulator and disturbance nodes depend on hic_common only.
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -95,7 +96,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
         if k == n - 1:
             break
         nxt = step(plant, state, tau, wrench, dt, method=method, substeps=substeps)
-        if not (np.isfinite(nxt.q).all() and np.isfinite(nxt.v).all()):
+        if not math.isfinite(nxt.q.sum() + nxt.v.sum()):  # (NaN or inf in any element)
             result.runaway, result.runaway_time = True, nxt.t
             result.runaway_reason = "simulation state became non-finite"
             break

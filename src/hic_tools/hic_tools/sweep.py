@@ -198,8 +198,11 @@ def run_sweep(config: str, axes: list[Axis], out: pathlib.Path, params: list[str
                     eta = el / finished * (len(todo) - finished)
                     print(f"\r[sweep] {finished}/{len(todo)} points  {el:5.0f} s  eta {eta:4.0f} s", end="",
                           file=sys.stderr, flush=True)
+        el = time.monotonic() - t0
         if progress:
             print(file=sys.stderr)
+        print(f"[sweep] computed {len(todo)} points in {el:.2f} s after Ray started ({len(todo) / el:.2f} points/s)",
+              file=sys.stderr, flush=True)
         ray.shutdown()
     rows = sorted(done.values(), key=lambda r: int(r["point"]))
     with out.open("w", newline="") as f:  # sorted by point: the same file whatever the workers' order
