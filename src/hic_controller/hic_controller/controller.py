@@ -11,6 +11,8 @@ Per cycle at t [s] (dt = t − t_previous)::
     τ          ← HicLaw.compute(..., tau_extra = joint-limit repulsion)   (effort limits inside)
     τ          ← joint-limit clamp
     τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
+    guard      ← one probe of the law's frozen closed loop (:class:`~hic_controller.stability.StabilityGuard`):
+                 the next cycles' sub-task gains faded (W → I, Mj, Kj) while it grows (HIC mode)
 
 A runaway stop is immediate (zero, not ramped). Everything here is rclpy-free: the node
 converts messages and calls it; ``hic_sim.offline`` closes the same loop without ROS, so a

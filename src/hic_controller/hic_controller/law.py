@@ -155,6 +155,9 @@ class HicGains:
         return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
 
 
+WEIGHT_MODES = ("fixed", "inertia", "inverse_inertia")
+
+
 @dataclass(frozen=True)
 class HicOptions:
     """Options of the law; defaults marked (paper) are what the paper uses."""
@@ -172,6 +175,10 @@ class HicOptions:
     # error clipping), at the price of the stiffness felt beyond the clip (and the reachable Ke·dX)
     max_task_error_step: np.ndarray | None = None
     backend: str = "auto"  # numba: compiled kernel (hic_controller._kernel); numpy; auto: numba if installed
+    # W of the least-squares projection: fixed (the gains' W, the paper), or from the inertia at each cycle:
+    # inverse_inertia W = M(θ)^(−1/2), i.e. W⁻² = M: Γ = I − JᵀJ̄ᵀ, the dynamically consistent null-space
+    # projector; inertia W = M(θ)^(1/2), W⁻² = M⁻¹ (Γ is invariant to a scale of W)
+    nullspace_weights_mode: str = "fixed"
 
     def __post_init__(self) -> None:
         for name in ("mode", "compensation", "accel_source"):
@@ -186,6 +193,9 @@ class HicOptions:
         for name in ("max_joint_velocity", "max_task_error"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(name, "must be a positive finite number")
+        if self.nullspace_weights_mode not in WEIGHT_MODES:
+            raise ConfigError("nullspace_weights_mode", f"'{self.nullspace_weights_mode}' is not one of "
+                                                        f"{list(WEIGHT_MODES)}")
         if self.backend not in ("auto", "numba", "numpy"):
             raise ConfigError("backend", f"'{self.backend}' is not one of ['auto', 'numba', 'numpy']")
         if self.backend == "numba" and not _kernel.AVAILABLE:
@@ -367,7 +377,7 @@ class HicLaw:
         JTf = JT @ f
 
         if opt.mode is Mode.HIC:
-            BW = B @ self._W2inv
+            BW = B @ self._w2inv_at(kin.M, Minv)
             if singular:
                 Cinv = _pinv_sym(BW @ B.T)
             else:
@@ -430,8 +440,13 @@ class HicLaw:
         if robot.has_continuous:  # the kernel's θ − θ_d is then the wrapped angle on continuous joints
             q_d = q - robot.difference(q_d, q)
         R_d = self._eye3 if ref.R_d is None else np.asarray(ref.R_d, dtype=float)
+        Cj = self._Cj
+        if self.options.nullspace_weights_mode != "fixed":  # W⁻² from this cycle's inertia
+            Mfull = np.triu(M) + np.triu(M, 1).T
+            Cj = Cj.copy()
+            Cj[0] = self._w2inv_at(Mfull, None)
         status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err = _kernel.cycle(
-            q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, self._Cj, self._limits, self._vlimits,
+            q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, Cj, self._limits, self._vlimits,
             self._dx_clip, self._iopt, self._fopt, self._V)
         if status == _kernel.BAD_INPUT:
             raise InputError(f"state or f_ext contains NaN or inf (q {q}, v {v}, f_ext {f})")
@@ -440,6 +455,15 @@ class HicLaw:
         dX, dX_dot = out_l
         return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
                          saturated, bool(reason), reason, (time.perf_counter() - t0) * 1e6)
+
+    def _w2inv_at(self, M: np.ndarray, Minv: np.ndarray | None) -> np.ndarray:
+        """W⁻¹W⁻ᵀ of the projection at this cycle's inertia M (``nullspace_weights_mode``), or the gains' W's."""
+        mode = self.options.nullspace_weights_mode
+        if mode == "fixed":
+            return self._W2inv
+        if mode == "inverse_inertia":
+            return M
+        return np.linalg.inv(M) if Minv is None else Minv
 
     def _runaway_reason(self, finite: bool, v: np.ndarray, err: float) -> str:
         """Why the loop counts as a runaway ('' when it does not): torque, joint speed, task error."""

@@ -115,6 +115,11 @@ SCHEMA = Schema("hic_controller", (
       for name, unit, text, n in _GAINS),
     Param("compensation", PType.STRING, "task", "", "task: tau_comp = J^T Jbar^T h (paper); full: h",
           choices=("task", "full")),
+    Param("nullspace_weights_mode", PType.STRING, "fixed", "", "W of the sub-task's projection: fixed = "
+          "nullspace_weights (the paper); inverse_inertia = M(theta)^-1/2 each cycle (Gamma = I - J^T Jbar^T, the "
+          "dynamically consistent null-space projector: the most stable measured, see scripts/hic stability); "
+          "inertia = M(theta)^1/2. With a mode other than fixed nullspace_weights is not used",
+          choices=("fixed", "inertia", "inverse_inertia")),
     Param("accel_source", PType.STRING, "model", "", "theta_ddot in the Mj term: model (exact loop), measured, none",
           choices=("model", "measured", "none")),
     Param("singular_threshold", PType.DOUBLE, 1e-6, "", "Eigenvalue ratio of Lambda^-1 below which J is singular",
@@ -178,7 +183,8 @@ def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> Hic
                       effort_limits=_limits(values.effort_limits, robot.effort_limits),
                       max_joint_velocity=values.max_joint_velocity, max_task_error=values.max_task_error,
                       velocity_limits=_limits(values.velocity_limits, robot.velocity_limits),
-                      max_task_error_step=_per(values.max_task_error_step, robot.dim))
+                      max_task_error_step=_per(values.max_task_error_step, robot.dim),
+                      nullspace_weights_mode=values.nullspace_weights_mode)
     return HicLaw(robot, gains, opts)
 
 

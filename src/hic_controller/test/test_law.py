@@ -239,6 +239,34 @@ def test_moving_references_and_both_backends_agree(accel, name):
     assert r.nullspace_leak < 1e-9 * max(1.0, np.abs(r.tau_add).max())
 
 
+@pytest.mark.parametrize("mode", ["inverse_inertia", "inertia"])
+@pytest.mark.parametrize("name", ["planar4", "panda"])
+def test_posture_dependent_weights_both_backends_and_the_projector_they_make(mode, name):
+    """nullspace_weights_mode: W from M(θ) at every cycle (the gains' W unused). Both backends agree; with
+    inverse_inertia (W⁻² = M) τ_add = (I − JᵀJ̄ᵀ) τ*_add, the dynamically consistent null-space projection;
+    the end-effector untouched either way (leak ~0), at seeded random states."""
+    rng = np.random.default_rng(5)
+    robot = load_robot(name)
+    gains = random_gains(robot, rng)
+    laws = {b: HicLaw(robot, gains, HicOptions(nullspace_weights_mode=mode, compensation="full", backend=b))
+            for b in ("numba", "numpy")}
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        ref = Reference.hold(robot, robot.default_q)
+        f = rng.normal(size=robot.dim)
+        res = {b: law.compute(q, v, f, ref) for b, law in laws.items()}
+        for field in ("tau", "tau_add", "tau_add_star"):
+            np.testing.assert_allclose(getattr(res["numba"], field), getattr(res["numpy"], field), rtol=1e-9,
+                                       atol=1e-9, err_msg=field)
+        r = res["numpy"]
+        assert r.nullspace_leak < 1e-9 * max(1.0, np.abs(r.tau_add).max())
+        if mode == "inverse_inertia":
+            J, Jbar = robot.compute(q, v).J, jbar_at(robot, q)
+            np.testing.assert_allclose(r.tau_add, (np.eye(robot.nv) - J.T @ Jbar.T) @ r.tau_add_star, atol=1e-8)
+    with pytest.raises(ConfigError, match="nullspace_weights_mode"):
+        HicOptions(nullspace_weights_mode="diagonal")
+
+
 # ---------------------------------------------------------------------- the compiled kernel's own algebra
 def test_kernel_log3_matches_pinocchio_near_zero_and_pi():
     import pinocchio as pin

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -235,7 +236,7 @@ def law_conditioning(law: HicLaw, robot: RobotModel, q: np.ndarray) -> tuple[flo
     cond_lam = float(w[-1] / w[0]) if w[0] > 0 else math.inf
     loop = 1.0
     if law.options.mode is Mode.HIC and law.options.accel_source.value == "model":
-        BW = B @ law._W2inv
+        BW = B @ law._w2inv_at(kin.M, Minv)
         Gamma = np.eye(robot.nv) - BW.T @ np.linalg.solve(BW @ B.T, B)
         loop = float(np.linalg.cond(np.eye(robot.nv) + Gamma @ law.gains.Mj @ Minv))
     return loop, cond_lam, float(sv[-1])
@@ -354,14 +355,20 @@ def largest_stable_scale(scn: Scenario, name: str, duration: float | None = None
     return lo
 
 
-def w_choices(scn: Scenario) -> dict[str, list[float]]:
-    """A few principled nullspace_weights: the given one, none (I), and inertia-based ones at θ(0) (fixed):
-    M^{1/2} (‖Wx‖² = xᵀMx) and M^{-1/2} (W⁻² = M makes Γ the dynamically consistent projector I − JᵀJ̄ᵀ)."""
+def w_choices(scn: Scenario) -> dict[str, dict[str, Any]]:
+    """A few principled weightings of the sub-task's projection, as controller parameters, by label: ``given``
+    (the config's W), ``identity`` (no weighting), inertia-based ones fixed at θ(0): ``inertia_fixed``
+    W = M(θ0)^{1/2} (‖Wx‖² = xᵀMx) and ``inverse_inertia_fixed`` W = M(θ0)^{-1/2} (W⁻² = M: Γ is then the
+    dynamically consistent projector I − JᵀJ̄ᵀ at θ(0)), and ``inverse_inertia``, that one recomputed at every
+    cycle (``nullspace_weights_mode: inverse_inertia``)."""
     robot = scn.robot()
     M = robot.compute(scn.q0, np.zeros(robot.nv)).M
-    return {"given": _as_param(scn.controller().law.gains.W), "identity": [1.0] * robot.nv,
-            "inertia M(q0)^1/2": _as_param(matrix_power(M, 0.5)),
-            "inverse inertia M(q0)^-1/2": _as_param(matrix_power(M, -0.5))}
+    fixed = {"nullspace_weights_mode": "fixed"}
+    return {"given": {**fixed, "nullspace_weights": _as_param(scn.controller().law.gains.W)},
+            "identity": {**fixed, "nullspace_weights": [1.0] * robot.nv},
+            "inertia_fixed": {**fixed, "nullspace_weights": _as_param(matrix_power(M, 0.5))},
+            "inverse_inertia_fixed": {**fixed, "nullspace_weights": _as_param(matrix_power(M, -0.5))},
+            "inverse_inertia": {"nullspace_weights_mode": "inverse_inertia"}}
 
 
 @dataclasses.dataclass
@@ -408,8 +415,8 @@ def analyse(scn: Scenario, duration: float | None = None, tolerance: float = 0.0
             say(f"largest stable scale of {name} (bisection, guard off)")
             found[name] = largest_stable_scale(scn, name, duration, tolerance)
         if ctrl.law.options.mode is Mode.HIC:
-            for label, W in w_choices(scn).items():
+            for label, params in w_choices(scn).items():
                 say(f"W = {label} (guard off)")
-                w[label] = nonlinear(scn.with_params(nullspace_weights=W, stability_guard=False), duration,
+                w[label] = nonlinear(scn.with_params(**params, stability_guard=False), duration,
                                      tolerance, every=10**9).stable
     return Verdict(n, lo, cond0, found, w, ctrl.law.options.mode.value)

@@ -15,6 +15,7 @@ import argparse
 import csv
 import itertools
 import json
+import logging
 import math
 import pathlib
 import sys
@@ -116,8 +117,7 @@ def evaluate(config: str, params: list[str], w_label: str | None, duration: floa
     try:
         scn = Scenario.from_config(config, params)
         if w_label is not None:
-            choices = w_choices(scn)
-            scn = scn.with_params(nullspace_weights=choices[w_label])
+            scn = scn.with_params(**w_choices(scn)[w_label])
         lo = local(scn)
         n = nonlinear(scn, duration, tolerance)
     except HicError as exc:
@@ -167,9 +167,10 @@ def run_sweep(config: str, axes: list[Axis], out: pathlib.Path, params: list[str
     if todo:
         try:
             if address:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, log_to_driver=False, logging_level=logging.ERROR)
             else:  # "local": always a new local instance, never a cluster someone else started on this machine
-                ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+                ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                         logging_level=logging.ERROR)
         except Exception as exc:  # noqa: BLE001 - Ray's own errors (no cluster there, a socket path too long)
             raise HicError(f"cannot start Ray{' at ' + address if address else ''}: {type(exc).__name__}: "
                            f"{' '.join(str(exc).split())[:300]}") from None
@@ -204,11 +205,13 @@ def run_sweep(config: str, axes: list[Axis], out: pathlib.Path, params: list[str
         print(f"[sweep] computed {len(todo)} points in {el:.2f} s after Ray started ({len(todo) / el:.2f} points/s)",
               file=sys.stderr, flush=True)
         ray.shutdown()
-    rows = sorted(done.values(), key=lambda r: int(r["point"]))
+    rows = [done[_key(p)] for p in points]  # this grid's, in point order
+    mine = {_key(p) for p in points}
+    others = [r for k, r in done.items() if k not in mine]  # rows of another grid in the same file: kept
     with out.open("w", newline="") as f:  # sorted by point: the same file whatever the workers' order
-        w = csv.DictWriter(f, fieldnames=header)
+        w = csv.DictWriter(f, fieldnames=header, extrasaction="ignore")
         w.writeheader()
-        for r in rows:
+        for r in rows + others:
             w.writerow({k: r.get(k, "") for k in header})
     return rows
 
