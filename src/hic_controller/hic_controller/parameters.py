@@ -57,8 +57,8 @@ SAFETY_PARAMS = (
           validator=_positive),
     Param("stability_guard", PType.BOOL, True, "", "HIC mode: watch the closed loop's frozen linearisation (one "
           "probe law evaluation per cycle, 2n+1 cycles each) and, when it grows faster than stability_guard_rate, fade "
-          "the sub-task out (Mj first, then Bj, Kj) before a runaway; the end-effector impedance is kept "
-          "(HicStatus.stability_guard_active, growth_rate). false = the law exactly as configured"),
+          "the sub-task (W to I, then Mj, then Kj) before a runaway, as far as needed; the end-effector impedance "
+          "is kept (HicStatus.stability_guard_active, growth_rate). false = the law exactly as configured"),
     Param("stability_guard_rate", PType.DOUBLE, 1.0, "1/s", "The guard acts when the fastest mode of the frozen "
           "closed loop grows faster than this (e^{rate·t}); it restores the sub-task below rate − 1",
           min=0.0, max=1e4),

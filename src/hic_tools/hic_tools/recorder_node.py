@@ -31,6 +31,7 @@ from .parameters import HIC_TOPICS, RECORDER_SCHEMA, optional, topic_type
 # last, when every other recorded topic has a matched publisher, so step 0 of every topic is kept.
 GATE_TOPIC = "/joint_states"
 DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots are looked for
+SNAPSHOT_RETRY = 1.0  # [s] a parameter request unanswered this long is sent again (a lost response)
 GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
 SPIN_TIMEOUT = 0.05  # [s]
 DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long ...
@@ -61,6 +62,7 @@ class HicRecorderNode(Node):
         self.started = time.monotonic()
         self.snapshot_timeout = v.snapshot_timeout
         self.snapshots: dict[str, object] = {n: None for n in v.snapshot_nodes}  # None: not taken yet
+        self._late: set[str] = set()  # snapshot nodes not answering within snapshot_timeout (still asked)
         self._subscribe_known()
         self.create_timer(DISCOVERY_PERIOD, self._subscribe_known)  # topics typed by discovery come later
         self.get_logger().info(f"recording {len(self.wanted)} topics into {v.output}")
@@ -70,7 +72,7 @@ class HicRecorderNode(Node):
         self._snapshot()
         others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items()
                              if t != GATE_TOPIC and not optional(t))
-        snapshots_done = all(s is True for s in self.snapshots.values())
+        snapshots_done = all(s is True or n in self._late for n, s in self.snapshots.items())
         waited = time.monotonic() - self.started
         gate_open = (others_matched and snapshots_done) or waited > max(GATE_TIMEOUT, self.snapshot_timeout)
         for topic in self.wanted:
@@ -93,30 +95,43 @@ class HicRecorderNode(Node):
         from rcl_interfaces.srv import GetParameters, ListParameters
 
         for name, state in list(self.snapshots.items()):
-            if state is True or time.monotonic() - self.started > self.snapshot_timeout:
-                if state is not True and state != "gave up":
-                    self.snapshots[name] = "gave up"
-                    self.get_logger().warning(f"no parameter snapshot of /{name}: not found in "
-                                              f"{self.snapshot_timeout} s")
+            if state is True:
                 continue
+            now = time.monotonic()
+            if now - self.started > self.snapshot_timeout and name not in self._late:
+                # (a node's first start on a machine compiles the law's kernel, ~10 s): the recording starts
+                # without it, the snapshot is still taken when the node answers (MCAP metadata may come late)
+                self._late.add(name)
+                self.get_logger().warning(f"no parameter snapshot of /{name} yet after {self.snapshot_timeout} s: "
+                                          "recording without waiting for it; it is stored when the node answers")
             if state is None:
-                self.snapshots[name] = ("wait", self.create_client(ListParameters, f"/{name}/list_parameters"),
-                                        self.create_client(GetParameters, f"/{name}/get_parameters"))
-            elif state[0] == "wait" and state[1].service_is_ready() and state[2].service_is_ready():
-                self.snapshots[name] = ("list", state[1].call_async(ListParameters.Request()), state[2])
-            elif state[0] == "list" and state[1].done():
-                names = list(state[1].result().result.names)
-                self.snapshots[name] = ("get", state[2].call_async(GetParameters.Request(names=names)), names)
-            elif state[0] == "get" and state[1].done():
+                self.snapshots[name] = ("wait", None, self.create_client(ListParameters, f"/{name}/list_parameters"),
+                                        self.create_client(GetParameters, f"/{name}/get_parameters"), now, [])
+                continue
+            phase, future, lister, getter, sent, names = state
+            if phase == "wait" and lister.service_is_ready() and getter.service_is_ready():
+                self.snapshots[name] = ("list", lister.call_async(ListParameters.Request()), lister, getter, now, [])
+            elif phase in ("list", "get") and not future.done() and now - sent > SNAPSHOT_RETRY:
+                # the answer was lost (Fast DDS drops a response whose reply path has not matched yet: "failed
+                # to send response (timeout)" in the node's log): ask again
+                client = lister if phase == "list" else getter
+                client.remove_pending_request(future)
+                request = ListParameters.Request() if phase == "list" else GetParameters.Request(names=names)
+                self.snapshots[name] = (phase, client.call_async(request), lister, getter, now, names)
+            elif phase == "list" and future.done():
+                names = list(future.result().result.names)
+                self.snapshots[name] = ("get", getter.call_async(GetParameters.Request(names=names)), lister, getter,
+                                        now, names)
+            elif phase == "get" and future.done():
                 import json
 
                 from rclpy.parameter import parameter_value_to_python
 
-                answers = state[1].result().values
-                if len(answers) != len(state[2]):  # rclpy answers nothing if one name cannot be read
-                    self.get_logger().warning(f"/{name} answered {len(answers)} of {len(state[2])} parameters; "
+                answers = future.result().values
+                if len(answers) != len(names):  # rclpy answers nothing if one name cannot be read
+                    self.get_logger().warning(f"/{name} answered {len(answers)} of {len(names)} parameters; "
                                               "the bag's snapshot is incomplete (hic check may refuse it)")
-                values = {n: parameter_value_to_python(v) for n, v in zip(state[2], answers, strict=False)}
+                values = {n: parameter_value_to_python(v) for n, v in zip(names, answers, strict=False)}
                 self.bag.add_metadata(f"ros_parameters/{name}",
                                       {n: json.dumps(list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist")
                                                      else v) for n, v in values.items()})
@@ -149,6 +164,10 @@ class HicRecorderNode(Node):
         return sum(t.count for t in self.bag.topics.values())
 
     def close(self) -> None:
+        for name, state in self.snapshots.items():
+            if state is not True:
+                self.get_logger().warning(f"the bag holds no parameter snapshot of /{name}: it never answered "
+                                          "(hic plot and hic check need one; is the node running, on this domain?)")
         self.bag.close()
         counts = {t.name: t.count for t in self.bag.topics.values()}
         self.get_logger().info(f"bag closed: {counts}" + (f"; {self.duplicates} exact re-sends of a stamped sample "
