@@ -157,31 +157,21 @@ def bad_messages(kind: str):
 def stale_input(tmp, spawn) -> Outcome:
     rig = Rig(tmp, spawn).start("--duration", "3", "-p", "hic_controller.use_sim_time:=false",
                                 "-p", "hic_controller.input_timeout:=0.2").stepping()
-    # The simulator held up: in lockstep it sends no state until its disturbance's wrench is in, and the
-    # disturbance is stopped. (Not the simulator itself: in 2 of 6 full suite runs a SIGSTOPped simulator
-    # left the controller silent for 30 s, likely a Fast DDS shared-memory lock held by the stopped peer.)
-    held = rig.pid("hic_disturbance")
-    os.kill(held, signal.SIGSTOP)  # the controller's wall clock runs on
-    try:
-        wait_for(lambda: rig.log_has("hic_controller", "input stale") or rig.run.poll() is not None, timeout=30,
-                 what="the stale fault")
-    except AssertionError:
-        states = {n: _proc_state(rig.pid(n)) for n in ("hic_sim", "hic_controller", "hic_disturbance")}
-        os.kill(held, signal.SIGCONT)
-        rig.run.send_signal(signal.SIGTERM)
-        raise AssertionError(f"no stale fault in 30 s; processes {states}; {rig.finish().texts}") from None
-    os.kill(held, signal.SIGCONT)
+    # The simulator paused (its live parameter): no state while the controller's wall clock runs on. (Not a
+    # SIGSTOPped process: a stopped participant can hold a lock of Fast DDS's shared-memory transport and silence
+    # the others - seen in full suite runs with the stopped simulator and once with the stopped disturbance.)
+    def param(value: str) -> None:
+        r = subprocess.run([*HIC, "param", "set", "hic_sim", "paused", value], capture_output=True, text=True,
+                           timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+
+    param("true")
+    wait_for(lambda: rig.log_has("hic_controller", "input stale") or rig.run.poll() is not None, timeout=30,
+             what="the stale fault")
     assert rig.run.poll() is None, rig.finish().texts
+    param("false")
     wait_for(lambda: rig.log_has("hic_controller", "input stale: cleared"), timeout=30, what="states again")
     return rig.finish()
-
-
-def _proc_state(pid: int) -> str:
-    try:
-        return next(line for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines()
-                    if line.startswith("State:"))
-    except (OSError, StopIteration):
-        return "gone"
 
 
 def non_spd_gain(tmp, spawn) -> Outcome:

@@ -179,7 +179,9 @@ def test_wrench_feedforward_adds_to_the_impedance_in_closed_loop(spawn, latest):
     ff = WrenchStamped()
     ff.wrench.force.x = 5.0
     pub.publish(ff)  # before the sim starts: the first cycle already has it
-    spawn(node_cmd("hic_sim", "hic_sim", CONFIG, "duration:=0.0"))
+    # the sim starts once the disturbance publishes too (else its first steps go without the 15 N: measured once,
+    # the step began at ~1.3 s and the check at 1.5 s saw the transient)
+    spawn(node_cmd("hic_sim", "hic_sim", CONFIG, "duration:=0.0", "start_wrench_publishers:=1"))
     listener.wait(lambda: status and stamp(status[-1]) >= 1.5, timeout=120, what="sim time 1.5 s")
     np.testing.assert_allclose(status[-1].ee_error, [-0.10, 0.15], atol=2e-3)
     bad = WrenchStamped()

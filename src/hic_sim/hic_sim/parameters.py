@@ -53,6 +53,9 @@ SIM_SCHEMA = Schema("hic_sim", (
     Param("realtime_priority", PType.INT, 50, "", "realtime: SCHED_FIFO priority of the stepping thread, as "
           "ros2_control's update loop takes (0 = normal scheduling; refused without CAP_SYS_NICE: a warning)",
           min=0, max=99, read_only=True),
+    Param("paused", PType.BOOL, False, "", "Hold the simulation (live: scripts/hic param set hic_sim paused true): "
+          "lockstep takes the command for the current state and steps on it once resumed; realtime holds the "
+          "state (sim time stops). A controller on the wall clock sees its input go stale, one on sim time does not"),
     Param("resend_after", PType.DOUBLE, 1.0, "s", "lockstep: re-send the state if no command came for this long "
           "(wall)", min=0.01, max=60.0),
 ))

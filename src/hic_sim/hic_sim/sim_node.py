@@ -176,7 +176,8 @@ class HicSimNode(ParameterizedNode, Node):
         robot_values = early_values(self, ROBOT_SCHEMA)
         groups = early_value(self, SCHEMA["effort_groups"])
         ee = self._resolve_robot(robot_values, bool(groups))
-        self.params = NodeParameters(self, SCHEMA, sizes={"nv": self.robot.nv})  # ConfigError: exit 2
+        self.params = NodeParameters(self, SCHEMA, sizes={"nv": self.robot.nv},  # ConfigError: exit 2
+                                     on_change=self._on_parameters)
         v = self.values
         self.state = SimState(0.0, self._initial_positions(), np.zeros(self.robot.nv))
         self.k = 0
@@ -217,6 +218,7 @@ class HicSimNode(ParameterizedNode, Node):
         # not by an rclpy timer, whose executor round costs a large part of a 1 ms period here
         self._rt_next = time.monotonic()
         self._worst_late = 0.0  # [s]
+        self._held = False  # lockstep, paused: the command for the current state is in, the step waits
         if not self.lockstep and v.realtime_priority > 0:
             try:  # every thread: this one steps and publishes, DDS's deliver (no priority inversion on their locks)
                 prio = os.sched_param(v.realtime_priority)
@@ -309,7 +311,17 @@ class HicSimNode(ParameterizedNode, Node):
         self.got_command = True
         if self.lockstep and self.awaiting and all(g.answered for g in self.groups):
             self.awaiting = False
+            if self.values.paused:  # stepped on when resumed (_on_parameters)
+                self._held = True
+                return
             self._advance()
+
+    def _on_parameters(self, old, new, _built) -> None:
+        if old.paused != new.paused:
+            self.get_logger().info("paused (paused: false resumes)" if new.paused else "resumed")
+            if not new.paused and self._held:
+                self._held = False
+                self._advance()
 
     def _attributed(self, group: Group, msg: Float64MultiArray) -> bool:
         """Lockstep: a command counts only as the answer to the state awaited. A hic controller labels its
@@ -471,6 +483,9 @@ class HicSimNode(ParameterizedNode, Node):
             self._rt_next = now + dt
             self._publish_clock()
             self._publish_state()
+            return
+        if self.values.paused:  # hold: sim time stops, the schedule restarts when resumed
+            self._rt_next = now + dt
             return
         late = now - self._rt_next
         self._worst_late = max(self._worst_late, late)

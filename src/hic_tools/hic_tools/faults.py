@@ -53,7 +53,7 @@ FAULTS: tuple[Fault, ...] = (
     Fault("nan_wrench", "a NaN wrench on the F/T topic", "rejected, not used; the last good wrench stays",
           "input rejected: wrench contains NaN or inf", "hic_controller", 0),
     Fault("stale_input", "no joint state for longer than `input_timeout` (a driver that stopped sending: the "
-          "lockstep sim held up by its disturbance stopped with SIGSTOP, the controller on the wall clock)",
+          "lockstep sim paused: `hic param set hic_sim paused true`, the controller on the wall clock)",
           "efforts zeroed (a ramp at `max_effort_rate` when it is on; or held: `stale_action`), `input_stale`; "
           "cleared when states flow again",
           "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
