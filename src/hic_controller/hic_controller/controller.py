@@ -11,8 +11,9 @@ Per cycle at t [s] (dt = t − t_previous)::
     τ          ← HicLaw.compute(..., tau_extra = joint-limit repulsion)   (effort limits inside)
     τ          ← joint-limit clamp
     τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
-    guard      ← one probe of the law's frozen closed loop (:class:`~hic_controller.stability.StabilityGuard`):
-                 the next cycles' sub-task gains faded (W → I, Mj, Kj) while it grows (HIC mode)
+    guard      ← after the command is out (:meth:`HicController.watch`): one probe of the law's frozen closed
+                 loop (:class:`~hic_controller.stability.StabilityGuard`); the next cycles' sub-task gains
+                 faded (W → I, Mj, Kj) while it grows (HIC mode)
 
 A runaway stop is immediate (zero, not ramped). Everything here is rclpy-free: the node
 converts messages and calls it; ``hic_sim.offline`` closes the same loop without ROS, so a
@@ -51,6 +52,7 @@ class SafetyOptions:
     stability_guard_rate: float = 1.0  # [1/s] the growth rate above which it acts
     stability_guard_fade_time: float = 0.05  # [s]
     stability_guard_restore_time: float = 0.5  # [s]
+    stability_guard_every: int = 1  # one probe evaluation per this many cycles
     target_twist_timeout: float = 0.1  # [s] a target twist holds this long
     joint_limits: JointLimitGuard | None = None
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
@@ -83,6 +85,7 @@ class HicController:
         self._gains = law.gains  # the gains in force before the stability guard (configured, or a ramp's blend)
         self.guard: StabilityGuard | None = None
         self._scaled: tuple | None = None  # (stage, gains, scaled gains): the guard's last fade
+        self._watch: tuple | None = None  # the last cycle's inputs for the guard's probe (watch())
         self._set_guard()
         self.ramp = GainRamp()
         self.ref: Reference | None = None
@@ -123,7 +126,7 @@ class HicController:
             return
         stage = self.guard.stage if self.guard is not None else 0.0
         self.guard = StabilityGuard(self.law, o.stability_guard_rate, o.stability_guard_fade_time,
-                                    o.stability_guard_restore_time)
+                                    o.stability_guard_restore_time, o.stability_guard_every)
         self.guard.stage = stage
 
     def _limits_to_limiters(self) -> None:
@@ -288,9 +291,8 @@ class HicController:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
-        if sg is not None and not r.runaway:  # last: its probe law shares the model's Pinocchio data
-            sg.set_gains(self._gains)
-            sg.observe(t, dt, q, v, f_task, ref)
+        # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
+        self._watch = (t, dt, q, v, f_task, ref) if sg is not None and not r.runaway else None
         return Cycle(r, tau, f_task, extra is not None, clamped, sg is not None and sg.acting)
 
     def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
@@ -306,13 +308,25 @@ class HicController:
         self.tau_prev = np.array(tau, dtype=float)
         return tau
 
+    def watch(self) -> None:
+        """The stability guard's share of the last cycle (one probe-law evaluation; see
+        :class:`~hic_controller.stability.StabilityGuard`), once its command is sent: a node calls it after
+        publishing the effort, :meth:`step` after :meth:`command`. Before the next :meth:`cycle` (its probe
+        shares the model's Pinocchio data with the law; the fade it sets acts from the next cycle)."""
+        w, self._watch = self._watch, None
+        if w is not None:
+            self.guard.set_gains(self._gains)
+            self.guard.observe(*w)
+
     def step(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
              qdd_measured: np.ndarray | None = None) -> tuple[Cycle, np.ndarray]:
-        """:meth:`cycle` then :meth:`command`: the offline loop's and ``hic check``'s whole cycle."""
+        """:meth:`cycle`, :meth:`command`, :meth:`watch`: the offline loop's and ``hic check``'s whole cycle."""
         t_before = self.t_prev
         c = self.cycle(t, q, v, wrench6, qdd_measured)
         dt = None if t_before is None else t - t_before
-        return c, self.command(c.tau, dt, immediate=c.result.runaway)
+        tau = self.command(c.tau, dt, immediate=c.result.runaway)
+        self.watch()
+        return c, tau
 
     @property
     def ramp_active(self) -> bool:

@@ -365,6 +365,7 @@ class HicControllerNode(ParameterizedNode, Node):
         tau = self.ctrl.command(tau, dt, immediate=self.runaway_stopped)  # the rate limit, after every other term
         self._publish_effort(tau, nanoseconds(msg.header.stamp))
         # the command is out: the bookkeeping after it (it is not the robot's latency)
+        self.ctrl.watch()  # the stability guard's probe
         self._cycle_flags = (self.ctrl.rate_limited, *limit_flags)
         sg = self.ctrl.guard
         if sg is not None and sg.acting != self._guard_acting:  # said when it starts (with its cause) and ends

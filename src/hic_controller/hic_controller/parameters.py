@@ -66,6 +66,9 @@ SAFETY_PARAMS = (
           "over this time", min=0.001, max=10.0),
     Param("stability_guard_restore_time", PType.DOUBLE, 0.5, "s", "The full law must be predicted stable this "
           "long before the guard fades the sub-task back in", min=0.0, max=60.0),
+    Param("stability_guard_every", PType.INT, 1, "", "The guard's probe runs every this many cycles (its CPU cost "
+          "divided by it; a linearisation then takes (2n+1) x this many cycles). Measured, paper arm at posture C: "
+          "the end-effector 0.31 mm off its target response at 1, 1.7 mm at 2, 7.8 mm at 4", min=1, max=100),
     Param("target_twist_timeout", PType.DOUBLE, 0.1, "s", "A ~/target_twist (teleoperation: the target's goal moves "
           "at it, capped at max_target_velocity) holds this long after its stamp's arrival; a stream that stops "
           "stops the target within it", min=0.001, max=10.0),
@@ -214,6 +217,7 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         stability_guard_rate=v.stability_guard_rate,
         stability_guard_fade_time=v.stability_guard_fade_time,
         stability_guard_restore_time=v.stability_guard_restore_time,
+        stability_guard_every=v.stability_guard_every,
         joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
                                      v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
         wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,

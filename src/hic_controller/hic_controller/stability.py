@@ -119,8 +119,10 @@ class StabilityGuard:
     start at ≥ 3 1/s). Only meaningful in HIC mode (in impedance mode there is no sub-task)."""
 
     def __init__(self, law: HicLaw, rate_limit: float = 1.0, fade_time: float = 0.05,
-                 restore_time: float = 0.5) -> None:
+                 restore_time: float = 0.5, every: int = 1) -> None:
         self.probe = HicLaw(law.robot, law.gains, law.options)
+        self.every = max(1, int(every))  # one probe evaluation per this many cycles (its cost / every)
+        self._cycle = 0
         self.gains = law.gains  # the law as configured (or a gain ramp's blend): the full law
         self.rate_limit = rate_limit
         self.fade_time = fade_time
@@ -148,8 +150,11 @@ class StabilityGuard:
         self.gains = gains
 
     def observe(self, t: float, dt: float, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> None:
-        """One cycle at t [s] (dt since the last): one probe evaluation, then the fade moves."""
-        self._probe_step(t, q, v, f_task, ref)
+        """One cycle at t [s] (dt since the last): one probe evaluation (every ``every``-th cycle), then the
+        fade moves."""
+        self._cycle += 1
+        if self._cycle % self.every == 0:
+            self._probe_step(t, q, v, f_task, ref)
         step = dt / self.fade_time
         if self._fading:
             self._stable_since = None

@@ -232,6 +232,16 @@ class HicSimNode(ParameterizedNode, Node):
             except (PermissionError, OSError, AttributeError) as exc:
                 self.get_logger().warning(f"realtime_priority {v.realtime_priority} refused ({exc}); "
                                           "normal scheduling")
+        self._cpu_latency_fd = None
+        if not self.lockstep and v.realtime_cpu_latency >= 0:
+            from hic_common.realtime import hold_cpu_latency
+
+            self._cpu_latency_fd, why = hold_cpu_latency(v.realtime_cpu_latency)
+            if self._cpu_latency_fd is None:
+                self.get_logger().warning(f"realtime_cpu_latency {v.realtime_cpu_latency} us not held: {why}")
+            else:
+                self.get_logger().info(f"realtime: CPU wake-up latency held at {v.realtime_cpu_latency} us "
+                                       "(/dev/cpu_dma_latency, while this node runs)")
         groups_text = ", ".join(f"/{g.ns}: {len(g.joint_names)} joints" for g in self.groups if g.ns)
         self.get_logger().info(f"robot {self.robot.name} ({self.robot.nv} joints), dt {v.dt} s, "
                                f"{v.clock_mode}, {v.integrator}" + (f"; groups {groups_text}" if groups_text else ""))

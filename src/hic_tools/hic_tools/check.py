@@ -99,6 +99,7 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
         if tau_prev is not None:
             ctrl.tau_prev = tau_prev  # the rate limit from what was commanded, not from a recomputation
         tau = ctrl.command(c.tau, dt, immediate=c.result.runaway)
+        ctrl.watch()  # the stability guard's probe, as the node runs it after each command
         tau_prev = np.array(s.tau)
         diff = np.abs(tau - tau_prev)
         cycles += 1
