@@ -508,6 +508,8 @@ def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_pa
     log = (tmp_path / "hic_sim.log").read_text()
     assert "reached duration 1.0 s after 1000 steps" in log and "missed their deadline" in log, log
     assert "SCHED_FIFO priority 10" in log or "realtime_priority 10 refused" in log, log
+    # realtime_cpu_latency (default 0 us): held, or a warning that names why not (not root)
+    assert "CPU wake-up latency held at 0 us" in log or "realtime_cpu_latency 0 us not held" in log, log
     stamps = [float(x.split("[")[2].split("]")[0]) for x in log.splitlines() if x.startswith("[INFO]")]
     assert stamps[-1] - stamps[0] >= 0.95  # paced by the wall clock, not faster
     assert "end-effector error" in r.stdout  # the controller answered
@@ -569,3 +571,28 @@ def test_stability_guard_keeps_a_runaway_posture_on_its_target_over_ros(tmp_path
             assert all(np.isnan(s.growth_rate) for s in status)
     assert worst["true"] < 1e-3, worst
     assert worst["false"] > 0.01, worst
+
+
+def test_paused_realtime_simulation_stops_sim_time_and_resumes(spawn, latest, tmp_path):
+    """hic_sim.paused, set live in a realtime run: the states' sim time stops (the clock holds) for as long
+    as it is set, then runs on."""
+    spawn([PYTHON, "-m", "hic_tools.cli", "run", str(CONFIG), "--duration", "60", "--quiet", "-p",
+           "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none", "--logdir", str(tmp_path)])
+    js = latest.got["/joint_states"]
+    latest.wait(lambda: js and stamp(js[-1]) > 0.2, timeout=120, what="the realtime run")
+
+    def param(value: str) -> None:
+        r = hic_cli("param", "set", "hic_sim", "paused", value)
+        assert r.returncode == 0, r.stdout + r.stderr
+
+    param("true")
+    log = tmp_path / "hic_sim.log"
+    latest.wait(lambda: "paused (paused: false resumes)" in log.read_text(), timeout=30, what="the pause")
+    drain = time.monotonic() + 0.3  # the newest state (this listener spins only while it waits)
+    latest.wait(lambda: time.monotonic() > drain, what="the newest state")
+    t_paused = stamp(js[-1])
+    until = time.monotonic() + 0.5
+    latest.wait(lambda: time.monotonic() > until, what="half a second of wall time")
+    assert stamp(js[-1]) - t_paused < 0.02, (t_paused, stamp(js[-1]))  # held (a step or two in flight at most)
+    param("false")
+    latest.wait(lambda: stamp(js[-1]) > t_paused + 0.2, timeout=30, what="sim time running again")
