@@ -72,7 +72,6 @@ class Cycle(NamedTuple):
     f_task: np.ndarray  # the conditioned task wrench the law used [N, N·m]
     joint_limit_active: bool  # a joint inside its margin: repulsion in the sub-task
     joint_limit_clamped: bool  # the hard clamp acted (may move the end-effector)
-    guard_acting: bool = False  # the stability guard has (partly) faded the sub-task out
 
 
 class HicController:
@@ -293,7 +292,7 @@ class HicController:
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = (t, dt, q, v, f_task, ref) if sg is not None and not r.runaway else None
-        return Cycle(r, tau, f_task, extra is not None, clamped, sg is not None and sg.acting)
+        return Cycle(r, tau, f_task, extra is not None, clamped)
 
     def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
         """The effort to send for a wanted ``tau`` [N·m]: within max_effort_rate·dt of the last one

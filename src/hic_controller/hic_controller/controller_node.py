@@ -201,9 +201,7 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         """X_d's goal, approached through the target limiter (max_target_velocity, _acceleration)."""
-        if self.ref is None:
-            self._reject_input("target pose before the first joint state: X_d starts as the first state's pose; "
-                               "send the target after it")
+        if self._before_first_state("target pose"):
             return
         p, o = msg.pose.position, msg.pose.orientation
         pos = np.array([p.x, p.y, p.z])
@@ -217,9 +215,7 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def _on_target_twist(self, msg: TwistStamped) -> None:
         """The target's goal moves at [v; ω] [m/s, rad/s] (task frame) for target_twist_timeout: teleoperation."""
-        if self.ref is None:
-            self._reject_input("target twist before the first joint state: X_d starts as the first state's pose; "
-                               "send it after that")
+        if self._before_first_state("target twist"):
             return
         lin, ang = msg.twist.linear, msg.twist.angular
         v = np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
@@ -227,6 +223,14 @@ class HicControllerNode(ParameterizedNode, Node):
             self._reject_input("target twist contains NaN or inf (the target stops where its goal is)")
             return
         self.ctrl.set_target_twist(v[:3], v[3:])
+
+    def _before_first_state(self, what: str) -> bool:
+        """A target for X_d before there is one (it starts as the first state's pose): refused, saying so."""
+        if self.ref is not None:
+            return False
+        self._reject_input(f"{what} before the first joint state: X_d starts as the first state's pose; "
+                           "send it after that")
+        return True
 
     def _on_joint_targets(self, msg: JointState) -> None:
         """theta_d's goal by joint name (the joints not named keep theirs), through its limiter."""

@@ -143,12 +143,10 @@ class HicGains:
     def blend(self, other: HicGains, s: float) -> HicGains:
         """(1 − s)·self + s·other, matrix by matrix, for s in [0, 1]: a convex combination of symmetric positive
         (semi-)definite matrices is one too, so the blend is valid without a check (a gain ramp's step)."""
-        mats = []
-        for f in fields(self):
-            a, b = getattr(self, f.name), getattr(other, f.name)
-            # a matrix the ramp does not change stays the same object: set_gains then keeps what it derived
-            mats.append(a if a is b or np.array_equal(a, b) else (1.0 - s) * a + s * b)
-        return HicGains(*mats)
+        # a matrix both share (the same object: GainRamp shares those a change leaves alone) stays that object,
+        # so set_gains keeps what it derived from it
+        return HicGains(*(a if a is b else (1.0 - s) * a + s * b
+                          for a, b in ((getattr(self, f.name), getattr(other, f.name)) for f in fields(self))))
 
     def same_as(self, other: HicGains) -> bool:
         """Every matrix equal (dataclass ``==`` cannot compare arrays)."""
@@ -377,7 +375,7 @@ class HicLaw:
         JTf = JT @ f
 
         if opt.mode is Mode.HIC:
-            BW = B @ self._w2inv_at(kin.M, Minv)
+            BW = B @ self.projection_weights(kin.M, Minv)
             if singular:
                 Cinv = _pinv_sym(BW @ B.T)
             else:
@@ -444,7 +442,7 @@ class HicLaw:
         if self.options.nullspace_weights_mode != "fixed":  # W⁻² from this cycle's inertia
             Mfull = np.triu(M) + np.triu(M, 1).T
             Cj = Cj.copy()
-            Cj[0] = self._w2inv_at(Mfull, None)
+            Cj[0] = self.projection_weights(Mfull, None)
         status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err = _kernel.cycle(
             q, v, M, h, J6, a6, p, R, f, x_d, R_d, q_d, rates, self._Ct, Cj, self._limits, self._vlimits,
             self._dx_clip, self._iopt, self._fopt, self._V)
@@ -456,7 +454,7 @@ class HicLaw:
         return HicResult(tau, tau_e, tau_c, tau_star, tau_add, dX, dX_dot, f, qdd, leak, lam_cond, manip, singular,
                          saturated, bool(reason), reason, (time.perf_counter() - t0) * 1e6)
 
-    def _w2inv_at(self, M: np.ndarray, Minv: np.ndarray | None) -> np.ndarray:
+    def projection_weights(self, M: np.ndarray, Minv: np.ndarray | None = None) -> np.ndarray:
         """W⁻¹W⁻ᵀ of the projection at this cycle's inertia M (``nullspace_weights_mode``), or the gains' W's."""
         mode = self.options.nullspace_weights_mode
         if mode == "fixed":

@@ -36,24 +36,38 @@ EPS_Q = 1e-6  # [rad] forward-difference step of the positions
 EPS_V = 1e-6  # [rad/s] of the velocities
 
 
-def closed_loop_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
-                         eps_q: float = EPS_Q, eps_v: float = EPS_V) -> np.ndarray:
+def _upper_blocks(n: int) -> np.ndarray:
+    """A [2n × 2n] with its exact upper blocks [0, I] (θ̇ is the rate of θ); the lower ones still to fill."""
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    return A
+
+
+def _column(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference, qdd0: np.ndarray,
+            i: int) -> np.ndarray:
+    """∂θ̈/∂x_i by a forward difference from θ̈(x) = ``qdd0``: x_i is θ_i for i < n, θ̇_{i−n} after."""
+    n = q.size
+    if i < n:
+        x = q.copy()
+        x[i] += EPS_Q
+        return (law.compute(x, v, f_task, ref).qdd - qdd0) / EPS_Q
+    x = v.copy()
+    x[i - n] += EPS_V
+    return (law.compute(q, x, f_task, ref).qdd - qdd0) / EPS_V
+
+
+def closed_loop_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> np.ndarray:
     """A = ∂f/∂x [2n × 2n] of the law's closed loop ẋ = [θ̇; θ̈(x)] at (θ, θ̇), F and the reference held.
 
     The upper blocks are [0, I] exactly; ∂θ̈/∂θ and ∂θ̈/∂θ̇ are forward differences of the law's own
-    model acceleration (:attr:`HicResult.qdd`), 2n + 1 evaluations. The law's state is used as it is
-    (its warm-started eigenvectors): give it a law of its own if that matters."""
+    model acceleration (:attr:`HicResult.qdd`), 2n + 1 evaluations at once (:class:`StabilityGuard`
+    spreads the same ones over cycles). The law's state is used as it is (its warm-started
+    eigenvectors): give it a law of its own if that matters."""
     n = q.size
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    base = law.compute(q, v, f_task, ref).qdd
-    for i in range(n):
-        dq = q.copy()
-        dq[i] += eps_q
-        A[n:, i] = (law.compute(dq, v, f_task, ref).qdd - base) / eps_q
-        dv = v.copy()
-        dv[i] += eps_v
-        A[n:, n + i] = (law.compute(q, dv, f_task, ref).qdd - base) / eps_v
+    A = _upper_blocks(n)
+    qdd0 = law.compute(q, v, f_task, ref).qdd
+    for i in range(2 * n):
+        A[n:, i] = _column(law, q, v, f_task, ref, qdd0, i)
     return A
 
 
@@ -171,20 +185,10 @@ class StabilityGuard:
                 self.probe.set_gains(g)
             self._base = (q.copy(), v.copy(), np.array(f_task, dtype=float), dataclasses.replace(ref))
             self._qdd0 = self.probe.compute(*self._base).qdd
-            self._A = np.zeros((2 * n, 2 * n))
-            self._A[:n, n:] = np.eye(n)
+            self._A = _upper_blocks(n)
             self._col = 0
             return
-        qb, vb, fb, rb = self._base
-        i = self._col
-        if i < n:
-            x = qb.copy()
-            x[i] += EPS_Q
-            self._A[n:, i] = (self.probe.compute(x, vb, fb, rb).qdd - self._qdd0) / EPS_Q
-        else:
-            x = vb.copy()
-            x[i - n] += EPS_V
-            self._A[n:, i] = (self.probe.compute(qb, x, fb, rb).qdd - self._qdd0) / EPS_V
+        self._A[n:, self._col] = _column(self.probe, *self._base, self._qdd0, self._col)
         self._col += 1
         if self._col < 2 * n:
             return

@@ -22,9 +22,20 @@ from hic_common.schema import Param, PType, Schema, closest
 
 from .parameters import split_key
 
-__all__ = ["load_config", "check_config", "normalised", "node_schemas", "check_overrides"]
+__all__ = ["load_config", "check_config", "normalised", "node_schemas", "check_overrides", "config_file"]
 
 WILDCARDS = ("/**", "**")
+
+
+def config_file(path: str, prog: str) -> pathlib.Path | None:
+    """A command's CONFIG argument resolved; None (said on stderr, ``prog: no such config file``) if it is none."""
+    import sys
+
+    config = pathlib.Path(path).resolve()
+    if config.is_file():
+        return config
+    print(f"{prog}: no such config file: {config}", file=sys.stderr)
+    return None
 
 
 def node_schemas() -> dict[str, Schema]:

@@ -22,7 +22,7 @@ from hic_common.domain import domain_in_use, free_domain
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 
-from .config_check import check_config, check_overrides, load_config, normalised
+from .config_check import check_config, check_overrides, config_file, load_config, normalised
 from .parameters import prefix, split_key, status_topic
 
 __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
@@ -172,9 +172,8 @@ def _tail(path: pathlib.Path, n: int = 8) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    config = pathlib.Path(args.config).resolve()
-    if not config.is_file():
-        print(f"hic run: no such config file: {config}", file=sys.stderr)
+    config = config_file(args.config, "hic run")
+    if config is None:
         return 2
     overrides = parse_overrides(args.param or [])
     if args.duration is not None:

@@ -120,8 +120,7 @@ class Scenario:
             dist = Disturbance("none")
         robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, ctrl_v))
         if needs_topic(robot_v):  # the controller takes the simulator's /robot_description
-            robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, {k: v for k, v in sim_v.items()
-                                                                    if k in ROBOT_SCHEMA.by_name}))
+            robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, sim_v))
         scn = cls(path, key, _known(CONTROLLER_SCHEMA, ctrl_v), sim, dist, robot_v, np.zeros(0))
         robot = scn.robot()
         q0 = np.array(sim.initial_positions, dtype=float) if sim.initial_positions else robot.default_q.copy()

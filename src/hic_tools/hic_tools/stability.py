@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from hic_common.model import RobotModel
-from hic_controller.law import HicLaw, Mode, Reference
+from hic_controller.law import HicLaw, Mode, Reference, projector
 from hic_controller.target import target_response
 from hic_sim.offline import ClosedLoopResult
 
@@ -128,21 +128,23 @@ def torque_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarra
     return K
 
 
+def _at(scn: Scenario, q: np.ndarray | None, v: np.ndarray | None, t: float):
+    """What both one-step maps linearise: the bare law (the stateful protections, rate limit and limiters,
+    are not in it), a plant, (θ, θ̇) (default θ(0), at rest), the reference holding θ(0), F(t) and its task part."""
+    law = scn.controller().law
+    q = scn.q0.copy() if q is None else np.asarray(q, dtype=float)
+    v = np.zeros_like(q) if v is None else np.asarray(v, dtype=float)
+    w = scn.wrench(t)
+    return law, scn.plant(), q, v, Reference.hold(law.robot, scn.q0), w, law.robot.task_wrench(w)
+
+
 def one_step_map(scn: Scenario, q: np.ndarray | None = None, v: np.ndarray | None = None,
                  t: float = 0.0) -> np.ndarray:
     """Φ = ∂x_{k+1}/∂x_k of the sampled closed loop at (θ, θ̇) (default θ(0), at rest) with F(t) held and the
-    reference holding θ(0): the law's own (bare: the stateful protections, rate limit and limiters, are
-    not in it) torque held over dt through the configured integrator."""
-    ctrl = scn.controller()
-    law, robot = ctrl.law, ctrl.robot
-    q = scn.q0.copy() if q is None else np.asarray(q, dtype=float)
-    v = np.zeros_like(q) if v is None else np.asarray(v, dtype=float)
-    ref = Reference.hold(robot, scn.q0)
-    w = scn.wrench(t)
-    f_task = robot.task_wrench(w)
+    reference holding θ(0): the law's own torque held over dt through the configured integrator."""
+    law, plant, q, v, ref, w, f_task = _at(scn, q, v, t)
     K = torque_jacobian(law, q, v, f_task, ref)
     u = law.compute(q, v, f_task, ref).tau
-    plant = scn.plant()
     Px, Pu = _plant_step_jacobians(plant, q, v, u, w, scn.dt, scn.sim.integrator, scn.sim.substeps)
     return Px + Pu @ K
 
@@ -153,14 +155,7 @@ def fd_one_step_map(scn: Scenario, q: np.ndarray | None = None, v: np.ndarray | 
     the independent check of :func:`one_step_map`."""
     from hic_sim.dynamics import SimState, step
 
-    ctrl = scn.controller()
-    law, robot = ctrl.law, ctrl.robot
-    plant = scn.plant()
-    q = scn.q0.copy() if q is None else np.asarray(q, dtype=float)
-    v = np.zeros_like(q) if v is None else np.asarray(v, dtype=float)
-    ref = Reference.hold(robot, scn.q0)
-    w = scn.wrench(t)
-    f_task = robot.task_wrench(w)
+    law, plant, q, v, ref, w, f_task = _at(scn, q, v, t)
     n = q.size
 
     def f(x: np.ndarray) -> np.ndarray:
@@ -236,8 +231,8 @@ def law_conditioning(law: HicLaw, robot: RobotModel, q: np.ndarray) -> tuple[flo
     cond_lam = float(w[-1] / w[0]) if w[0] > 0 else math.inf
     loop = 1.0
     if law.options.mode is Mode.HIC and law.options.accel_source.value == "model":
-        BW = B @ law._w2inv_at(kin.M, Minv)
-        Gamma = np.eye(robot.nv) - BW.T @ np.linalg.solve(BW @ B.T, B)
+        Jbar = B.T @ np.linalg.pinv(lam_inv)  # M⁻¹ Jᵀ Λ
+        Gamma = projector(Jbar, law.projection_weights(kin.M, Minv))
         loop = float(np.linalg.cond(np.eye(robot.nv) + Gamma @ law.gains.Mj @ Minv))
     return loop, cond_lam, float(sv[-1])
 
@@ -258,9 +253,10 @@ class Nonlinear:
     result: ClosedLoopResult
 
 
-def _target(scn: Scenario, ctrl, r: ClosedLoopResult) -> np.ndarray:
-    g = ctrl.law.gains
-    F = np.array([ctrl.robot.task_wrench(scn.wrench(t)) for t in r.t])
+def _target(scn: Scenario, law: HicLaw, r: ClosedLoopResult) -> np.ndarray:
+    """The target impedance's exact response to the run's F(t)."""
+    g = law.gains
+    F = np.array([law.robot.task_wrench(scn.wrench(t)) for t in r.t])
     return target_response(F, scn.dt, g.Me, g.Be, g.Ke)
 
 
@@ -271,7 +267,8 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
     stages: list[tuple[float, float]] = []
     watch = None if ctrl.guard is None else (lambda t, c: stages.append((t, c.guard.stage)))
     r = scn.run(duration, ctrl=ctrl, kick=kick, on_cycle=watch)
-    target = _target(scn, ctrl, r)
+    configured = scn.controller().law  # as configured (the guard may have faded the law that ran)
+    target = _target(scn, configured, r)
     err = np.abs(r.dX - target).max(axis=1) if r.dX.size else np.zeros(0)
     runaway_time, reason = r.runaway_time, r.runaway_reason
     if not r.runaway and err.size and err.max() > tolerance:
@@ -286,8 +283,7 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
         out = np.any(np.abs(r.dX - final) > band, axis=1)
         settle = float(r.t[np.nonzero(out)[0][-1] + 1]) if out.any() and out[-1] == 0 else (0.0 if not out.any()
                                                                                              else None)
-    fresh = scn.controller()  # the law as configured (the guard may have faded the one that ran)
-    conds = [law_conditioning(fresh.law, fresh.robot, q) for q in r.q[::every]] or [(1.0, 1.0, math.inf)]
+    conds = [law_conditioning(configured, configured.robot, q) for q in r.q[::every]] or [(1.0, 1.0, math.inf)]
     acted = next((t for t, s in stages if s > 0), None)
     return Nonlinear(runaway_time is None, runaway_time, reason, float(err.max()) if err.size else 0.0, settle,
                      max(c[0] for c in conds), max(c[1] for c in conds), min(c[2] for c in conds), acted,

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import pathlib
 import sys
 
 from hic_common.errors import HicError
+
+from .config_check import config_file
 
 __all__ = ["register", "summary"]
 
@@ -69,9 +70,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
     from .scenario import Scenario
     from .stability import analyse
 
-    config = pathlib.Path(args.config).resolve()
-    if not config.is_file():
-        print(f"hic stability: no such config file: {config}", file=sys.stderr)
+    config = config_file(args.config, "hic stability")
+    if config is None:
         return 2
     try:
         scn = Scenario.from_config(config, args.param, args.arm)

@@ -26,6 +26,8 @@ import numpy as np
 
 from hic_common.errors import ConfigError, HicError
 
+from .config_check import config_file
+
 __all__ = ["Axis", "parse_axis", "grid_points", "evaluate", "run_sweep", "plot_map", "register"]
 
 COLUMNS = ("stable", "locally_stable", "spectral_radius", "runaway_time", "runaway_reason", "settling_time",
@@ -269,9 +271,8 @@ def plot_map(rows: list[dict[str, Any]], axes: list[Axis], path: pathlib.Path, m
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .scenario import Scenario
 
-    config = pathlib.Path(args.config).resolve()
-    if not config.is_file():
-        print(f"hic sweep: no such config file: {config}", file=sys.stderr)
+    config = config_file(args.config, "hic sweep")
+    if config is None:
         return 2
     try:
         axes = [parse_axis(g) for g in args.grid]
