@@ -43,6 +43,9 @@ from hic_common.model import RobotModel, Task
 from hic_common.profiling import timed
 
 from . import _kernel
+from .points import (POINT_RANK_THRESHOLD, ImpedancePoint, PointsResult, add_point_frame, clamped_solve,
+                     null_basis,
+                     point_error, point_kinematics, truncated_solve)
 
 __all__ = [
     "Mode", "Compensation", "AccelSource", "HicGains", "HicOptions", "Reference", "HicResult",
@@ -177,6 +180,8 @@ class HicOptions:
     # inverse_inertia W = M(θ)^(−1/2), i.e. W⁻² = M: Γ = I − JᵀJ̄ᵀ, the dynamically consistent null-space
     # projector; inertia W = M(θ)^(1/2), W⁻² = M⁻¹ (Γ is invariant to a scale of W)
     nullspace_weights_mode: str = "fixed"
+    # impedance points: each level's Λ_k⁻¹ eigenvalues are clamped to ≥ this × its largest (hic_controller.points)
+    point_singular_threshold: float = POINT_RANK_THRESHOLD
 
     def __post_init__(self) -> None:
         for name in ("mode", "compensation", "accel_source"):
@@ -188,6 +193,8 @@ class HicOptions:
                 raise ConfigError(name, f"'{getattr(self, name)}' is not one of {allowed}") from None
         if not (0.0 < self.singular_threshold < 1.0):
             raise ConfigError("singular_threshold", "must be in (0, 1)")
+        if not (0.0 < self.point_singular_threshold < 1.0):
+            raise ConfigError("point_singular_threshold", "must be in (0, 1)")
         for name in ("max_joint_velocity", "max_task_error"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(name, "must be a positive finite number")
@@ -223,13 +230,21 @@ class Reference:
     xd_ddot: np.ndarray | None = None
     qd_dot: np.ndarray | None = None
     qd_ddot: np.ndarray | None = None
+    # the impedance points' targets (position [m], rotation) in the law's point order; None: held at the
+    # first cycle's pose (HicLaw.compute fills them)
+    points: list[tuple[np.ndarray, np.ndarray]] | None = None
 
     @classmethod
-    def hold(cls, robot: RobotModel, q: np.ndarray) -> Reference:
-        """Hold the pose and posture at q: X_d = X(q), θ_d = q, all rates zero."""
+    def hold(cls, robot: RobotModel, q: np.ndarray, points: tuple[ImpedancePoint, ...] = ()) -> Reference:
+        """Hold the pose and posture at q: X_d = X(q), θ_d = q, every point's pose, all rates zero."""
         p, R = robot.frame_pose(q)
         x = p[:2].copy() if robot.task is Task.PLANAR else p
-        return cls(x_d=x, q_d=np.array(q, dtype=float), R_d=R)
+        held = [robot.frame_pose(q, _point_frame_name(robot, pt)) for pt in points] if points else None
+        return cls(x_d=x, q_d=np.array(q, dtype=float), R_d=R, points=held)
+
+
+def _point_frame_name(robot: RobotModel, point: ImpedancePoint) -> str:
+    return robot.model.frames[add_point_frame(robot, point)].name
 
 
 class HicResult(NamedTuple):
@@ -252,6 +267,7 @@ class HicResult(NamedTuple):
     runaway: bool
     runaway_reason: str
     compute_time_us: float
+    points: PointsResult | None = None  # the impedance points' share (None: the law has no points)
 
 
 def projector(Jbar: np.ndarray, W2inv: np.ndarray, threshold: float = 1e-12) -> np.ndarray:
@@ -263,10 +279,12 @@ def projector(Jbar: np.ndarray, W2inv: np.ndarray, threshold: float = 1e-12) -> 
 class HicLaw:
     """The control law bound to a robot, gains and options; ``compute`` is one cycle."""
 
-    def __init__(self, robot: RobotModel, gains: HicGains, options: HicOptions | None = None) -> None:
+    def __init__(self, robot: RobotModel, gains: HicGains, options: HicOptions | None = None,
+                 points: tuple[ImpedancePoint, ...] | list[ImpedancePoint] = ()) -> None:
         self.robot = robot
         self.options = options or HicOptions()
         self.set_gains(gains)
+        self.set_points(points)
         opt = self.options
         for name, n in (("effort_limits", robot.nv), ("velocity_limits", robot.nv), ("max_task_error_step", robot.dim)):
             lim = getattr(opt, name)
@@ -319,6 +337,24 @@ class HicLaw:
                 self._W2inv = Winv @ Winv.T
             self._Cj = np.ascontiguousarray(np.stack([self._W2inv, gains.Mj, gains.Bj, gains.Kj]))
 
+    def set_points(self, points: tuple[ImpedancePoint, ...] | list[ImpedancePoint]) -> None:
+        """The impedance points (:mod:`hic_controller.points`), in the order results and references list them;
+        levels by priority (equal priorities stacked in one level)."""
+        points = tuple(points)
+        names = [p.name for p in points]
+        if len(set(names)) != len(names):
+            raise ConfigError("points", f"point names must be unique, got {names}")
+        self.points = points
+        self._point_fids = [add_point_frame(self.robot, p) for p in points]
+        rows, start = [], 0
+        for p in points:
+            rows.append(slice(start, start + p.dim))
+            start += p.dim
+        self._point_rows = rows
+        self._point_dim = start
+        self._levels = [[i for i, p in enumerate(points) if p.priority == prio]
+                        for prio in sorted({p.priority for p in points})]
+
     @property
     def torque_limits(self) -> np.ndarray:
         """|τ_i| ≤ this [N·m] per joint (inf: none): the effort limits the law clips to."""
@@ -331,11 +367,16 @@ class HicLaw:
 
     @timed("law")
     def compute(self, q: np.ndarray, v: np.ndarray, f_ext: np.ndarray, ref: Reference,
-                qdd_measured: np.ndarray | None = None, tau_extra: np.ndarray | None = None) -> HicResult:
+                qdd_measured: np.ndarray | None = None, tau_extra: np.ndarray | None = None,
+                point_forces: np.ndarray | None = None, tau_ext: np.ndarray | None = None) -> HicResult:
         """One cycle at θ [rad], θ̇ [rad/s] with the measured task wrench F_ext [N, N·m].
 
         ``tau_extra`` [N·m]: a joint torque added to τ*_add before the projection (HIC mode; the
         joint limits' repulsion), so that it acts only where it cannot move the end-effector.
+        The external forces elsewhere (:mod:`hic_controller.points`): ``point_forces`` [N, N·m] the measured
+        force at each point (stacked in point order), or ``tau_ext`` [N·m] the external joint torque (all
+        of it, the end-effector's JᵀF_ext included: a torque-sensing arm's estimate). With points, or with
+        either input, the cycle runs on the numpy path (the kernel has the single-level law).
 
         Written for few numpy calls (each costs ~1–3 µs at these sizes). With B = J M⁻¹:
         Λ⁻¹ = B Jᵀ and, since J̄ᵀ = Λ B, Γ = I − W⁻² Bᵀ (B W⁻² Bᵀ)⁻¹ B needs no Λ.
@@ -346,7 +387,7 @@ class HicLaw:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         f = np.asarray(f_ext, dtype=float)
-        if opt.backend == "numba":
+        if opt.backend == "numba" and not self.points and point_forces is None and tau_ext is None:
             return self._compute_kernel(t0, q, v, f, ref, qdd_measured, tau_extra)
         robot.check_state(q, v)
         if f.shape != (robot.dim,) or not math.isfinite(f.sum()):
@@ -370,9 +411,15 @@ class HicLaw:
         if ref.xd_ddot is not None:
             a_cmd = a_cmd + ref.xd_ddot
         Bh = B @ h
+        JTf = JT @ f
+        pts = None
+        if self.points or point_forces is not None or tau_ext is not None:
+            pk, F_pts, tau_x = self._point_inputs(q, point_forces, tau_ext, JTf)
+            if tau_x is not None:  # pushes elsewhere accelerate the hand too: (4)'s −F becomes −F − J̄ᵀτ_x
+                a_cmd = a_cmd - B @ tau_x
+                JTf = JTf + tau_x  # from here on: all the external joint torque
         tau_e = JT @ (Lam @ (a_cmd + self._Me_inv @ f) - f)
         tau_c = JT @ (Lam @ Bh) if opt.compensation is Compensation.TASK else h
-        JTf = JT @ f
 
         if opt.mode is Mode.HIC:
             BW = B @ self.projection_weights(kin.M, Minv)
@@ -381,6 +428,11 @@ class HicLaw:
             else:
                 Cinv = _inv(BW @ B.T)
             Gamma = self._I_m - BW.T @ (Cinv @ B)
+            tau_ec = tau_e + tau_c
+            if self.points:
+                pts, tau_pts, Gamma = self._point_levels(pk, F_pts, v, ref, B, Gamma, Minv, h, JTf, tau_ec,
+                                                         self.projection_weights(kin.M, Minv))
+                tau_ec = tau_ec + tau_pts
             dq = robot.difference(ref.q_d, q)
             dqd = v if ref.qd_dot is None else v - ref.qd_dot
             base = -(g.Bj @ dqd) - g.Kj @ dq
@@ -390,7 +442,7 @@ class HicLaw:
                 base = base + tau_extra
             if opt.accel_source is AccelSource.MODEL:
                 MjMinv = g.Mj @ Minv
-                rhs = tau_e + tau_c + Gamma @ (MjMinv @ (h - JTf) + base)
+                rhs = tau_ec + Gamma @ (MjMinv @ (h - JTf) + base)
                 tau_loop = _solve(self._I_m + Gamma @ MjMinv, rhs)
                 tau_star = base - g.Mj @ (Minv @ (tau_loop - h + JTf))
             elif opt.accel_source is AccelSource.MEASURED:
@@ -399,6 +451,8 @@ class HicLaw:
             else:
                 tau_star = base
             tau_add = Gamma @ tau_star
+            if pts is not None:
+                tau_add = tau_add + pts.tau
             leak = math.sqrt(float(_sq(Lam @ (B @ tau_add))))  # ‖J̄ᵀ τ_add‖, J̄ᵀ = Λ B
             tau = tau_e + tau_c + tau_add
         else:
@@ -406,10 +460,93 @@ class HicLaw:
             tau_add = self._z_m
             leak = 0.0
             tau = tau_e + tau_c
+            if self.points:  # conventional impedance: the points are watched, not controlled
+                pts = self._points_watched(pk, F_pts, v, ref)
 
         manip = math.sqrt(max(float(np.prod(w)), 0.0))
-        return self._finish(t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond,
-                            manip, singular)
+        r = self._finish(t0, kin, v, f, dX, dX_dot, tau, tau_e, tau_c, tau_star, tau_add, JTf, leak, lam_cond,
+                         manip, singular)
+        return r if pts is None else r._replace(points=pts)
+
+    # ------------------------------------------------------------------ impedance points
+    def _point_inputs(self, q: np.ndarray, point_forces: np.ndarray | None, tau_ext: np.ndarray | None,
+                      JTf: np.ndarray) -> tuple[list, np.ndarray, np.ndarray | None]:
+        """The points' kinematics (after robot.compute), F_p stacked, and τ_x the external joint torque not at
+        the end-effector (None: none known)."""
+        robot = self.robot
+        pk = [point_kinematics(robot, fid, p.task) for fid, p in zip(self._point_fids, self.points)]
+        if point_forces is not None and tau_ext is not None:
+            raise InputError("give point_forces or tau_ext, not both")
+        if point_forces is not None:
+            F = np.asarray(point_forces, dtype=float)
+            if F.shape != (self._point_dim,) or not math.isfinite(float(F.sum())):
+                raise InputError(f"point_forces must be {self._point_dim} finite values (the points' rows), got {F}")
+            tau_x = sum((k.J.T @ F[rows] for k, rows in zip(pk, self._point_rows)), np.zeros(robot.nv))
+            return pk, F, tau_x
+        if tau_ext is not None:
+            te = np.asarray(tau_ext, dtype=float)
+            if te.shape != (robot.nv,) or not math.isfinite(float(te.sum())):
+                raise InputError(f"tau_ext must be {robot.nv} finite values [N·m], got {te}")
+            tau_x = te - JTf
+            if not pk:
+                return pk, np.zeros(0), tau_x
+            JP = np.vstack([k.J for k in pk])
+            F, _rank = truncated_solve(JP.T, tau_x, 1e-8)  # F_p = (J_Pᵀ)⁺ τ_x
+            return pk, F, tau_x
+        return pk, np.zeros(self._point_dim), None
+
+    def _point_refs(self, pk: list, ref: Reference) -> list:
+        if ref.points is None:  # hold the first cycle's pose of each point
+            ref.points = [(k.position.copy(), k.rotation.copy()) for k in pk]
+        if len(ref.points) != len(pk):
+            raise InputError(f"the reference has {len(ref.points)} point targets for {len(pk)} points")
+        return ref.points
+
+    def _points_watched(self, pk: list, F: np.ndarray, v: np.ndarray, ref: Reference) -> PointsResult:
+        """Impedance mode: each point's displacement and force, no torque."""
+        targets = self._point_refs(pk, ref)
+        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets)])
+        dXd = np.concatenate([k.J @ v for k in pk])
+        return PointsResult(tuple(p.name for p in self.points), dX, dXd, F, self._z_m.copy(), (), (), 0.0)
+
+    def _point_levels(self, pk: list, F: np.ndarray, v: np.ndarray, ref: Reference, B: np.ndarray,
+                      Gamma: np.ndarray, Minv: np.ndarray, h: np.ndarray, ext: np.ndarray, tau_ec: np.ndarray,
+                      W2: np.ndarray) -> tuple[PointsResult, np.ndarray, np.ndarray]:
+        """The point levels below the end-effector (see :mod:`hic_controller.points`): their torque and the
+        joint level's projector Γ of every row above it. ``ext``: all the external joint torque."""
+        targets = self._point_refs(pk, ref)
+        rows = self._point_rows
+        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets)])
+        dXd = np.concatenate([k.J @ v for k in pk])
+        qdd = Minv @ (tau_ec - h + ext)  # θ̈ of the levels above (the end-effector law, the external forces)
+        L = np.linalg.cholesky(W2)  # W⁻² = L Lᵀ: in z = L⁻¹τ the projections are orthogonal
+        N = null_basis(np.eye(self.robot.nv), B @ L)  # the room the end-effector leaves, z = L⁻¹τ
+        above = [B]
+        tau_pts = np.zeros(self.robot.nv)
+        levels, ranks, leak = [], [], 0.0
+        for level in self._levels:
+            Jk = np.vstack([pk[i].J for i in level])
+            idx = np.concatenate([np.arange(rows[i].start, rows[i].stop) for i in level])
+            Mp, Bp, Kp = (_block([getattr(self.points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
+            a_star = np.linalg.solve(Mp, F[idx] - Bp @ dXd[idx] - Kp @ dX[idx])
+            c = Jk @ qdd + np.concatenate([pk[i].dJdq for i in level])
+            Bk = Jk @ Minv
+            Yfull = Bk @ L
+            Yk = Yfull @ N  # the level's rows in the room above it leaves (in N's coordinates)
+            u, rank = clamped_solve(Yk @ Yk.T, a_star - c, self.options.point_singular_threshold,
+                                    float(np.linalg.norm(Yfull, 2)) ** 2)  # Λ_k (a* − c)
+            tau_k = L @ (N @ (Yk.T @ u))  # = Γ_k W⁻² M⁻¹ J_kᵀ u_k
+            leak = max(leak, float(np.abs(np.vstack(above) @ tau_k).max()))
+            qdd = qdd + Minv @ tau_k
+            tau_pts += tau_k
+            levels.append(tau_k)
+            ranks.append(rank)
+            above.append(Bk)
+            N = null_basis(N, Yfull)
+        # the joint impedance's Γ = L N Nᵀ L⁻¹: below every point (zero when the points take all the room)
+        G = (L @ N) @ np.linalg.solve(L, N).T if N.shape[1] else np.zeros((self.robot.nv, self.robot.nv))
+        return (PointsResult(tuple(p.name for p in self.points), dX, dXd, F, tau_pts, tuple(levels), tuple(ranks),
+                             leak), tau_pts, G)
 
     def _compute_kernel(self, t0: float, q: np.ndarray, v: np.ndarray, f: np.ndarray, ref: Reference,
                         qdd_measured: np.ndarray | None, tau_extra: np.ndarray | None) -> HicResult:
@@ -519,6 +656,20 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
     _eigh = np.linalg.eigh
     _inv = np.linalg.inv
     _solve = np.linalg.solve
+
+
+def _block(mats: list[np.ndarray]) -> np.ndarray:
+    """Block-diagonal of square matrices (a stacked level's gains)."""
+    if len(mats) == 1:
+        return mats[0]
+    n = sum(m.shape[0] for m in mats)
+    out = np.zeros((n, n))
+    i = 0
+    for m in mats:
+        k = m.shape[0]
+        out[i:i + k, i:i + k] = m
+        i += k
+    return out
 
 
 def _sq(x: np.ndarray) -> float:
