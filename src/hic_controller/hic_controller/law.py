@@ -43,9 +43,17 @@ from hic_common.model import RobotModel, Task
 from hic_common.profiling import timed
 
 from . import _kernel
-from .points import (POINT_RANK_THRESHOLD, ImpedancePoint, PointsResult, add_point_frame, clamped_solve,
-                     null_basis,
-                     point_error, point_kinematics, truncated_solve)
+from .points import (
+    POINT_RANK_THRESHOLD,
+    ImpedancePoint,
+    PointsResult,
+    add_point_frame,
+    clamped_solve,
+    null_basis,
+    point_error,
+    point_kinematics,
+    truncated_solve,
+)
 
 __all__ = [
     "Mode", "Compensation", "AccelSource", "HicGains", "HicOptions", "Reference", "HicResult",
@@ -474,14 +482,14 @@ class HicLaw:
         """The points' kinematics (after robot.compute), F_p stacked, and τ_x the external joint torque not at
         the end-effector (None: none known)."""
         robot = self.robot
-        pk = [point_kinematics(robot, fid, p.task) for fid, p in zip(self._point_fids, self.points)]
+        pk = [point_kinematics(robot, fid, p.task) for fid, p in zip(self._point_fids, self.points, strict=False)]
         if point_forces is not None and tau_ext is not None:
             raise InputError("give point_forces or tau_ext, not both")
         if point_forces is not None:
             F = np.asarray(point_forces, dtype=float)
             if F.shape != (self._point_dim,) or not math.isfinite(float(F.sum())):
                 raise InputError(f"point_forces must be {self._point_dim} finite values (the points' rows), got {F}")
-            tau_x = sum((k.J.T @ F[rows] for k, rows in zip(pk, self._point_rows)), np.zeros(robot.nv))
+            tau_x = sum((k.J.T @ F[rows] for k, rows in zip(pk, self._point_rows, strict=False)), np.zeros(robot.nv))
             return pk, F, tau_x
         if tau_ext is not None:
             te = np.asarray(tau_ext, dtype=float)
@@ -505,7 +513,7 @@ class HicLaw:
     def _points_watched(self, pk: list, F: np.ndarray, v: np.ndarray, ref: Reference) -> PointsResult:
         """Impedance mode: each point's displacement and force, no torque."""
         targets = self._point_refs(pk, ref)
-        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets)])
+        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets, strict=False)])
         dXd = np.concatenate([k.J @ v for k in pk])
         return PointsResult(tuple(p.name for p in self.points), dX, dXd, F, self._z_m.copy(), (), (), 0.0)
 
@@ -516,7 +524,7 @@ class HicLaw:
         joint level's projector Γ of every row above it. ``ext``: all the external joint torque."""
         targets = self._point_refs(pk, ref)
         rows = self._point_rows
-        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets)])
+        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets, strict=False)])
         dXd = np.concatenate([k.J @ v for k in pk])
         qdd = Minv @ (tau_ec - h + ext)  # θ̈ of the levels above (the end-effector law, the external forces)
         L = np.linalg.cholesky(W2)  # W⁻² = L Lᵀ: in z = L⁻¹τ the projections are orthogonal

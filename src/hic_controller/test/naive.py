@@ -74,7 +74,7 @@ def naive_points_torque(robot: RobotModel, points, gains: HicGains, q: np.ndarra
         pks.append((J6[p.task.rows], a6[p.task.rows], x[p.task.rows]))
         rows.append(slice(start, start + p.dim))
         start += p.dim
-    tau_x = sum(pk[0].T @ point_forces[r] for pk, r in zip(pks, rows))
+    tau_x = sum(pk[0].T @ point_forces[r] for pk, r in zip(pks, rows, strict=False))
     dX = robot.task_error(kin, ref.x_d, ref.R_d)
     I_l = np.eye(robot.dim)
     tau_e = J.T @ (Lam @ (-Me_inv @ (gains.Be @ (J @ v) + gains.Ke @ dX) - kin.dJdq) - (I_l - Lam @ Me_inv) @ f) \
@@ -83,7 +83,7 @@ def naive_points_torque(robot: RobotModel, points, gains: HicGains, q: np.ndarra
     qdd = Minv @ (tau_e + tau_c - h + J.T @ f + tau_x)
     above = [J]
     tau_pts = np.zeros(robot.nv)
-    for p, (Jp, ap, xp), r, (x_d, _R) in zip(points, pks, rows, ref.points):
+    for p, (Jp, ap, xp), r, (x_d, _R) in zip(points, pks, rows, ref.points, strict=False):
         a_star = np.linalg.inv(p.Mp) @ (point_forces[r] - p.Bp @ (Jp @ v) - p.Kp @ (xp - x_d[p.task.rows]))
         # τ = Z y with Z a basis of {τ : J_above M⁻¹ τ = 0}; y: least squares of the point's acceleration, then
         # the least ‖W τ‖ among those (the metric Zᵀ W² Z = R Rᵀ, y = R⁻ᵀ y')

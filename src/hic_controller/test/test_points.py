@@ -83,7 +83,7 @@ def test_leak_and_priorities_with_any_number_of_points(spec, seed):
     rows_of = {p.name: pin.getFrameJacobian(robot.model, robot.data, frames[p.name], pin.LOCAL_WORLD_ALIGNED)
                [p.task.rows] for p in law.points}
     above = [kin.J]
-    for level, tau_k in zip(law._levels, r.points.tau_levels):
+    for level, tau_k in zip(law._levels, r.points.tau_levels, strict=False):
         Ja = np.vstack(above)
         assert np.abs(Ja @ Minv @ tau_k).max() <= 1e-9 * max(1.0, np.abs(tau_k).max())
         above += [rows_of[law.points[i].name] for i in level]
@@ -155,9 +155,10 @@ def test_joint_torques_source_equals_measured_wrenches(seed):
     kin = robot.compute(q, v)
     pin.updateFramePlacements(robot.model, robot.data)
     tau_ext = kin.J.T @ f
-    for p, rows in zip(law.points, law._point_rows):
+    for p, rows in zip(law.points, law._point_rows, strict=False):
         fid = robot.model.getFrameId(p.frame)
-        tau_ext = tau_ext + pin.getFrameJacobian(robot.model, robot.data, fid, pin.LOCAL_WORLD_ALIGNED)[p.task.rows].T @ F[rows]
+        Jp = pin.getFrameJacobian(robot.model, robot.data, fid, pin.LOCAL_WORLD_ALIGNED)[p.task.rows]
+        tau_ext = tau_ext + Jp.T @ F[rows]
     b = law.compute(q, v, f, ref, tau_ext=tau_ext)
     assert np.allclose(b.points.force, F, atol=1e-7)
     assert np.allclose(a.tau, b.tau, atol=1e-7)
