@@ -30,6 +30,7 @@ import numpy as np
 from hic_common.model import RobotModel, Task
 
 from .law import HicLaw, HicResult, Mode, Reference
+from .points import point_forces_from_wrenches
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
 from .stability import StabilityGuard, subtask_scaled
 
@@ -142,7 +143,7 @@ class HicController:
     def start(self, q: np.ndarray, q_d: np.ndarray | None = None, ref: Reference | None = None) -> None:
         """Hold the pose and posture at q (θ_d = ``q_d`` if given), or start from ``ref``: the reference
         and its limiters (which then move it towards goals set later)."""
-        self.ref = Reference.hold(self.robot, q) if ref is None else ref
+        self.ref = Reference.hold(self.robot, q, self.law.points) if ref is None else ref
         if q_d is not None:
             self.ref.q_d = np.array(q_d, dtype=float)
         self.pos = MotionLimiter(self.ref.x_d, None, None)
@@ -219,9 +220,12 @@ class HicController:
 
     # ------------------------------------------------------------------ the cycle
     def cycle(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
-              qdd_measured: np.ndarray | None = None) -> Cycle:
+              qdd_measured: np.ndarray | None = None, point_wrenches: list[np.ndarray] | None = None,
+              tau_ext: np.ndarray | None = None) -> Cycle:
         """The law's cycle at t [s] with the protections before it (see the module); raises what
-        :meth:`HicLaw.compute` raises (InputError)."""
+        :meth:`HicLaw.compute` raises (InputError). The impedance points' external forces: ``point_wrenches``
+        one measured world wrench [f; n] per point, or ``tau_ext`` the external joint torque [N·m] (see
+        :meth:`HicLaw.compute`)."""
         if self.ref is None:
             self.start(q)
         first = self.t_prev is None
@@ -280,7 +284,9 @@ class HicController:
         f_task = self.robot.task_wrench(w)
         guard = o.joint_limits
         extra = guard.repulsion(q, v) if guard is not None else None
-        r = self.law.compute(q, v, f_task, ref, qdd_measured, extra)
+        pf = None if point_wrenches is None else point_forces_from_wrenches(self.robot, self.law.points,
+                                                                               point_wrenches)
+        r = self.law.compute(q, v, f_task, ref, qdd_measured, extra, pf, tau_ext)
         if first and not r.runaway:
             # the rate limit starts from what held the arm before the first command (brakes, the controller
             # before): its compensation torque (gravity), clipped to the effort limits; only the rest ramps in
@@ -318,10 +324,11 @@ class HicController:
             self.guard.observe(*w)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
-             qdd_measured: np.ndarray | None = None) -> tuple[Cycle, np.ndarray]:
+             qdd_measured: np.ndarray | None = None, point_wrenches: list[np.ndarray] | None = None,
+             tau_ext: np.ndarray | None = None) -> tuple[Cycle, np.ndarray]:
         """:meth:`cycle`, :meth:`command`, :meth:`watch`: the offline loop's and ``hic check``'s whole cycle."""
         t_before = self.t_prev
-        c = self.cycle(t, q, v, wrench6, qdd_measured)
+        c = self.cycle(t, q, v, wrench6, qdd_measured, point_wrenches, tau_ext)
         dt = None if t_before is None else t - t_before
         tau = self.command(c.tau, dt, immediate=c.result.runaway)
         self.watch()

@@ -56,7 +56,7 @@ from hic_common.errors import ConfigError, GainError
 from hic_common.model import RobotModel, Task
 
 __all__ = ["ImpedancePoint", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
-           "add_point_frame", "point_kinematics", "point_error", "null_basis", "truncated_solve", "clamped_solve"]
+           "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis", "truncated_solve", "clamped_solve"]
 
 POINT_RANK_THRESHOLD = 1e-2  # eigenvalue/largest of Λ_k⁻¹ below which a point's direction is clamped (singular)
 
@@ -138,6 +138,21 @@ def add_point_frame(robot: RobotModel, point: ImpedancePoint) -> int:
     pid = model.addFrame(pin.Frame(name, model.frames[fid].parentJoint, fid, placement, pin.FrameType.OP_FRAME))
     robot.data = model.createData()
     return pid
+
+
+def point_forces_from_wrenches(robot: RobotModel, points: tuple[ImpedancePoint, ...],
+                               wrenches6: list[np.ndarray]) -> np.ndarray:
+    """F_p stacked in point order from one measured world wrench [f; n] [N, N·m] at each point (an F/T sensor
+    at the link): each point's task rows, in the task's base frame."""
+    if len(wrenches6) != len(points):
+        raise ValueError(f"{len(wrenches6)} wrenches for {len(points)} points")
+    out = []
+    for p, w in zip(points, wrenches6, strict=True):
+        w = np.asarray(w, dtype=float)
+        if robot._base is not None:
+            w = robot._base[2] @ w
+        out.append(w[p.task.rows])
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 class PointKinematics(NamedTuple):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,7 +50,9 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
                     disturbance: Callable[..., np.ndarray], ref: Reference | None = None,
                     method: str = "rk4", substeps: int = 1,
                     on_cycle: Callable[[float, HicController], None] | None = None,
-                    v0: np.ndarray | None = None) -> ClosedLoopResult:
+                    v0: np.ndarray | None = None,
+                    frame_wrenches: Callable[[float], Sequence[tuple[str, np.ndarray]]] | None = None,
+                    point_source: str = "wrench") -> ClosedLoopResult:
     """Simulate ``duration`` [s] at control period ``dt`` [s]; stop early on a runaway.
 
     ``law``: the bare law, or a :class:`HicController` (the law with its protections, as the
@@ -60,6 +62,12 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     ``plant`` must be its own :class:`RobotModel` (its Pinocchio data is used by the step). ``v0``:
     θ̇(0) [rad/s] (default at rest; the controller still holds the pose and posture at θ(0)).
     A runaway is reported (``runaway``, ``runaway_time``, ``runaway_reason``), never NaN.
+
+    ``frame_wrenches(t)``: more wrenches, (frame name, world [f; n]) acting at robot frames (a push at the
+    elbow; several disturbances). The controller's impedance points sense them as the simulator node's
+    sensors do: ``point_source`` ``wrench`` (an F/T sensor at each point's frame reads what acts at that
+    frame) or ``joint_torques`` (the exact external joint torque Σ J_fᵀ F_f, the hand's included). Rows of
+    the points' displacement and force go to ``extra["point_dX"]``, ``extra["point_force"]``.
     """
     ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)
     robot = ctrl.robot
@@ -69,17 +77,31 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     if not ctrl.started:
         ctrl.start(q0, ref=ref)
     stateful = len(inspect.signature(disturbance).parameters) >= 3
+    if point_source not in ("wrench", "joint_torques"):
+        raise ValueError(f"point_source '{point_source}' is not one of ['wrench', 'joint_torques']")
+    points = ctrl.law.points
+    point_frames = [robot.model.frames[fid].name for fid in ctrl.law._point_fids]
+    fids: dict[str, int] = {}
     n = int(round(duration / dt)) + 1
     rows: dict[str, list] = {k: [] for k in ("t", "q", "v", "tau", "tau_add", "x", "dX", "wrench", "leak", "singular")}
     state = SimState(0.0, q0.copy(), np.zeros_like(q0) if v0 is None else np.array(v0, dtype=float))
     result = ClosedLoopResult(*(np.empty(0) for _ in range(10)))
+    extra_rows: dict[str, list] = {}
     for k in range(n):
         t = k * dt
         wrench = np.asarray(disturbance(t, state.q, state.v) if stateful else disturbance(t), dtype=float)
         if on_cycle is not None:
             on_cycle(t, ctrl)
-        c, tau = ctrl.step(t, state.q, state.v, wrench)
+        at = [] if frame_wrenches is None else [(_fid(plant, fids, name), np.asarray(w, float))
+                                                 for name, w in frame_wrenches(t)]
+        sensed: dict = {}
+        if points or at:
+            sensed = _sensed(plant, state.q, wrench, at, point_frames, point_source)
+        c, tau = ctrl.step(t, state.q, state.v, wrench, **sensed)
         r = c.result
+        if r.points is not None:
+            extra_rows.setdefault("point_dX", []).append(r.points.dX)
+            extra_rows.setdefault("point_force", []).append(r.points.force)
         if r.runaway:
             result.runaway, result.runaway_time, result.runaway_reason = True, t, r.runaway_reason
             break
@@ -95,7 +117,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
         rows["singular"].append(r.singular)
         if k == n - 1:
             break
-        nxt = step(plant, state, tau, wrench, dt, method=method, substeps=substeps)
+        nxt = step(plant, state, tau, wrench, dt, method=method, substeps=substeps, wrenches=at)
         if not math.isfinite(nxt.q.sum() + nxt.v.sum()):  # (NaN or inf in any element)
             result.runaway, result.runaway_time = True, nxt.t
             result.runaway_reason = "simulation state became non-finite"
@@ -103,4 +125,34 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
         state = nxt
     for key, values in rows.items():
         setattr(result, key, np.array(values))
+    n_rows = len(rows["t"])
+    result.extra.update({k: np.array(v[:n_rows]) for k, v in extra_rows.items()})
     return result
+
+
+def _fid(plant: RobotModel, cache: dict[str, int], name: str) -> int:
+    if name not in cache:
+        if not plant.model.existFrame(name):
+            raise ValueError(f"frame_wrenches: robot '{plant.name}' has no frame '{name}'")
+        cache[name] = plant.model.getFrameId(name)
+    return cache[name]
+
+
+def _sensed(plant: RobotModel, q: np.ndarray, wrench: np.ndarray, at: list[tuple[int, np.ndarray]],
+            point_frames: list[str], source: str) -> dict:
+    """What the controller's point inputs read at state q: the wrench at each point's frame, or Σ J_fᵀ F_f."""
+    import pinocchio as pin
+
+    if source == "wrench":
+        by_frame: dict[str, np.ndarray] = {}
+        for fid, w in at:
+            name = plant.model.frames[fid].name
+            by_frame[name] = by_frame.get(name, np.zeros(6)) + w
+        if plant.ee_frame in point_frames:
+            by_frame[plant.ee_frame] = by_frame.get(plant.ee_frame, np.zeros(6)) + wrench
+        return {"point_wrenches": [by_frame.get(name, np.zeros(6)) for name in point_frames]} if point_frames else {}
+    c = plant.configuration(q)
+    tau = pin.computeFrameJacobian(plant.model, plant.data, c, plant.frame_id, pin.LOCAL_WORLD_ALIGNED).T @ wrench
+    for fid, w in at:
+        tau = tau + pin.computeFrameJacobian(plant.model, plant.data, c, fid, pin.LOCAL_WORLD_ALIGNED).T @ w
+    return {"tau_ext": tau}
