@@ -56,7 +56,8 @@ from hic_common.errors import ConfigError, GainError
 from hic_common.model import RobotModel, Task
 
 __all__ = ["ImpedancePoint", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
-           "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis", "truncated_solve", "clamped_solve"]
+           "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis",
+           "truncated_solve", "clamped_solve"]
 
 POINT_RANK_THRESHOLD = 1e-2  # eigenvalue/largest of Λ_k⁻¹ below which a point's direction is clamped (singular)
 
@@ -147,11 +148,9 @@ def point_forces_from_wrenches(robot: RobotModel, points: tuple[ImpedancePoint, 
     if len(wrenches6) != len(points):
         raise ValueError(f"{len(wrenches6)} wrenches for {len(points)} points")
     out = []
-    for p, w in zip(points, wrenches6, strict=True):
-        w = np.asarray(w, dtype=float)
-        if robot._base is not None:
-            w = robot._base[2] @ w
-        out.append(w[p.task.rows])
+    for p, given in zip(points, wrenches6, strict=True):
+        w = np.asarray(given, dtype=float)
+        out.append((w if robot._base is None else robot._base[2] @ w)[p.task.rows])
     return np.concatenate(out) if out else np.zeros(0)
 
 
