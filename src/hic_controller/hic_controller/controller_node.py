@@ -21,7 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from hic_common.errors import HicError
+from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import f64 as _f64
 from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
@@ -110,6 +110,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self.faults = FaultLog(self.get_logger())
         self.wrench = np.zeros(6)
         self.wrench_stamp: float | None = None
+        self._wrench_ns: int | None = None
         self.wrench_recv: float | None = None
         self.state_recv: float | None = None
         self._last_stamp = None  # header stamp of the last state cycled
@@ -148,6 +149,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self.create_subscription(TwistStamped, "~/target_twist", self._on_target_twist, DEEP_RELIABLE)
         self.create_subscription(JointState, "~/joint_targets", self._on_joint_targets, DEEP_RELIABLE)
         self.create_subscription(WrenchStamped, "~/wrench_feedforward", self._on_wrench_feedforward, DEEP_RELIABLE)
+        self._setup_point_inputs()
         self._ramp_timer = self.create_timer(RAMP_DOWN_PERIOD, self._ramp_down_tick, clock=self._wall)
         self._ramp_timer.cancel()  # runs only while a fault ramps the efforts to zero
         self.create_timer(SYNC_WATCHDOG_PERIOD, self._sync_watchdog, clock=self._wall)
@@ -155,6 +157,69 @@ class HicControllerNode(ParameterizedNode, Node):
         self.get_logger().info(
             f"robot {robot_name} ({self.robot.nv} joints), frame {self.robot.ee_frame}, task "
             f"{self.robot.task.value}, mode {self.values.mode}")
+
+    def _setup_point_inputs(self) -> None:
+        """The impedance points' external force: a wrench topic per point, or the external joint torques; each
+        synchronised with the joint state like ft_sensor/wrench (a lockstep cycle waits for its stamp)."""
+        law, v = self.law, self.values
+        n = len(law.points)
+        self.point_wrenches: list[np.ndarray] | None = None
+        self.tau_ext: np.ndarray | None = None
+        self._point_stamps: list[int | None] = []  # newest stamp [ns] of each synchronised point input
+        self._point_recv: list[float | None] = []
+        if not n:
+            return
+        self._status_msg.point_names = [p.name for p in law.points]
+        self._status_msg.point_dims = [p.dim for p in law.points]
+        if v.point_force_source == "wrench":
+            topics = list(v.point_wrench_topics) or [f"ft_sensor/{p.frame}/wrench" for p in law.points]
+            if len(topics) != n:
+                raise ConfigError("point_wrench_topics", f"expected {n} topics (one per point), got {len(topics)}")
+            self.point_wrenches = [np.zeros(6) for _ in range(n)]
+            self._point_stamps, self._point_recv = [None] * n, [None] * n
+            for i, topic in enumerate(topics):
+                self.create_subscription(WrenchStamped, topic, lambda m, i=i: self._on_point_wrench(i, m), INPUT)
+        else:
+            self._point_stamps, self._point_recv = [None], [None]
+            self.create_subscription(JointState, "external_joint_torques", self._on_external_torques, INPUT)
+
+    def _on_point_wrench(self, i: int, msg: WrenchStamped) -> None:
+        w = wrench_to_array(msg.wrench)
+        bad = self.ctrl.options.wrench.implausible(w)
+        if bad:
+            self._reject_input(f"point {self.law.points[i].name} wrench: {bad}")
+            return
+        self.point_wrenches[i] = w
+        self._point_input_arrived(i, msg.header.stamp)
+
+    def _on_external_torques(self, msg: JointState) -> None:
+        names = self.robot.joint_names
+        if len(msg.name) != len(msg.effort):
+            self._reject_input(f"external_joint_torques: {len(msg.name)} names for {len(msg.effort)} efforts")
+            return
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [j for j in names if j not in index]
+        if missing:
+            self._reject_input(f"external_joint_torques: joints {missing} missing (by name, as /joint_states)")
+            return
+        tau = np.array([msg.effort[index[j]] for j in names], dtype=float)
+        if not np.isfinite(tau).all():
+            self._reject_input("external_joint_torques: NaN or inf")
+            return
+        self.tau_ext = tau
+        self._point_input_arrived(0, msg.header.stamp)
+
+    def _point_input_arrived(self, i: int, stamp) -> None:
+        self._point_stamps[i] = nanoseconds(stamp)
+        self._point_recv[i] = self._now_node()
+        if self.pending:
+            ready = self._inputs_ns()
+            self._run_pending(lambda k, _wall: ready is not None and k <= ready)
+
+    def _inputs_ns(self) -> int | None:
+        """The stamp [ns] up to which every synchronised input (the wrench, the points') is in; None: none yet."""
+        stamps = [s for s in (self._wrench_ns, *self._point_stamps) if s is not None]
+        return min(stamps) if stamps else None
 
     def _warm_up(self) -> None:
         """Run the law once before subscribing: the compiled kernel (numba, cached per machine) is
@@ -194,10 +259,11 @@ class HicControllerNode(ParameterizedNode, Node):
             return
         self.wrench = w
         self.wrench_stamp = _stamp(msg.header.stamp)
+        self._wrench_ns = nanoseconds(msg.header.stamp)
         self.wrench_recv = self._now_node()
         if self.pending:
-            arrived = nanoseconds(msg.header.stamp)
-            self._run_pending(lambda stamp, _wall: stamp <= arrived)
+            arrived = self._inputs_ns() if self._point_stamps else self._wrench_ns
+            self._run_pending(lambda stamp, _wall: arrived is not None and stamp <= arrived)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         """X_d's goal, approached through the target limiter (max_target_velocity, _acceleration)."""
@@ -301,7 +367,8 @@ class HicControllerNode(ParameterizedNode, Node):
                                f"{self.values.input_timeout} s ahead of the clock")
             return
         sync = self.values.wrench_sync_timeout
-        if sim_time and sync > 0 and self.wrench_stamp is not None and self.wrench_stamp < stamp:
+        ready = self._inputs_ns() if self._point_stamps else self._wrench_ns
+        if sim_time and sync > 0 and ready is not None and ready < nanoseconds(msg.header.stamp):
             if len(self.pending) >= MAX_PENDING:  # never a growing backlog: the oldest runs now
                 oldest = min(self.pending)
                 self._run_pending(lambda k, _wall: k == oldest)
@@ -347,7 +414,7 @@ class HicControllerNode(ParameterizedNode, Node):
             tau, result = np.zeros(self.robot.nv), None
         else:
             try:
-                c = self.ctrl.cycle(t, q, v, self.wrench, qdd_meas)
+                c = self.ctrl.cycle(t, q, v, self.wrench, qdd_meas, self.point_wrenches, self.tau_ext)
             except HicError as exc:
                 self.faults.set("input rejected", True, str(exc))
                 self._publish_status(msg.header.stamp, None)
@@ -408,8 +475,13 @@ class HicControllerNode(ParameterizedNode, Node):
         timeout = self.values.input_timeout
         wrench_age = None if self.wrench_recv is None else now - self.wrench_recv
         stale = wrench_age is not None and wrench_age > timeout
+        what = "wrench"
+        if not stale and self._point_recv:
+            ages = [now - r for r in self._point_recv if r is not None]
+            stale = bool(ages) and max(ages) > timeout
+            what = "a point's force input (point_force_source)"
         self.stale = stale
-        self.faults.set("input stale", stale, f"wrench older than input_timeout {timeout} s")
+        self.faults.set("input stale", stale, f"{what} older than input_timeout {timeout} s")
         return stale
 
     @timed("sync watchdog")
@@ -502,10 +574,19 @@ class HicControllerNode(ParameterizedNode, Node):
             s.compute_time_us = r.compute_time_us
             s.singular = r.singular
             s.torque_saturated = r.saturated
+            pts = r.points
+            if pts is not None:
+                s.point_error = _f64(pts.dX)
+                s.point_error_rate = _f64(pts.dX_dot)
+                s.point_force = _f64(pts.force)
+                s.tau_points = _f64(pts.tau)
+                s.point_rank = list(pts.rank)
         else:
             s.tau = empty if tau is None else _f64(tau)
             s.tau_effector = s.tau_comp = s.tau_add_star = s.tau_add = empty
             s.ee_error = s.ee_error_rate = s.f_ext = empty
+            if s.point_names:
+                s.point_error = s.point_error_rate = s.point_force = s.tau_points = empty
             s.nullspace_leak = s.lambda_condition = s.manipulability = s.compute_time_us = 0.0
             s.singular = s.torque_saturated = False
         s.parameter_revision = self.parameter_revision

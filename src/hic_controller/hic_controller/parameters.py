@@ -12,15 +12,17 @@ from typing import Any
 
 import numpy as np
 
-from hic_common.model import RobotModel
+from hic_common.errors import ConfigError
+from hic_common.model import RobotModel, Task
 from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, ParamValues, PType, Schema
 
 from .controller import HicController, SafetyOptions
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions
+from .points import ImpedancePoint, point_task
 from .safety import JointLimitGuard, WrenchConditioner
 
-__all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "default_gains", "sizes_of", "build_law", "build_safety",
+__all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of", "build_law", "build_safety",
            "build_controller"]
 
 GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
@@ -110,6 +112,45 @@ SAFETY_PARAMS = (
 """The protections' parameters (:mod:`hic_controller.safety`), all live-tunable like the gains."""
 
 
+def _priorities(v: tuple[float, ...]) -> str | None:
+    return "every priority must be an integer >= 1" if any(x < 1 or x != int(x) for x in v) else None
+
+
+POINT_PARAMS = (
+    Param("points", PType.STRING_ARRAY, (), "", "Impedance points below the end-effector (hic_controller.points: "
+          "each a level in the null space the end-effector and the points above it leave; the joint impedance "
+          "below them all): their names, the order of every point_* list", read_only=True,
+          default_doc="[] = none (the paper's law)"),
+    Param("point_frames", PType.STRING_ARRAY, (), "", "Each point's robot frame (one per point)", read_only=True),
+    Param("point_offsets", PType.DOUBLE_ARRAY, (), "m", "Each point's offset in its frame [x, y, z] (3 per point): "
+          "a point fixed in a link away from a frame", read_only=True, default_doc="[] = the frames' origins"),
+    Param("point_tasks", PType.STRING_ARRAY, (), "", "Each point's task: position (a planar arm's x, y) or pose",
+          read_only=True, choices=("position", "pose"), default_doc="[] = position for every point"),
+    Param("point_priorities", PType.DOUBLE_ARRAY, (), "", "Each point's level: 1 right below the end-effector, "
+          "larger lower; equal priorities are one stacked level (integers)", min=1.0, validator=_priorities,
+          default_doc="[] = 1 for every point (one level)"),
+    Param("point_inertia", PType.DOUBLE_ARRAY, (), "kg", "Mp of every point: the diagonals one after the other "
+          "(2 values for a planar point, 3 position, 6 pose; rotation rows kg·m²); positive", min=0.0,
+          default_doc="[] = 1 kg (0.1 kg·m² rotation)"),
+    Param("point_damping", PType.DOUBLE_ARRAY, (), "N·s/m", "Bp of every point, as point_inertia (rotation rows "
+          "N·m·s/rad)", min=0.0, default_doc="[] = critical with point_inertia and point_stiffness"),
+    Param("point_stiffness", PType.DOUBLE_ARRAY, (), "N/m", "Kp of every point, as point_inertia (rotation rows "
+          "N·m/rad)", min=0.0, default_doc="[] = 400 N/m (50 N·m/rad rotation)"),
+    Param("point_force_source", PType.STRING, "wrench", "", "Where the external force at each point comes from: "
+          "wrench = a measured WrenchStamped per point (point_wrench_topics); joint_torques = the external joint "
+          "torques (external_joint_torques, sensor_msgs/JointState effort by name: what a torque-sensing arm "
+          "estimates), F_p = (J_P^T)^+ (tau_ext - J^T F_ext)", choices=("wrench", "joint_torques"),
+          read_only=True),
+    Param("point_wrench_topics", PType.STRING_ARRAY, (), "", "The wrench topic of each point (world frame)",
+          read_only=True, default_doc="[] = ft_sensor/<frame>/wrench (hic_sim's ft_frames)"),
+    Param("point_singular_threshold", PType.DOUBLE, 1e-2, "", "A point level's Lambda_k^-1 eigenvalues are clamped "
+          "to at least this x the largest: the directions the null space above leaves it only weakly get a "
+          "bounded share (HicStatus.point_rank counts the others)", min=1e-9, max=0.5),
+)
+"""The impedance points' parameters (:mod:`hic_controller.points`): the set is fixed at start, the gains and
+priorities live-tunable."""
+
+
 SCHEMA = Schema("hic_controller", (
     *ROBOT_PARAMS,
     Param("mode", PType.STRING, "hic", "", "hic: HIC (eq. 6); impedance: conventional (eq. 3)",
@@ -147,6 +188,7 @@ SCHEMA = Schema("hic_controller", (
     Param("wrench_sync_timeout", PType.DOUBLE, 0.05, "s",
           "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
     *SAFETY_PARAMS,
+    *POINT_PARAMS,
     Param("status_every", PType.INT, 1, "cycles", "Publish the full HicStatus every N cycles (and at once when a "
           "fault starts or clears); its running statistics and faults stay exact every cycle. 1: every cycle, "
           "what hic check replays; N > 1 saves the status's cost in a fast loop", min=1, max=10000),
@@ -187,8 +229,62 @@ def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> Hic
                       max_joint_velocity=values.max_joint_velocity, max_task_error=values.max_task_error,
                       velocity_limits=_limits(values.velocity_limits, robot.velocity_limits),
                       max_task_error_step=_per(values.max_task_error_step, robot.dim),
-                      nullspace_weights_mode=values.nullspace_weights_mode)
-    return HicLaw(robot, gains, opts)
+                      nullspace_weights_mode=values.nullspace_weights_mode,
+                      point_singular_threshold=values.point_singular_threshold)
+    return HicLaw(robot, gains, opts, points=build_points(robot, values))
+
+
+def build_points(robot: RobotModel, v: ParamValues) -> tuple[ImpedancePoint, ...]:
+    """The impedance points the point_* parameters configure (ConfigError/GainError naming the parameter)."""
+    names = v.points
+    n = len(names)
+    given = [p.name for p in POINT_PARAMS[1:8] if v[p.name]] + (["point_wrench_topics"] if v.point_wrench_topics
+                                                                 else [])
+    if not n:
+        if given:
+            raise ConfigError(given[0], "given without points (name the points first: points: [elbow, ...])")
+        return ()
+
+    def per_point(name: str, values: tuple, each: int = 1, default=None) -> list:
+        if not values:
+            return [default] * n
+        if len(values) != n * each:
+            raise ConfigError(name, f"expected {n * each} values ({each} per point of {list(names)}), "
+                                    f"got {len(values)}")
+        return [values[i * each:(i + 1) * each] if each > 1 else values[i] for i in range(n)]
+
+    frames = per_point("point_frames", v.point_frames)
+    if None in frames:
+        raise ConfigError("point_frames", f"one frame per point of {list(names)} (none given)")
+    offsets = per_point("point_offsets", v.point_offsets, 3, (0.0, 0.0, 0.0))
+    tasks = [point_task(robot, t) for t in per_point("point_tasks", v.point_tasks, 1, "position")]
+    prios = per_point("point_priorities", v.point_priorities, 1, 1.0)
+    dims = [t.dim for t in tasks]
+    total = sum(dims)
+
+    def gains_of(name: str, values: tuple, default) -> list:
+        if values and len(values) != total:
+            raise ConfigError(name, f"expected {total} values (the diagonals of {list(names)}, "
+                                    f"{' + '.join(map(str, dims))} rows), got {len(values)}")
+        out, i = [], 0
+        for t, d in zip(tasks, dims, strict=True):
+            out.append(tuple(values[i:i + d]) if values else default(t, d))
+            i += d
+        return out
+
+    lin_rot = {True: (1.0, 400.0), False: (0.1, 50.0)}  # (inertia, stiffness) per row: translation, rotation
+
+    def rows(t, d, k):
+        return tuple(lin_rot[i < 3 or t is not Task.POSE][k] for i in range(d))
+
+    Mp = gains_of("point_inertia", v.point_inertia, lambda t, d: rows(t, d, 0))
+    Kp = gains_of("point_stiffness", v.point_stiffness, lambda t, d: rows(t, d, 1))
+    Bp = gains_of("point_damping", v.point_damping, lambda t, d: None)
+    Bp = [b if b is not None else tuple(2.0 * float(np.sqrt(k * m)) for k, m in zip(kp, mp, strict=True))
+          for b, kp, mp in zip(Bp, Kp, Mp, strict=True)]
+    return tuple(ImpedancePoint.build(robot, names[i], frames[i], tasks[i].value if tasks[i] is not Task.PLANAR
+                                      else "position", Mp[i], Bp[i], Kp[i], int(prios[i]), offsets[i])
+                 for i in range(n))
 
 
 def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> SafetyOptions:
@@ -199,8 +295,6 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
     lower = np.array(v.position_limits_lower) if v.position_limits_lower else robot.lower
     upper = np.array(v.position_limits_upper) if v.position_limits_upper else robot.upper
     if (lower >= upper).any():
-        from hic_common.errors import ConfigError
-
         j = int(np.argmax(lower >= upper))
         raise ConfigError("position_limits_lower", f"joint {robot.joint_names[j]}: lower limit {lower[j]:g} rad is "
                                                    f"not below the upper {upper[j]:g} rad")

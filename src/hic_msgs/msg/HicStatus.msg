@@ -49,3 +49,13 @@ float64 max_nullspace_leak      # largest nullspace_leak so far [N·m-equivalent
 float64 max_ee_error            # largest |ee_error| so far [m, rad]
 float64[] max_joint_motion      # largest |theta - theta at the first cycle| per joint so far [rad]
 string[] faults_seen            # every fault raised so far ("input stale", "singular posture", ...)
+
+# Impedance points (the points parameter; empty without points): vectors stacked over the points' task rows
+# in points order (planar point: x, y; position: x, y, z; pose: x, y, z, rx, ry, rz)
+string[] point_names
+uint32[] point_dims             # task rows of each point
+float64[] point_error           # dx_p = x_p - x_p,d [m, rad]
+float64[] point_error_rate      # dx_p_dot [m/s, rad/s]
+float64[] point_force           # F_p the law used, measured or estimated from the joint torques [N, N·m]
+float64[] tau_points            # the points' torque (part of tau_add) [N·m]
+uint32[] point_rank             # per point level: the directions the null space above leaves it (clamp: point_singular_threshold)

@@ -26,6 +26,18 @@ SIM_SCHEMA = Schema("hic_sim", (
     Param("group_ee_frames", PType.STRING_MAP, {}, "", "Each group's end-effector frame: its F/T sensor and where "
           "its /<ns>/external_wrench acts by default (group_ee_frames.<ns>: frame)", read_only=True,
           default_doc="{} = the tip of the group's chain"),
+    Param("wrench_topics", PType.STRING_ARRAY, [], "", "More external-wrench topics (geometry_msgs/WrenchStamped, "
+          "world frame), each wrench acting at the robot frame its header.frame_id names: a second disturbance "
+          "pushing at the elbow (hic_disturbance in a namespace with apply_frame); lockstep waits for them as for "
+          "/external_wrench", read_only=True, default_doc="[] = none"),
+    Param("ft_frames", PType.STRING_ARRAY, [], "", "Frames with an ideal F/T sensor: ft_sensor/<frame>/wrench "
+          "(world frame) stamped t_k carries the external wrench acting at that frame over step k, published "
+          "before the state (what a controller's impedance point at a link reads: point_force_source wrench)",
+          read_only=True, default_doc="[] = none"),
+    Param("publish_external_torques", PType.BOOL, False, "", "Publish external_joint_torques (sensor_msgs/"
+          "JointState, effort = sum of J_f^T F_f over every external wrench [N·m], by joint name) stamped t_k "
+          "before the state: what a torque-sensing arm (a Franka) estimates (point_force_source joint_torques)",
+          read_only=True),
     Param("dt", PType.DOUBLE, 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
     Param("integrator", PType.STRING, "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
     Param("substeps", PType.INT, 1, "", "Integrator substeps per dt", min=1, max=1000),

@@ -37,6 +37,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -212,6 +213,20 @@ class HicSimNode(ParameterizedNode, Node):
         self.groups = self._make_groups(v, ee)
         self.channels = [WrenchChannel(self, "/external_wrench", ee)]
         self.channels += [WrenchChannel(self, f"/{g.ns}/external_wrench", g.ee_frame) for g in self.groups if g.ns]
+        self.channels += [WrenchChannel(self, topic, None) for topic in v.wrench_topics]
+        self._frame_sensors = []  # (frame id, publisher, message): ideal F/T sensors at ft_frames
+        for frame in v.ft_frames:
+            if not self.robot.model.existFrame(frame):
+                raise ConfigError("ft_frames", f"'{frame}' is not a frame of the robot (frames: "
+                                               f"{frame_names(self.robot.model)})")
+            msg = WrenchStamped()
+            msg.header.frame_id = "world"
+            self._frame_sensors.append((self.robot.model.getFrameId(frame), self.create_publisher(
+                WrenchStamped, f"ft_sensor/{frame}/wrench", DEEP_RELIABLE), msg))
+        self._ext_pub = None
+        if v.publish_external_torques:
+            self._ext_msg = JointState(name=list(self.robot.joint_names))
+            self._ext_pub = self.create_publisher(JointState, "external_joint_torques", DEEP_RELIABLE)
         if self.lockstep:
             self.create_timer(RESEND_CHECK_PERIOD, self._lockstep_tick, clock=self._wall)
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (hic_common.node.run_node),
@@ -568,15 +583,45 @@ class HicSimNode(ParameterizedNode, Node):
         self._clock_k = self.k
 
     def _publish_state(self) -> None:
-        """The measured wrench and the joint state for the current step."""
+        """The measured wrenches (and external joint torques) and the joint state for the current step."""
         self._publish_ft(self.k)
         self._publish_js()
+
+    @timed("publish link sensors")
+    def _publish_frame_sensors(self, k: int, applied: list) -> None:
+        """ft_sensor/<frame>/wrench for each of ft_frames: the wrench of step k acting at that frame."""
+        stamp = self._stamp_at(k)
+        noise = self.values.wrench_noise
+        for fid, pub, msg in self._frame_sensors:
+            meas = np.zeros(6)
+            for f, w in applied:
+                if f == fid:
+                    meas += w
+            if noise > 0:
+                meas = meas + self.rng.normal(0.0, noise, 6)
+            msg.header.stamp = stamp
+            fill_wrench(msg.wrench, meas)
+            pub.publish(msg)
+
+    @timed("publish external torques")
+    def _publish_external_torques(self) -> None:
+        """external_joint_torques stamped t_k: Σ J_fᵀ F_f at θ_k over the wrenches of step k (before the state)."""
+        model, data = self.robot.model, self.robot.data
+        c = self.robot.configuration(self.state.q)
+        tau = np.zeros(self.robot.nv)
+        for fid, w in self._applied():
+            tau += pin.computeFrameJacobian(model, data, c, fid, pin.LOCAL_WORLD_ALIGNED).T @ w
+        self._ext_msg.header.stamp = self._stamp()
+        self._ext_msg.effort = _f64(tau)
+        self._ext_pub.publish(self._ext_msg)
 
     @timed("publish ft wrench")
     def _publish_ft(self, k: int) -> None:
         """Each group's ft_sensor/wrench stamped t_k: the external wrench of step k acting at its end-effector
         (world frame, at the frame's origin), plus noise: an ideal F/T sensor at the hand."""
         applied = self._applied()
+        if self._frame_sensors:
+            self._publish_frame_sensors(k, applied)
         stamp = self._stamp_at(k)
         noise = self.values.wrench_noise
         for g in self.groups:
@@ -594,6 +639,8 @@ class HicSimNode(ParameterizedNode, Node):
 
     @timed("publish joint_states")
     def _publish_js(self) -> None:
+        if self._ext_pub is not None:
+            self._publish_external_torques()
         js = self._js_msg  # one message object, refilled
         js.header.stamp = self._stamp()
         js.position = _f64(self.state.q)

@@ -37,6 +37,20 @@ class CheckResult:
     skipped: int
 
 
+def _point_inputs(recorded) -> tuple[list[str], str | None]:
+    """The topics a controller's impedance points read (its recorded parameters): one wrench topic per point,
+    or the external joint torques (namespaced like the controller)."""
+    v = recorded.values
+    points = list(v.get("points") or [])
+    if not points:
+        return [], None
+    ns = recorded.namespace
+    if v.get("point_force_source", "wrench") == "joint_torques":
+        return [], f"{ns}/external_joint_torques"
+    topics = list(v.get("point_wrench_topics") or []) or [f"ft_sensor/{f}/wrench" for f in v.get("point_frames") or []]
+    return [t if t.startswith("/") else f"{ns}/{t}" for t in topics], None
+
+
 def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
               controller: str = CONTROLLER_NODE) -> CheckResult:
     """Recompute every recorded cycle of one controller (see the module docstring); HicError if the bag
@@ -50,9 +64,17 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
     states: dict[int, object] = {}
     wrenches: dict[int, np.ndarray] = {}
     statuses = []
+    point_topics, torques_topic = _point_inputs(recorded)
+    point_wrenches: dict[str, dict[int, np.ndarray]] = {t: {} for t in point_topics}
+    torques: dict[int, object] = {}
     for topic, _type, _t, m in read_messages(bag, ["/joint_states", ft_topic, status, "/parameter_events",
-                                                   ROBOT_DESCRIPTION_TOPIC]):
-        if topic == ROBOT_DESCRIPTION_TOPIC:
+                                                   ROBOT_DESCRIPTION_TOPIC, *point_topics,
+                                                   *([torques_topic] if torques_topic else [])]):
+        if topic in point_wrenches:
+            point_wrenches[topic][nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
+        elif topic == torques_topic:
+            torques[nanoseconds(m.header.stamp)] = m
+        elif topic == ROBOT_DESCRIPTION_TOPIC:
             recorded.urdf = m.data  # for a controller that took its robot from the topic
         elif topic == "/joint_states":
             states[nanoseconds(m.header.stamp)] = m
@@ -95,7 +117,13 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
         dt = None if prev is None else t - prev[0]
         qdd = None if prev is None or t <= prev[0] else (v - prev[1]) / (t - prev[0])
         prev = (t, v)
-        c = ctrl.cycle(t, q, v, wrenches.get(key, zero), qdd)
+        pw = [point_wrenches[tp].get(key, zero) for tp in point_topics] if point_topics else None
+        te = None
+        if torques_topic and key in torques:
+            m = torques[key]
+            ti = {n: i for i, n in enumerate(m.name)}
+            te = np.array([m.effort[ti[n]] for n in robot.joint_names])
+        c = ctrl.cycle(t, q, v, wrenches.get(key, zero), qdd, pw, te)
         if tau_prev is not None:
             ctrl.tau_prev = tau_prev  # the rate limit from what was commanded, not from a recomputation
         tau = ctrl.command(c.tau, dt, immediate=c.result.runaway)

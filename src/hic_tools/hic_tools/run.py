@@ -266,7 +266,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         own = (cfg.get("hic_recorder") or {}).get("ros__parameters") or {}
         rec = overrides.setdefault("hic_recorder", [])
         if "topics" not in own:
-            rec.insert(0, recorder_topics(ctrls, disturbances))
+            rec.insert(0, recorder_topics(ctrls, disturbances, sensor_topics(cfg)))
         if "snapshot_nodes" not in own:
             rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls)))
     if "hic_recorder" in keys:
@@ -396,9 +396,19 @@ def checked_config(config: pathlib.Path, overrides: dict[str, list[str]],
     return effective, fixed
 
 
-def recorder_topics(ctrls: list[str], disturbances: list[str]) -> str:
+def sensor_topics(cfg: dict) -> list[str]:
+    """The simulator's link sensors a config turns on (``ft_frames``, ``publish_external_torques``): what
+    impedance points read, recorded so that ``hic check`` replays them."""
+    sim = (cfg.get("hic_sim") or {}).get("ros__parameters") or {}
+    topics = [f"/ft_sensor/{frame}/wrench" for frame in sim.get("ft_frames") or []]
+    if sim.get("publish_external_torques"):
+        topics.append("/external_joint_torques")
+    return topics
+
+
+def recorder_topics(ctrls: list[str], disturbances: list[str], extra: list[str] = ()) -> str:
     """The recorder's ``topics`` for a run with these controllers and disturbances (every arm's topics)."""
-    topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description"]
+    topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description", *extra]
     for key in (*ctrls, *disturbances):
         pre = prefix(key)
         if key in ctrls:
