@@ -1,0 +1,77 @@
+"""Impedance points over ROS (config/paper_elbow.yaml): the elbow pushed by a second disturbance, sensed by an F/T
+sensor at the link or through the external joint torques; lockstep equals the offline loop step for step."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from hic_common.testing import PYTHON
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HIC = [PYTHON, "-m", "hic_tools.cli"]
+CONFIG = ROOT / "config" / "paper_elbow.yaml"
+
+
+def config_with(tmp: pathlib.Path, source: str, hand: bool) -> pathlib.Path:
+    cfg = yaml.safe_load(CONFIG.read_text())
+    cfg["hic_controller"]["ros__parameters"]["point_force_source"] = source
+    if hand:  # the paper's push at the hand as well: two disturbance nodes at once
+        cfg["hic_disturbance"] = {"ros__parameters": {"profile": "step", "force": [-15.0, 15.0, 0.0],
+                                                      "start_time": 0.1}}
+    cfg["hic_sim"]["ros__parameters"]["duration"] = 0.8
+    path = tmp / "elbow.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+@pytest.mark.parametrize("source,hand", [("wrench", False), ("joint_torques", True)])
+def test_elbow_point_over_ros_equals_the_offline_loop(tmp_path, source, hand):
+    from hic_common.model import load_robot
+    from hic_controller.parameters import SCHEMA, build_controller
+    from hic_sim.offline import run_closed_loop
+    from hic_tools.bag import read_messages
+
+    config = config_with(tmp_path, source, hand)
+    bag = tmp_path / "bag"
+    r = subprocess.run([*HIC, "run", str(config), "--quiet", "--bag", str(bag), "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "result                ok" in r.stdout, r.stdout + r.stderr
+    cfg = yaml.safe_load(config.read_text())
+    params = {k: v for k, v in cfg["hic_controller"]["ros__parameters"].items() if k in SCHEMA.by_name}
+    ctrl = build_controller(load_robot("planar4"), params)
+    f_el = np.array([10.0, -10.0, 0, 0, 0, 0])
+    f_hand = np.array([-15.0, 15.0, 0, 0, 0, 0]) if hand else np.zeros(6)
+    q0 = np.array(cfg["hic_sim"]["ros__parameters"]["initial_positions"])
+    off = run_closed_loop(ctrl, load_robot("planar4"), q0, 0.8, 1e-3, lambda t: f_hand * (t >= 0.1 - 1e-9),
+                          frame_wrenches=lambda t: [("link2_tip", f_el * (t >= 0.1 - 1e-9))], point_source=source)
+    msgs = list(read_messages(bag, ["/joint_states", "/hic_controller/status"]))
+    q = np.array([m.position for t, _ty, _lt, m in msgs if t == "/joint_states"])
+    np.testing.assert_allclose(q, off.q, rtol=0, atol=1e-12)
+    status = [m for t, _ty, _lt, m in msgs if t == "/hic_controller/status"]
+    assert list(status[-1].point_names) == ["elbow"] and list(status[-1].point_dims) == [2]
+    pdx = np.array([s.point_error for s in status])
+    np.testing.assert_allclose(pdx, off.extra["point_dX"], rtol=0, atol=1e-12)
+    assert np.abs(pdx[-1] - f_el[:2] / 400.0).max() < 2e-4  # the elbow near F/Kp (its step response at 0.7 s)
+    force = np.array([s.point_force for s in status])
+    assert np.abs(force[-1] - f_el[:2]).max() < 1e-6  # sensed (or estimated from the joint torques) exactly
+    if not hand:
+        assert max(np.abs(s.ee_error).max() for s in status) <= 1e-4  # the hand holds: within 0.1 mm
+    assert max(s.nullspace_leak for s in status) <= 1e-9
+    chk = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=300)
+    assert chk.returncode == 0 and "= 0 N·m" in chk.stdout, chk.stdout + chk.stderr
+
+
+def test_bad_point_parameters_refused_at_start_with_the_reason(tmp_path):
+    cfg = yaml.safe_load(CONFIG.read_text())
+    cfg["hic_controller"]["ros__parameters"]["point_stiffness"] = [400.0]
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = subprocess.run([*HIC, "run", str(path), "--quiet", "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0
+    assert "point_stiffness: expected 2 values" in r.stdout + r.stderr
