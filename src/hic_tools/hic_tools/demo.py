@@ -1,4 +1,5 @@
-"""``hic demo``: the main job. The paper's scenario over ROS in both modes, two bags, the figure, the table."""
+"""``hic demo``: the main job. The paper's scenario over ROS in both modes, two bags, the figure, the table;
+``--multipoint``: the paper's arm pushed at the elbow with an impedance point there (config/paper_elbow.yaml)."""
 
 from __future__ import annotations
 
@@ -13,15 +14,20 @@ __all__ = ["register"]
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    config = pathlib.Path(args.config).resolve()
+    multi = args.multipoint
+    config = pathlib.Path(args.config or (pathlib.Path.cwd() / "config" /
+                                          ("paper_elbow.yaml" if multi else "paper_4link.yaml"))).resolve()
     out = pathlib.Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    stem = "elbow" if multi else "paper"
+    what = ("the paper's arm pushed at the elbow (an impedance point at link2_tip)" if multi
+            else "the paper's scenario")
     bags = []
     for i, mode in enumerate(("impedance", "hic")):
-        bag = out / f"paper_{mode}"
+        bag = out / f"{stem}_{mode}"
         if bag.exists():
             shutil.rmtree(bag)
-        print(f"[demo {i + 1}/3] running the paper's scenario under {mode} control for {args.duration} s of sim "
+        print(f"[demo {i + 1}/3] running {what} under {mode} control for {args.duration} s of sim "
               f"time over ROS, recording {bag}", flush=True)
         overrides = {"hic_controller": [f"mode:={mode}"], "hic_sim": [f"duration:={args.duration}"],
                      "hic_recorder": [f"output:={bag}"]}
@@ -32,7 +38,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         bags.append(bag)
     print("[demo 3/3] plotting", flush=True)
     runs = [load_run(b) for b in bags]
-    fig = out / "paper_figures.png"
+    fig = out / f"{stem}_figures.png"
     plot_runs(runs, fig)
     print(table(runs))
     print(f"bags: {', '.join(str(b) for b in bags)}\nfigure: {fig}")
@@ -41,7 +47,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the main job: the paper's scenario in both modes, bags, figure, table")
-    p.add_argument("--config", default=str(pathlib.Path.cwd() / "config" / "paper_4link.yaml"))
+    p.add_argument("--config", default=None, help="default config/paper_4link.yaml (--multipoint: "
+                   "config/paper_elbow.yaml)")
+    p.add_argument("--multipoint", action="store_true", help="the elbow pushed while the hand holds: an impedance "
+                   "point at the elbow under HIC against conventional impedance control")
     p.add_argument("--out", default=str(pathlib.Path.cwd() / "out" / "demo"))
     p.add_argument("--duration", type=float, default=1.5)
     p.set_defaults(func=cmd_demo)

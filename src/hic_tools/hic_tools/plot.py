@@ -44,6 +44,12 @@ class Run:
     robot: RobotModel | None = None
     controller: RecordedController | None = None
     note: str = ""  # why something is not drawn
+    # impedance points (HicStatus point fields; empty without points): names, rows, dx_p and F_p per status
+    point_names: tuple[str, ...] = ()
+    point_dims: tuple[int, ...] = ()
+    point_dX: np.ndarray | None = None
+    point_force: np.ndarray | None = None
+    point_rank: tuple[int, ...] = ()
 
 
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
@@ -73,11 +79,17 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
     to_task = robot.task_wrench if robot is not None else task.wrench
     force = np.array([to_task(wr.get(nanoseconds(m.header.stamp), zero)) for m in js])
     name = pathlib.Path(bag).name + (f" {ns}" if ns else "")
+    points = {}
+    if st and st[-1].point_names:
+        points = dict(point_names=tuple(st[-1].point_names), point_dims=tuple(int(d) for d in st[-1].point_dims),
+                      point_dX=np.array([list(m.point_error) for m in st]),
+                      point_force=np.array([list(m.point_force) for m in st]),
+                      point_rank=tuple(int(r) for r in st[-1].point_rank))
     return Run(name=name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
                t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
                t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
-               note=note)
+               note=note, **points)
 
 
 def _step_onset(run: Run) -> tuple[float, np.ndarray] | None:
@@ -93,8 +105,10 @@ def analytic(run: Run) -> np.ndarray | None:
     from hic_controller.target import target_step_response
 
     onset = _step_onset(run)
-    if onset is None or run.t_status.size == 0 or run.controller is None or run.robot is None:
+    if run.t_status.size == 0 or run.controller is None or run.robot is None:
         return None
+    if onset is None:  # no force at the hand: its target is to stay (a run that pushes elsewhere)
+        return np.zeros_like(run.dX) if run.point_dX is not None else None
     gains = run.controller.target_impedance(run.robot)
     if gains is None:
         return None
@@ -102,17 +116,56 @@ def analytic(run: Run) -> np.ndarray | None:
     return target_step_response(run.t_status, onset[0], onset[1], Me, Be, Ke)
 
 
+def point_analytic(run: Run) -> np.ndarray | None:
+    """Each impedance point's own target impedance (Mp, Bp, Kp recorded) answering the first step of the force
+    the law saw at it (HicStatus.point_force), per point row [m]: what the point does where the null space
+    above leaves it the room (HicStatus.point_rank of its rows); None without points or parameters."""
+    from hic_controller.target import target_step_response
+
+    if run.point_dX is None or run.controller is None or run.robot is None or not run.point_dX.size:
+        return None
+    law = run.controller.law(run.robot)
+    F = run.point_force
+    nz = np.flatnonzero(np.abs(F).sum(axis=1) > 0)
+    if nz.size == 0:
+        return np.zeros_like(run.point_dX)
+    k = int(nz[0])
+    cols = []
+    for p in law.points:
+        cols.append((np.diag(p.Mp), np.diag(p.Bp), np.diag(p.Kp)))
+    Mp, Bp, Kp = (np.concatenate([c[i] for c in cols]) for i in range(3))
+    return target_step_response(run.t_status, float(run.t_status[k]), F[k], Mp, Bp, Kp)
+
+
+def _point_labels(run: Run) -> list[str]:
+    out = []
+    for name, d in zip(run.point_names, run.point_dims, strict=True):
+        axes = ("x", "y") if d == 2 else AXES[Task.POSITION] if d == 3 else AXES[Task.POSE]
+        out += [f"{name} d{a}" for a in axes]
+    return out
+
+
 def _column(axes, run: Run, plt) -> None:
     title = {"hic": "Hierarchical impedance control (Fig. 4)",
              "impedance": "Conventional impedance control (Fig. 3)"}.get(run.mode, run.name)
+    if run.point_names:  # not the paper's figures
+        title = {"hic": f"HIC, impedance points {', '.join(run.point_names)}",
+                 "impedance": "Conventional impedance control (points watched)"}.get(run.mode, run.name)
     ax = axes[0]
     if run.robot is not None and all(n in run.joint_names for n in run.robot.joint_names):
         order = [run.joint_names.index(n) for n in run.robot.joint_names]
         snaps = np.linspace(0, len(run.t) - 1, 8).astype(int)
+        frames = list(run.controller.law(run.robot).points) if run.point_names and run.controller else []
         for i, k in enumerate(snaps):
-            pts = run.robot.joint_positions(run.q[k][order])
-            ax.plot(pts[:, 0], pts[:, 1], "-o", ms=3, color=plt.cm.viridis(i / (len(snaps) - 1)),
+            q = run.q[k][order]
+            pts = run.robot.joint_positions(q)
+            color = plt.cm.viridis(i / (len(snaps) - 1))
+            ax.plot(pts[:, 0], pts[:, 1], "-o", ms=3, color=color,
                     label=f"t = {run.t[k]:.2f} s" if i in (0, len(snaps) - 1) else None)
+            for j, p in enumerate(frames):
+                xy = run.robot.frame_pose(q, p.frame)[0]
+                ax.plot(xy[0], xy[1], "s", ms=7, mfc="none", color="tab:red",
+                        label=f"point {p.name}" if i == 0 and j == 0 else None)
         ax.set_aspect("equal")
         ax.legend(fontsize=8)
     else:
@@ -140,6 +193,26 @@ def _column(axes, run: Run, plt) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("theta - theta(0) [rad]")
     ax.legend(fontsize=8)
+    if len(axes) < 4:
+        return
+    ax = axes[3]
+    if run.point_dX is None:
+        ax.text(0.5, 0.5, "no impedance points", ha="center", va="center", transform=ax.transAxes)
+        ax.set_title("(d) impedance points")
+        return
+    target = point_analytic(run)
+    for j, label in enumerate(_point_labels(run)):
+        ax.plot(run.t_status, run.point_dX[:, j] * 1e3, label=f"{label} (simulated)")
+        if target is not None and np.any(target[:, j]):
+            ax.plot(run.t_status, target[:, j] * 1e3, "k--", lw=1,
+                    label="its target impedance (closed form)" if j == 0 or not np.any(target[:, 0]) else None)
+    ranks = ", ".join(f"{n}: {r} of {d}" for n, r, d in zip(run.point_names, run.point_rank, run.point_dims,
+                                                            strict=False))
+    what = "controlled (HIC)" if run.mode == "hic" else "watched, not controlled"
+    ax.set_title(f"(d) impedance points, {what}" + (f"\n(rows the null space leaves: {ranks})" if ranks else ""))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("dx_p [mm, mrad]")
+    ax.legend(fontsize=8)
 
 
 def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
@@ -149,9 +222,10 @@ def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, len(runs), figsize=(5.5 * len(runs), 12), squeeze=False)
+    rows = 4 if any(r.point_dX is not None for r in runs) else 3
+    fig, axes = plt.subplots(rows, len(runs), figsize=(5.5 * len(runs), 4 * rows), squeeze=False)
     for col, run in enumerate(runs):
-        _column([axes[row][col] for row in range(3)], run, plt)
+        _column([axes[row][col] for row in range(rows)], run, plt)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
@@ -161,12 +235,21 @@ def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
 
 
 def table(runs: list[Run]) -> str:
-    lines = [f"{'mode':10} {'max |dX - target| [mm]':>23} {'max joint motion [rad]':>40} {'max |Jbar^T tau_add|':>21}"]
+    points = any(r.point_dX is not None for r in runs)
+    head = f"{'mode':10} {'max |dX - target| [mm]':>23} {'max joint motion [rad]':>40} {'max |Jbar^T tau_add|':>21}"
+    if points:
+        head += f" {'max |dX|':>9} {'points: max |dx_p - target| [mm]':>33}"
+    lines = [head]
     for r in runs:
         target = analytic(r)
         dev = float(np.abs(r.dX - target).max() * 1e3) if target is not None else float("nan")
         motion = np.abs(r.q - r.q[0]).max(axis=0)
-        lines.append(f"{r.mode:10} {dev:23.3f} {str(np.round(motion, 4).tolist()):>40} {r.leak.max():21.3g}")
+        line = f"{r.mode:10} {dev:23.3f} {str(np.round(motion, 4).tolist()):>40} {r.leak.max():21.3g}"
+        if points:
+            pt = point_analytic(r) if r.point_dX is not None else None
+            pdev = float(np.abs(r.point_dX - pt).max() * 1e3) if pt is not None else float("nan")
+            line += f" {np.abs(r.dX).max() * 1e3:9.3f} {pdev:33.3f}"
+        lines.append(line)
     return "\n".join(lines)
 
 
