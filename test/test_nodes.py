@@ -596,3 +596,51 @@ def test_paused_realtime_simulation_stops_sim_time_and_resumes(spawn, latest, tm
     assert stamp(js[-1]) - t_paused < 0.02, (t_paused, stamp(js[-1]))  # held (a step or two in flight at most)
     param("false")
     latest.wait(lambda: stamp(js[-1]) > t_paused + 0.2, timeout=30, what="sim time running again")
+
+
+ELBOW = {"points": ("elbow",), "point_frames": ("link2_tip",), "point_stiffness": [400.0, 400.0],
+         "point_force_source": "joint_torques"}
+
+
+@pytest.mark.parametrize("controller", [ELBOW], indirect=True)
+def test_external_joint_torques_feed_the_elbow_point_and_malformed_ones_are_refused(controller):
+    """point_force_source joint_torques: external_joint_torques by name drives the elbow's level (the efforts
+    are the library controller's with that τ_ext), the status carries the point's fields; a message lacking a
+    joint or holding NaN is refused with its reason, and the last good torques stay in use."""
+    from sensor_msgs.msg import JointState
+
+    from hic_common.model import load_robot
+    from hic_controller.parameters import build_controller
+
+    pub = controller.publisher(JointState, "/external_joint_torques")
+    tau_ext = [1.5, -0.5, 0.0, 0.0]
+    order = [2, 0, 3, 1]  # by name, in any order
+
+    def torques():  # the input streams (older than input_timeout it is stale): one before each state
+        before = controller.ctl._point_recv[0]
+        pub.publish(JointState(name=[NAMES[i] for i in order], effort=[tau_ext[i] for i in order]))
+        wait_for(lambda: controller.ctl._point_recv[0] != before, spin=controller.spin, what="the torques taken")
+
+    torques()
+    controller.send(NAMES, PAPER_Q0, np.zeros(4))
+    q, v = PAPER_Q0 + 0.02, np.array([0.1, 0.0, -0.1, 0.0])
+    torques()
+    st = controller.send(NAMES, q, v)
+    assert not st.input_rejected and list(st.point_names) == ["elbow"] and list(st.point_dims) == [2]
+    ref = build_controller(load_robot("planar4"), {"robot": "planar4", "max_effort_rate": [],
+                                                   **{k: (list(x) if isinstance(x, tuple) else x)
+                                                      for k, x in ELBOW.items()}})
+    ref.start(PAPER_Q0)
+    ref.cycle(0.0, PAPER_Q0, np.zeros(4), np.zeros(6), tau_ext=np.array(tau_ext))
+    c = ref.cycle(0.001, q, v, np.zeros(6), tau_ext=np.array(tau_ext))
+    np.testing.assert_allclose(st.point_force, c.result.points.force, atol=1e-9)
+    np.testing.assert_allclose(controller.got["effort"][-1].data, c.tau, atol=1e-6)
+    assert np.abs(st.point_force).max() > 0.5 and np.abs(st.tau_points).max() > 0.01
+    for msg, why in ((JointState(name=NAMES[:3], effort=[0.0] * 3), "missing"),
+                     (JointState(name=NAMES, effort=[0.0, float("nan"), 0.0, 0.0]), "NaN")):
+        n = len(controller.got["status"])
+        pub.publish(msg)
+        wait_for(lambda: any(s.input_rejected for s in controller.got["status"][n:]), spin=controller.spin,
+                 what="the refusal")
+        assert why in controller.got["status"][-1].fault_message
+    assert controller.ctl.tau_ext.tolist() == tau_ext

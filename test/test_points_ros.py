@@ -64,6 +64,15 @@ def test_elbow_point_over_ros_equals_the_offline_loop(tmp_path, source, hand):
     assert max(s.nullspace_leak for s in status) <= 1e-9
     chk = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=300)
     assert chk.returncode == 0 and "= 0 N·m" in chk.stdout, chk.stdout + chk.stderr
+    # hic plot: the point against its own target impedance (the closed form from the bag's parameters)
+    from hic_tools.plot import load_run, plot_runs, point_analytic
+
+    run = load_run(bag)
+    target = point_analytic(run)
+    assert target is not None and np.abs(run.point_dX - target).max() <= 1.5e-4
+    titles = plot_runs([run], tmp_path / "fig.png")
+    assert any("(d) impedance points, controlled (HIC)" in t and "elbow: 2 of 2" in t for t in titles), titles
+    assert (tmp_path / "fig.png").stat().st_size > 10_000
 
 
 def test_bad_point_parameters_refused_at_start_with_the_reason(tmp_path):
@@ -75,3 +84,15 @@ def test_bad_point_parameters_refused_at_start_with_the_reason(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0
     assert "point_stiffness: expected 2 values" in r.stdout + r.stderr
+
+
+def test_demo_multipoint_writes_both_bags_and_the_figure(tmp_path):
+    r = subprocess.run([*HIC, "demo", "--multipoint", "--duration", "0.6", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in ("elbow_impedance", "elbow_hic"):
+        assert (tmp_path / name / "metadata.yaml").exists()
+    assert (tmp_path / "elbow_figures.png").stat().st_size > 10_000
+    rows = {line.split()[0]: line.split() for line in r.stdout.splitlines() if line.startswith(("hic ", "impedance "))}
+    # the last column: the points' largest distance from their own target impedance [mm]
+    assert float(rows["hic"][-1]) < 0.15 and float(rows["impedance"][-1]) > 10.0, r.stdout
