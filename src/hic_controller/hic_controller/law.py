@@ -362,6 +362,12 @@ class HicLaw:
         self._point_dim = start
         self._levels = [[i for i, p in enumerate(points) if p.priority == prio]
                         for prio in sorted({p.priority for p in points})]
+        # per level: its points, their rows in the stacked point vectors, Mp⁻¹, Bp, Kp (block-diagonal)
+        self._level_gains = []
+        for level in self._levels:
+            idx = np.concatenate([np.arange(rows[i].start, rows[i].stop) for i in level])
+            Mp, Bp, Kp = (_block([getattr(points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
+            self._level_gains.append((level, idx, np.linalg.inv(Mp), Bp, Kp))
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -430,7 +436,8 @@ class HicLaw:
         tau_c = JT @ (Lam @ Bh) if opt.compensation is Compensation.TASK else h
 
         if opt.mode is Mode.HIC:
-            BW = B @ self.projection_weights(kin.M, Minv)
+            W2 = self._W2inv if opt.nullspace_weights_mode == "fixed" else self.projection_weights(kin.M, Minv)
+            BW = B @ W2
             if singular:
                 Cinv = _pinv_sym(BW @ B.T)
             else:
@@ -438,8 +445,7 @@ class HicLaw:
             Gamma = self._I_m - BW.T @ (Cinv @ B)
             tau_ec = tau_e + tau_c
             if self.points:
-                pts, tau_pts, Gamma = self._point_levels(pk, F_pts, v, ref, B, Gamma, Minv, h, JTf, tau_ec,
-                                                         self.projection_weights(kin.M, Minv))
+                pts, tau_pts, Gamma = self._point_levels(pk, F_pts, v, ref, B, Gamma, Minv, h, JTf, tau_ec, W2)
                 tau_ec = tau_ec + tau_pts
             dq = robot.difference(ref.q_d, q)
             dqd = v if ref.qd_dot is None else v - ref.qd_dot
@@ -523,36 +529,41 @@ class HicLaw:
         """The point levels below the end-effector (see :mod:`hic_controller.points`): their torque and the
         joint level's projector Γ of every row above it. ``ext``: all the external joint torque."""
         targets = self._point_refs(pk, ref)
-        rows = self._point_rows
-        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets, strict=False)])
+        dX = np.concatenate([point_error(p.task, k, *tg) for p, k, tg in zip(self.points, pk, targets, strict=True)])
         dXd = np.concatenate([k.J @ v for k in pk])
         qdd = Minv @ (tau_ec - h + ext)  # θ̈ of the levels above (the end-effector law, the external forces)
-        L = np.linalg.cholesky(W2)  # W⁻² = L Lᵀ: in z = L⁻¹τ the projections are orthogonal
-        N = null_basis(np.eye(self.robot.nv), B @ L)  # the room the end-effector leaves, z = L⁻¹τ
+        L = _cholesky(W2)  # W⁻² = L Lᵀ: in z = L⁻¹τ the projections are orthogonal
+        Y0 = B @ L
+        N = null_basis(self._I_m, Y0, scale=math.sqrt(float(_sq(Y0.ravel()))))  # the room the end-effector leaves
         above = [B]
         tau_pts = np.zeros(self.robot.nv)
         levels, ranks, leak = [], [], 0.0
-        for level in self._levels:
-            Jk = np.vstack([pk[i].J for i in level])
-            idx = np.concatenate([np.arange(rows[i].start, rows[i].stop) for i in level])
-            Mp, Bp, Kp = (_block([getattr(self.points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
-            a_star = np.linalg.solve(Mp, F[idx] - Bp @ dXd[idx] - Kp @ dX[idx])
-            c = Jk @ qdd + np.concatenate([pk[i].dJdq for i in level])
+        thr = self.options.point_singular_threshold
+        for level, idx, Mp_inv, Bp, Kp in self._level_gains:
+            if len(level) == 1:
+                k = pk[level[0]]
+                Jk, drift = k.J, k.dJdq
+            else:
+                Jk = np.vstack([pk[i].J for i in level])
+                drift = np.concatenate([pk[i].dJdq for i in level])
+            a_star = Mp_inv @ (F[idx] - Bp @ dXd[idx] - Kp @ dX[idx])
+            c = Jk @ qdd + drift
             Bk = Jk @ Minv
             Yfull = Bk @ L
+            scale = float(_sq(Yfull.ravel()))  # ‖Y‖_F², ≥ the largest eigenvalue of Y Yᵀ
             Yk = Yfull @ N  # the level's rows in the room above it leaves (in N's coordinates)
-            u, rank = clamped_solve(Yk @ Yk.T, a_star - c, self.options.point_singular_threshold,
-                                    float(np.linalg.norm(Yfull, 2)) ** 2)  # Λ_k (a* − c)
+            u, rank = clamped_solve(Yk @ Yk.T, a_star - c, thr, scale)  # Λ_k (a* − c)
             tau_k = L @ (N @ (Yk.T @ u))  # = Γ_k W⁻² M⁻¹ J_kᵀ u_k
-            leak = max(leak, float(np.abs(np.vstack(above) @ tau_k).max()))
+            for Ba in above:
+                leak = max(leak, float(np.abs(Ba @ tau_k).max()))
             qdd = qdd + Minv @ tau_k
             tau_pts += tau_k
             levels.append(tau_k)
             ranks.append(rank)
             above.append(Bk)
-            N = null_basis(N, Yfull)
+            N = null_basis(N, Yfull, scale=math.sqrt(scale))
         # the joint impedance's Γ = L N Nᵀ L⁻¹: below every point (zero when the points take all the room)
-        G = (L @ N) @ np.linalg.solve(L, N).T if N.shape[1] else np.zeros((self.robot.nv, self.robot.nv))
+        G = (L @ N) @ (_inv(L).T @ N).T if N.shape[1] else np.zeros((self.robot.nv, self.robot.nv))
         return (PointsResult(tuple(p.name for p in self.points), dX, dXd, F, tau_pts, tuple(levels), tuple(ranks),
                              leak), tau_pts, G)
 
@@ -660,10 +671,12 @@ try:
     _eigh = _ul.eigh_lo
     _inv = _ul.inv
     _solve = _ul.solve1
+    _cholesky = _ul.cholesky_lo
 except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
     _eigh = np.linalg.eigh
     _inv = np.linalg.inv
     _solve = np.linalg.solve
+    _cholesky = np.linalg.cholesky
 
 
 def _block(mats: list[np.ndarray]) -> np.ndarray:

@@ -22,8 +22,8 @@ from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions
 from .points import ImpedancePoint, point_task
 from .safety import JointLimitGuard, WrenchConditioner
 
-__all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of", "build_law", "build_safety",
-           "build_controller"]
+__all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of",
+           "build_law", "build_safety", "build_controller"]
 
 GAIN_PARAMS = {"ee_inertia": "Me", "ee_damping": "Be", "ee_stiffness": "Ke", "joint_inertia": "Mj",
                "joint_damping": "Bj", "joint_stiffness": "Kj", "nullspace_weights": "W"}

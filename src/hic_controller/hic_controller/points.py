@@ -59,6 +59,15 @@ __all__ = ["ImpedancePoint", "PointKinematics", "PointsResult", "POINT_RANK_THRE
            "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis",
            "truncated_solve", "clamped_solve"]
 
+try:  # numpy.linalg's public wrappers cost ~5–10 µs per call at these sizes (see hic_controller.law)
+    from numpy.linalg import _umath_linalg as _ul
+
+    _svd_full = _ul.svd_f
+    _eigh = _ul.eigh_lo
+except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
+    _svd_full = np.linalg.svd
+    _eigh = np.linalg.eigh
+
 POINT_RANK_THRESHOLD = 1e-2  # eigenvalue/largest of Λ_k⁻¹ below which a point's direction is clamped (singular)
 
 
@@ -187,17 +196,18 @@ def point_error(task: Task, kin: PointKinematics, x_d: np.ndarray, R_d: np.ndarr
     return np.concatenate([kin.position - x_d[:3], rot])
 
 
-def null_basis(N: np.ndarray, Y: np.ndarray, threshold: float = 1e-10) -> np.ndarray:
+def null_basis(N: np.ndarray, Y: np.ndarray, threshold: float = 1e-10, scale: float | None = None) -> np.ndarray:
     """An orthonormal basis of what the span of ``N`` (m × r, orthonormal columns) leaves once the rows ``Y``
     are taken, in z coordinates (z = L⁻¹τ, W⁻² = L Lᵀ: there the paper's Γ = L N Nᵀ L⁻¹, an orthogonal
     projection). Nested: a level's basis lies inside the one above, so a rank lost at one level never lets a
     lower level reach a higher one, and a level with nothing left gets exactly zero. A direction counts as
     taken above ``threshold`` × the largest singular value of Y itself (not of its rest: a rest that is only
-    rounding takes nothing)."""
+    rounding takes nothing; ``scale``: that value or a bound of it, e.g. the Frobenius norm)."""
     if N.shape[1] == 0:
         return N
-    scale = float(np.linalg.norm(Y, 2))
-    _U, s, Vt = np.linalg.svd(Y @ N, full_matrices=True)
+    if scale is None:
+        scale = math.sqrt(float((Y * Y).sum()))
+    _U, s, Vt = _svd_full(Y @ N)
     rank = int((s > threshold * max(scale, 1e-300)).sum())
     return N @ Vt[rank:].T
 
@@ -222,7 +232,7 @@ def clamped_solve(S: np.ndarray, b: np.ndarray, threshold: float = POINT_RANK_TH
     eigenvalues were above it (the point's directions the levels above leave it). ``scale``: the largest
     eigenvalue the level would have with nothing above it; an eigenvalue below 1e-10 of it is rounding (that
     direction gets nothing: a clamp would amplify it)."""
-    w, V = np.linalg.eigh(0.5 * (S + S.T))
+    w, V = _eigh(0.5 * (S + S.T))
     wmax = float(w[-1]) if w.size else 0.0
     if not (wmax > 1e-10 * scale and wmax > 0.0 and math.isfinite(wmax)):
         return np.zeros(S.shape[0]), 0
