@@ -644,3 +644,14 @@ def test_external_joint_torques_feed_the_elbow_point_and_malformed_ones_are_refu
                  what="the refusal")
         assert why in controller.got["status"][-1].fault_message
     assert controller.ctl.tau_ext.tolist() == tau_ext
+    # the point's gains are live: a new stiffness is taken (the target held), a wrong length refused with the reason
+    from rclpy.parameter import Parameter
+
+    res = controller.ctl.set_parameters([Parameter("point_stiffness", value=[800.0, 800.0])])[0]
+    assert res.successful, res.reason
+    assert np.allclose(np.diag(controller.ctl.law.points[0].Kp), 800.0)
+    res = controller.ctl.set_parameters([Parameter("point_stiffness", value=[800.0])])[0]
+    assert not res.successful and "point_stiffness: expected 2 values" in res.reason
+    torques()
+    st = controller.send(NAMES, q, v)
+    assert not st.input_rejected and np.allclose(np.diag(controller.ctl.law.points[0].Kp), 800.0)
