@@ -55,6 +55,8 @@ import pinocchio as pin
 from hic_common.errors import ConfigError, GainError
 from hic_common.model import RobotModel, Task
 
+from .gain_matrix import as_gain_matrix
+
 __all__ = ["ImpedancePoint", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
            "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis",
            "truncated_solve", "clamped_solve"]
@@ -112,8 +114,6 @@ class ImpedancePoint:
     def build(cls, robot: RobotModel, name: str, frame: str, task: str, Mp, Bp, Kp, priority: int = 1,
               offset=(0.0, 0.0, 0.0)) -> ImpedancePoint:
         """A validated point: the frame exists, the gains are (l_p values or l_p×l_p), Mp definite."""
-        from .law import as_gain_matrix
-
         if not robot.model.existFrame(frame):
             raise ConfigError("point_frames", f"point '{name}': robot '{robot.name}' has no frame '{frame}'")
         t = point_task(robot, task)
