@@ -13,6 +13,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>hic_msgs</exec_depend>
   <exec_depend>hic_common</exec_depend>
   <exec_depend>hic_controller</exec_depend>

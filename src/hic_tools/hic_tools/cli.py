@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import check, demo, docs, param, plot, replay, run, stability_cmd, sweep
+from . import check, demo, docs, param, plot, replay, run, stability_cmd, sweep, view
 
-COMMANDS = (run, param, docs, plot, demo, check, replay, stability_cmd, sweep)
+COMMANDS = (run, param, docs, plot, demo, check, replay, stability_cmd, sweep, view)
 """The command modules, in ``hic --help`` order."""
 
 

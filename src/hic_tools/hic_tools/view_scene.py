@@ -1,0 +1,190 @@
+"""What the web view draws, as data (no rclpy, no viser): the arm, its target, the force, the stiffness
+ellipsoid, the target impedance's own response, a bag's timeline, and the tuning panel's fields.
+
+``hic_tools.view`` puts these on a viser page; they are tested here without a browser.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hic_common.model import RobotModel, Task
+from hic_common.schema import Param, PType, Schema
+
+__all__ = ["ArmPose", "arm_pose", "stiffness_ellipsoid", "TargetTracker", "Timeline", "tunable", "field_text",
+           "parse_field", "to_world", "FORCE_SCALE", "ELLIPSOID_SCALE"]
+
+FORCE_SCALE = 0.01  # [m/N] arrow length per newton
+ELLIPSOID_SCALE = 0.05  # [m] the ellipsoid's largest semi-axis
+
+
+@dataclass
+class ArmPose:
+    """One frame of the arm, world coordinates [m]: joint origins then the end-effector, its rotation, the target
+    position (None: not known), the force at the hand [N] and the per-joint null-space share in [0, 1]."""
+
+    points: np.ndarray  # (njoints + 1, 3)
+    ee_rotation: np.ndarray
+    target: np.ndarray | None
+    force: np.ndarray  # (3,) world [N]
+    nullspace: np.ndarray  # (nv,) |τ_add_i| / max |τ_i| (0 where nothing acts)
+
+
+def to_world(robot: RobotModel, p: np.ndarray) -> np.ndarray:
+    """A position [m] in the task's base frame in world coordinates (the base frame may be offset)."""
+    base = robot._base
+    if base is None:
+        return np.asarray(p, dtype=float)
+    RbT, pb, _ = base
+    return RbT.T @ np.asarray(p, dtype=float) + pb
+
+
+def arm_pose(robot: RobotModel, q: np.ndarray, target: np.ndarray | None = None, force: np.ndarray | None = None,
+             tau: np.ndarray | None = None, tau_add: np.ndarray | None = None) -> ArmPose:
+    """The arm at θ [rad]: ``target`` the task's X_d (planar: x, y) [m] in the base frame, ``force`` the world
+    wrench or force at the hand [N], ``tau``/``tau_add`` [N·m] for the null-space colouring."""
+    pts = robot.joint_positions(np.asarray(q, dtype=float))
+    R = robot.frame_pose(q)[1]
+    tgt = None
+    if target is not None and len(target) >= 2:
+        t3 = np.zeros(3)
+        t3[:min(3, len(target))] = np.asarray(target, dtype=float)[:3]
+        if robot.task is Task.PLANAR:
+            t3[2] = robot.frame_pose(q)[0][2]
+        tgt = to_world(robot, t3)
+    f = np.zeros(3) if force is None else np.asarray(force, dtype=float)[:3]
+    share = np.zeros(robot.nv)
+    if tau is not None and tau_add is not None and len(tau_add) == robot.nv:
+        scale = float(np.max(np.abs(tau))) if len(tau) else 0.0
+        if scale > 0.0:
+            share = np.clip(np.abs(np.asarray(tau_add, dtype=float)) / scale, 0.0, 1.0)
+    return ArmPose(pts, R, tgt, f, share)
+
+
+def stiffness_ellipsoid(Ke: np.ndarray, task: Task, scale: float = ELLIPSOID_SCALE) -> tuple[np.ndarray, np.ndarray]:
+    """(semi-axes [m], rotation) of the translational stiffness: axes along Ke's eigenvectors, lengths ∝ the
+    stiffness (the largest = ``scale``), so a stiff direction is a long axis. Planar: the plane's 2×2 block, the
+    normal axis drawn thin."""
+    K = np.asarray(Ke, dtype=float)
+    n = 2 if task is Task.PLANAR else 3
+    Kt = np.zeros((3, 3))
+    Kt[:n, :n] = 0.5 * (K[:n, :n] + K[:n, :n].T)
+    w, V = np.linalg.eigh(Kt)
+    w = np.clip(w, 0.0, None)
+    top = float(w.max())
+    radii = np.full(3, 0.1 * scale) if top <= 0.0 else np.maximum(w / top * scale, 0.05 * scale)
+    if task is Task.PLANAR:  # the normal (zero stiffness) axis: a thin disc
+        radii[int(np.argmin(w))] = 0.05 * scale
+    if np.linalg.det(V) < 0:
+        V[:, 0] = -V[:, 0]
+    return radii, V
+
+
+class TargetTracker:
+    """The target impedance's own response, live: Me dẌ + Be dẊ + Ke dX = F from rest, F held over each sample
+    (the exact zero-order-hold step of :func:`hic_controller.target.target_response`), re-discretised when the
+    gains or the sampling step change."""
+
+    def __init__(self) -> None:
+        self.z: np.ndarray | None = None
+        self._key: tuple | None = None
+        self._Ad = self._Bd = None
+
+    def reset(self) -> None:
+        self.z = None
+
+    def step(self, F: np.ndarray, dt: float, Me: np.ndarray, Be: np.ndarray, Ke: np.ndarray) -> np.ndarray:
+        """dX of the target [m, rad] at this sample (before F acts over the next ``dt`` [s])."""
+        from scipy.linalg import expm
+
+        F = np.asarray(F, dtype=float)
+        l = F.size
+        key = (round(dt, 12), np.asarray(Me).tobytes(), np.asarray(Be).tobytes(), np.asarray(Ke).tobytes())
+        if key != self._key:
+            Mi = np.linalg.inv(np.asarray(Me, dtype=float))
+            aug = np.zeros((3 * l, 3 * l))
+            aug[:l, l:2 * l] = np.eye(l)
+            aug[l:2 * l, :l] = -Mi @ np.asarray(Ke, dtype=float)
+            aug[l:2 * l, l:2 * l] = -Mi @ np.asarray(Be, dtype=float)
+            aug[l:2 * l, 2 * l:] = Mi
+            E = expm(aug * max(dt, 0.0))
+            self._Ad, self._Bd, self._key = E[:2 * l, :2 * l], E[:2 * l, 2 * l:], key
+        if self.z is None or self.z.size != 2 * l:
+            self.z = np.zeros(2 * l)
+        out = self.z[:l].copy()
+        self.z = self._Ad @ self.z + self._Bd @ F
+        return out
+
+
+class Timeline:
+    """A bag's samples by time: the index shown at t [s] (the last sample at or before t)."""
+
+    def __init__(self, t: np.ndarray) -> None:
+        self.t = np.asarray(t, dtype=float)
+        if self.t.size == 0:
+            raise ValueError("a timeline needs samples")
+
+    @property
+    def start(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.t[-1])
+
+    def index(self, t: float) -> int:
+        i = int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1
+        return min(max(i, 0), self.t.size - 1)
+
+
+def tunable(schema: Schema) -> list[Param]:
+    """The live-tunable parameters of a node's schema (not read-only; maps are read-only): the panel's fields."""
+    return [p for p in schema if not p.read_only and not p.type.is_map]
+
+
+def field_text(p: Param, value) -> str:
+    """A value as the panel's text field shows it (arrays as ``[a, b]``)."""
+    if p.type.is_array:
+        return "[" + ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def parse_field(p: Param, text: str):
+    """The panel's text as the parameter's value (YAML, as ``hic param set`` reads it); ValueError naming the
+    parameter when it is not one. Bounds and validators are the node's to check (its reason is shown)."""
+    import yaml
+
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{p.name}: '{text}' is not a value ({exc.problem})") from None
+    t = p.type
+    try:
+        if t is PType.DOUBLE:
+            return float(value)
+        if t is PType.INT:
+            return int(value)
+        if t is PType.BOOL:
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if t is PType.STRING:
+            return "" if value is None else str(value)
+        if t is PType.DOUBLE_ARRAY:
+            items = value if isinstance(value, list) else [] if value is None else [value]
+            return [float(x) for x in items]
+        if t is PType.STRING_ARRAY:
+            items = value if isinstance(value, list) else [] if value is None else [value]
+            return [str(x) for x in items]
+    except (TypeError, ValueError):
+        pass
+    raise ValueError(f"{p.name}: '{text}' is not a {t.value}")
+
+
+def finite_or(x: float, default: float = 0.0) -> float:
+    return x if math.isfinite(x) else default

@@ -1,0 +1,231 @@
+"""The web view in a real browser: Debian's Chromium (headless, WebGL in software) driven by Playwright, against
+a running system and against a bag."""
+
+from __future__ import annotations
+
+import io
+import os
+import pathlib
+import re
+import socket
+import subprocess
+
+import numpy as np
+import pytest
+
+from hic_common.testing import PYTHON, wait_for
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+HIC = [PYTHON, "-m", "hic_tools.cli"]
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+STATE = re.compile(r"state: t = ([0-9.]+) s, q = \[([^\]]*)\] rad")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Headless Chromium through Playwright's own API with the distribution's browser (scripts/test installs
+    Debian's chromium when it is missing and it runs as root; Playwright's browser download is not reachable)."""
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is missing: scripts/test installs Debian's chromium as root (apt-get install "
+                    "chromium); here it could not (not root, or no package registry)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_view(tmp: pathlib.Path, *args: str) -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    log = (tmp / f"view{port}.log").open("w")
+    proc = subprocess.Popen([*HIC, "view", *args, "--port", str(port)], stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+
+    def up() -> bool:
+        assert proc.poll() is None, (tmp / f"view{port}.log").read_text()
+        with socket.socket() as s:
+            return s.connect_ex(("127.0.0.1", port)) == 0
+
+    wait_for(up, timeout=60, what="the view's port")
+    return proc, url
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def page_state(page) -> tuple[float, np.ndarray] | None:
+    """The time and joint angles the page says it shows (its "state" line)."""
+    loc = page.get_by_text(re.compile(r"^state: t ="))
+    if loc.count() == 0:
+        return None
+    m = STATE.search(loc.first.inner_text())
+    if m is None:
+        return None
+    return float(m.group(1)), np.array([float(x) for x in m.group(2).split(",")])
+
+
+def field(page, label: str):
+    """The input beside a panel label (viser breaks labels with <wbr>: matched on their text)."""
+    return page.locator(f"xpath=//label[normalize-space(.)='{label}']/ancestor::div"
+                        "[contains(@class,'mantine-Flex-root')][1]//input").first
+
+
+def open_page(browser, url: str):
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    page.goto(url)
+    wait_for(lambda: page_state(page) is not None, timeout=90, spin=lambda: page.wait_for_timeout(100),
+             what="the page's first frame")
+    return page
+
+
+def shot(page) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("L"), dtype=float)
+
+
+def make_bag(tmp: pathlib.Path) -> pathlib.Path:
+    bag = tmp / "bag"
+    r = subprocess.run([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "1.5", "--quiet",
+                        "--bag", str(bag), "--logdir", str(tmp / "logs")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return bag
+
+
+def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path):
+    from hic_common.msgutil import seconds
+    from hic_tools.bag import read_messages
+
+    bag = make_bag(tmp_path)
+    proc, url = start_view(tmp_path, str(bag))
+    try:
+        page = open_page(browser, url)
+        blank = browser.new_page(viewport={"width": 1200, "height": 800})
+        blank.goto("about:blank")
+        first = shot(page)
+        assert np.abs(first - shot(blank)).mean() > 1.0  # the page draws something (on a light background)
+        box = field(page, "go to time [s]")
+        box.fill("1.0")
+        box.press("Enter")
+        wait_for(lambda: (s := page_state(page)) is not None and abs(s[0] - 1.0) < 1e-6, timeout=30,
+                 spin=lambda: page.wait_for_timeout(100), what="the page at t = 1.0 s")
+        t, q = page_state(page)
+        states = [(seconds(m.header.stamp), np.array(m.position)) for _t, _ty, _lt, m in
+                  read_messages(bag, ["/joint_states"])]
+        at = [qq for tt, qq in states if tt <= 1.0 + 1e-9][-1]
+        np.testing.assert_allclose(q, at, atol=1e-4)  # the page prints 4 decimals
+        assert np.abs(at - states[0][1]).max() > 0.05  # and the arm had moved by then
+        assert np.abs(shot(page) - first).mean() > 0.5  # the scrubbed frame is another picture
+    finally:
+        stop(proc)
+
+
+def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_path):
+    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "60", "--quiet",
+                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
+                            "-p", "hic_disturbance.start_time:=4.0"],
+                           stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    proc = None
+    try:
+        proc, url = start_view(tmp_path, "--timeout", "60")
+        page = open_page(browser, url)
+        blank = browser.new_page(viewport={"width": 1200, "height": 800})
+        blank.goto("about:blank")
+        spin = lambda: page.wait_for_timeout(100)  # noqa: E731
+        wait_for(lambda: (s := page_state(page)) is not None and s[0] > 1.0, timeout=60, spin=spin,
+                 what="sim time 1 s on the page")
+        t_before, q_before = page_state(page)
+        assert t_before < 4.0, "the page came up after the push: the 'before' frame is gone"
+        before = shot(page)
+        assert np.abs(before - shot(blank)).mean() > 1.0
+        wait_for(lambda: page_state(page)[0] > 5.0, timeout=60, spin=spin, what="1 s after the push")
+        t_after, q_after = page_state(page)
+        assert np.abs(q_after - q_before).max() > 0.05  # the arm moved under the step force ...
+        assert np.abs(shot(page) - before).mean() > 0.2  # ... and the picture with it
+
+        # the tuning panel: ee_stiffness with its unit, set from the page through the parameter service
+        assert page.get_by_text("ee_stiffness [N/m]").count() >= 1
+        box = field(page, "ee_stiffness [N/m]")
+        box.fill("[150, 150]")
+        page.get_by_text("apply changes").click()
+        wait_for(lambda: page.get_by_text("ee_stiffness set").count() > 0, timeout=30, spin=spin,
+                 what="the page's answer")
+        r = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
+                           timeout=60)
+        assert r.returncode == 0 and "[150.0, 150.0]" in r.stdout, r.stdout + r.stderr
+        # a refused value shows the controller's reason on the page, and the value stays
+        box.fill("[-5, 100]")
+        page.get_by_text("apply changes").click()
+        wait_for(lambda: page.get_by_text(re.compile("ee_stiffness refused")).count() > 0, timeout=30, spin=spin,
+                 what="the refusal on the page")
+        text = page.get_by_text(re.compile("ee_stiffness refused")).first.inner_text()
+        assert "positive semi-definite" in text, text
+        r = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
+                           timeout=60)
+        assert "[150.0, 150.0]" in r.stdout
+        # a change made elsewhere shows in the panel (/parameter_events)
+        r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_damping", "[25, 25]"], capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        damping = field(page, "ee_damping [N·s/m]")
+        wait_for(lambda: damping.input_value() == "[25, 25]", timeout=30, spin=spin, what="the panel following")
+    finally:
+        if proc is not None:
+            stop(proc)
+        run.send_signal(2)
+        try:
+            run.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            run.kill()
+
+
+def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
+    """/hic_controller/markers: the stiffness ellipsoid, the force arrow and the target, frame world."""
+    from rclpy.node import Node
+    from visualization_msgs.msg import MarkerArray
+
+    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "60", "--quiet",
+                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime"],
+                           stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    proc = None
+    node = Node("marker_listener", context=rclpy_context)
+    got = []
+    node.create_subscription(MarkerArray, "/hic_controller/markers", got.append, 10)
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    try:
+        proc, _url = start_view(tmp_path, "--timeout", "60")
+        wait_for(lambda: any(len(m.markers) == 3 for m in got), timeout=90, spin=lambda: ex.spin_once(timeout_sec=0.1),
+                 what="a MarkerArray with the ellipsoid, the arrow and the target")
+        m = next(m for m in got if len(m.markers) == 3)
+        assert {x.header.frame_id for x in m.markers} == {"world"}
+        assert [x.type for x in m.markers] == [2, 0, 2]  # SPHERE (ellipsoid), ARROW, SPHERE (target)
+    finally:
+        if proc is not None:
+            stop(proc)
+        run.send_signal(2)
+        try:
+            run.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            run.kill()
+        ex.shutdown()
+        node.destroy_node()
