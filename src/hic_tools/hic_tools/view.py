@@ -47,6 +47,7 @@ __all__ = ["ViewPage", "BagSource", "register"]
 
 FPS = 30.0  # frames pushed to the page per second
 PLOT_SAMPLES = 600  # samples in the live plots' window
+PLOT_PERIOD = 0.25  # [s] wall time between plot redraws (a plot's data is the heavy part of a frame)
 ARM_SPACING = 0.8  # [m] at least, between two bags' arms side by side
 
 
@@ -118,6 +119,7 @@ class ViewPage:
         self.plot_tau = None
         self._rows_dx: list[list[float]] = []
         self._rows_tau: list[list[float]] = []
+        self._plotted = 0.0
 
     # ------------------------------------------------------------------ drawing
     def draw(self, frames: list[Frame | None]) -> None:
@@ -175,6 +177,10 @@ class ViewPage:
         self._rows_dx = (self._rows_dx + [row])[-PLOT_SAMPLES:]
         parts = fr.tau_parts or {}
         self._rows_tau = (self._rows_tau + [[fr.t, *parts.values()]])[-PLOT_SAMPLES:]
+        now = time.monotonic()
+        if self.plot_dx is not None and now - self._plotted < PLOT_PERIOD:
+            return
+        self._plotted = now
         data_dx = tuple(np.array(c) for c in zip(*self._rows_dx, strict=True))
         if self.plot_dx is None:
             names = ("x", "y", "z", "rx", "ry", "rz")[:l] if l != 2 else ("x", "y")
@@ -257,7 +263,8 @@ class BagSource:
         return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts)
 
 
-def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.Event | None = None) -> None:
+def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.Event | None = None,
+               fps: float = FPS) -> None:
     import viser
 
     sources = [BagSource(b) for b in bags]
@@ -300,7 +307,7 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
                 slider.value = clock["t"]
             clock["wall"] = now
             page.draw([s.frame(clock["t"]) for s in sources])
-            stop.wait(1.0 / FPS)
+            stop.wait(1.0 / fps)
     except KeyboardInterrupt:
         pass
     finally:
@@ -443,7 +450,7 @@ class LiveView:
                 dXt = self.tracker.step(np.array(st.f_ext), dt if dt > 0 else 1e-3, Me, Be, Ke)
         return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts)
 
-    def run(self, stop: threading.Event | None = None) -> None:
+    def run(self, stop: threading.Event | None = None, fps: float = FPS) -> None:
         print(f"hic view: live at http://{self.host}:{self.port}", flush=True)
         stop = stop or threading.Event()
         try:
@@ -452,7 +459,7 @@ class LiveView:
                 if fr is not None:
                     self.page.draw([fr])
                     self.node.publish_markers(fr, self.robot)
-                stop.wait(1.0 / FPS)
+                stop.wait(1.0 / fps)
         except KeyboardInterrupt:
             pass
         finally:
@@ -475,13 +482,13 @@ def cmd_view(args: argparse.Namespace) -> int:
             print("hic view: one or two bags (side by side)")
             return 2
         try:
-            serve_bags(bags, args.host, args.port)
+            serve_bags(bags, args.host, args.port, fps=args.fps)
         except HicError as exc:
             print(exc)
             return 2
         return 0
     try:
-        LiveView(args.host, args.port, args.controller, args.timeout).run()
+        LiveView(args.host, args.port, args.controller, args.timeout).run(fps=args.fps)
     except HicError as exc:
         print(f"hic view: {exc}")
         return 2
@@ -495,6 +502,8 @@ def register(sub) -> None:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--controller", default="hic_controller", help="the controller node to watch and tune")
     p.add_argument("--timeout", type=float, default=30.0, help="[s] wait this long for the controller")
+    p.add_argument("--fps", type=float, default=FPS, help="frames per second pushed to the page (a machine "
+                   "without a GPU renders WebGL in software: lower it there)")
     p.set_defaults(func=cmd_view)
 
 

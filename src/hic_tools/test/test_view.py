@@ -47,7 +47,8 @@ def free_port() -> int:
 def start_view(tmp: pathlib.Path, *args: str) -> tuple[subprocess.Popen, str]:
     port = free_port()
     log = (tmp / f"view{port}.log").open("w")
-    proc = subprocess.Popen([*HIC, "view", *args, "--port", str(port)], stdout=log, stderr=subprocess.STDOUT,
+    # 10 frames/s: the browser renders WebGL in software on these 2 cores, beside the running system
+    proc = subprocess.Popen([*HIC, "view", *args, "--port", str(port), "--fps", "10"], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
     url = f"http://127.0.0.1:{port}"
 
@@ -70,11 +71,12 @@ def stop(proc: subprocess.Popen) -> None:
 
 
 def page_state(page) -> tuple[float, np.ndarray] | None:
-    """The time and joint angles the page says it shows (its "state" line)."""
-    loc = page.get_by_text(re.compile(r"^state: t ="))
-    if loc.count() == 0:
-        return None
-    m = STATE.search(loc.first.inner_text())
+    """The time and joint angles the page says it shows (its "state" line; read in one evaluation: the page
+    redraws it up to 30 times a second)."""
+    text = page.evaluate("""() => { for (const e of document.querySelectorAll('p, div, span')) {
+        const t = e.textContent || ''; if (t.startsWith('state: t =') && e.children.length === 0) return t; }
+        return null; }""")
+    m = STATE.search(text or "")
     if m is None:
         return None
     return float(m.group(1)), np.array([float(x) for x in m.group(2).split(",")])
@@ -87,7 +89,7 @@ def field(page, label: str):
 
 
 def open_page(browser, url: str):
-    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    page = browser.new_page(viewport={"width": 1000, "height": 640})
     page.goto(url)
     wait_for(lambda: page_state(page) is not None, timeout=90, spin=lambda: page.wait_for_timeout(100),
              what="the page's first frame")
@@ -97,7 +99,8 @@ def open_page(browser, url: str):
 def shot(page) -> np.ndarray:
     from PIL import Image
 
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("L"), dtype=float)
+    # (software WebGL on a loaded 2-core machine: a frame can take seconds)
+    return np.asarray(Image.open(io.BytesIO(page.screenshot(timeout=120_000))).convert("L"), dtype=float)
 
 
 def make_bag(tmp: pathlib.Path) -> pathlib.Path:
@@ -117,7 +120,7 @@ def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path)
     proc, url = start_view(tmp_path, str(bag))
     try:
         page = open_page(browser, url)
-        blank = browser.new_page(viewport={"width": 1200, "height": 800})
+        blank = browser.new_page(viewport={"width": 1000, "height": 640})
         blank.goto("about:blank")
         first = shot(page)
         assert np.abs(first - shot(blank)).mean() > 1.0  # the page draws something (on a light background)
@@ -138,24 +141,29 @@ def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path)
 
 
 def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_path):
-    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "60", "--quiet",
+    # realtime (the page watches a running arm); the push waits (start_time far ahead) until the page is up
+    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "600", "--quiet",
                             "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
-                            "-p", "hic_disturbance.start_time:=4.0"],
+                            # normal scheduling: a SCHED_FIFO simulator would starve the browser on 2 cores
+                            "-p", "hic_sim.realtime_priority:=0", "-p", "hic_disturbance.start_time:=100000.0"],
                            stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     proc = None
     try:
         proc, url = start_view(tmp_path, "--timeout", "60")
         page = open_page(browser, url)
-        blank = browser.new_page(viewport={"width": 1200, "height": 800})
+        blank = browser.new_page(viewport={"width": 1000, "height": 640})
         blank.goto("about:blank")
         spin = lambda: page.wait_for_timeout(100)  # noqa: E731
-        wait_for(lambda: (s := page_state(page)) is not None and s[0] > 1.0, timeout=60, spin=spin,
-                 what="sim time 1 s on the page")
+        wait_for(lambda: (s := page_state(page)) is not None and s[0] > 0.5, timeout=60, spin=spin,
+                 what="sim time 0.5 s on the page")
         t_before, q_before = page_state(page)
-        assert t_before < 4.0, "the page came up after the push: the 'before' frame is gone"
         before = shot(page)
         assert np.abs(before - shot(blank)).mean() > 1.0
-        wait_for(lambda: page_state(page)[0] > 5.0, timeout=60, spin=spin, what="1 s after the push")
+        push = t_before + 0.5  # now the step force: the paper's [-15, 15] N at the hand
+        r = subprocess.run([*HIC, "param", "set", "hic_disturbance", "start_time", f"{push:.3f}"],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        wait_for(lambda: page_state(page)[0] > push + 1.0, timeout=60, spin=spin, what="1 s after the push")
         t_after, q_after = page_state(page)
         assert np.abs(q_after - q_before).max() > 0.05  # the arm moved under the step force ...
         assert np.abs(shot(page) - before).mean() > 0.2  # ... and the picture with it
@@ -175,7 +183,8 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
         page.get_by_text("apply changes").click()
         wait_for(lambda: page.get_by_text(re.compile("ee_stiffness refused")).count() > 0, timeout=30, spin=spin,
                  what="the refusal on the page")
-        text = page.get_by_text(re.compile("ee_stiffness refused")).first.inner_text()
+        text = page.evaluate("""() => { for (const e of document.querySelectorAll('p')) {
+            if ((e.textContent || '').includes('ee_stiffness refused')) return e.textContent; } return ''; }""")
         assert "positive semi-definite" in text, text
         r = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
                            timeout=60)
@@ -201,8 +210,9 @@ def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
     from rclpy.node import Node
     from visualization_msgs.msg import MarkerArray
 
-    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "60", "--quiet",
-                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime"],
+    run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "600", "--quiet",
+                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
+                            "-p", "hic_sim.realtime_priority:=0"],
                            stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     proc = None
     node = Node("marker_listener", context=rclpy_context)
