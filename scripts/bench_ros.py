@@ -491,3 +491,98 @@ def messaging_floor(count: int = 3000) -> float:
         p.send_signal(2)
         p.wait(timeout=10)
     return rate
+
+
+def _paused_lockstep_rate(duration: float, view: bool, page: bool = True, fps: float = 30.0) -> float:
+    """Steps/s of the paper scenario in lockstep from its resume to its end: it starts paused (hic_sim.paused),
+    with ``view`` a live ``hic view`` and a headless Chromium on its page join first; then it is resumed."""
+    import socket
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run = subprocess.Popen([sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/paper_4link.yaml"),
+                                "--quiet", "--duration", str(duration), "--logdir", tmp, "-p", "hic_sim.paused:=true"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        sim_log = pathlib.Path(tmp) / "hic_sim.log"
+        viewer = browser = pw = None
+        try:
+            deadline = time.monotonic() + 120
+            while not (sim_log.exists() and "step 0" in sim_log.read_text()):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the run did not start")
+                time.sleep(0.1)
+            if view:
+                with socket.socket() as sk:
+                    sk.bind(("127.0.0.1", 0))
+                    port = sk.getsockname()[1]
+                viewer = subprocess.Popen([sys.executable, "-m", "hic_tools.cli", "view", "--port", str(port), "--fps",
+                                           str(fps)],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+            if view and page:
+                from playwright.sync_api import sync_playwright
+
+                pw = sync_playwright().start()
+                browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=[
+                    "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                    "--disable-background-networking"])
+                tab = browser.new_page(viewport={"width": 1000, "height": 640})
+                while True:
+                    try:
+                        tab.goto(f"http://127.0.0.1:{port}")
+                        break
+                    except Exception:  # noqa: BLE001 - not serving yet
+                        if time.monotonic() > deadline:
+                            raise
+                        time.sleep(0.5)
+                tab.get_by_text("apply changes").first.wait_for(timeout=120_000)  # the page is up, connected
+            elif view:  # the view's process alone: wait until it serves
+                while True:
+                    with socket.socket() as sk:
+                        if sk.connect_ex(("127.0.0.1", port)) == 0:
+                            break
+                    if time.monotonic() > deadline:
+                        raise RuntimeError("the view did not start")
+                    time.sleep(0.2)
+            subprocess.run([sys.executable, "-m", "hic_tools.cli", "param", "set", "hic_sim", "paused", "false"],
+                           check=True, capture_output=True)
+            run.wait(timeout=600)
+            lines = sim_log.read_text().splitlines()
+        finally:
+            if browser is not None:
+                browser.close()
+                pw.stop()
+            if viewer is not None:
+                viewer.terminate()
+                viewer.wait(timeout=30)
+            if run.poll() is None:
+                run.kill()
+    stamp = lambda line: float(line.split("[")[2].split("]")[0])  # noqa: E731
+    t0 = next(stamp(x) for x in lines if "resumed" in x)
+    t1 = next(stamp(x) for x in lines if "reached duration" in x)
+    return duration / 1e-3 / (t1 - t0)
+
+
+def bench_view() -> None:
+    print("== view: lockstep steps/s with and without a live web view open in a browser (same run) ==")
+    if not os.path.exists("/usr/bin/chromium"):
+        print("  /usr/bin/chromium missing (scripts/test installs it as root): not measured")
+        return
+    rates: dict[str, list[float]] = {"no view": [], "the view's process, no page, 1 frame/s": [],
+                                     "the view's process, no page": [], "the view and a page": []}
+    for _ in range(2):
+        for label, view, page, fps in (("no view", False, False, 30.0),
+                                       ("the view's process, no page, 1 frame/s", True, False, 1.0),
+                                       ("the view's process, no page", True, False, 30.0),
+                                       ("the view and a page", True, True, 30.0)):
+            rates[label].append(_paused_lockstep_rate(5.0, view, page, fps))
+    for label, r in rates.items():
+        print(f"  {label:40s} {', '.join(f'{x:4.0f}' for x in r)} steps/s")
+    base = np.mean(rates["no view"])
+    idle = np.mean(rates["the view's process, no page, 1 frame/s"])
+    proc = np.mean(rates["the view's process, no page"])
+    print(f"view-reader-slowdown: {100 * (1 - idle / base):.1f} %  (its two best-effort readers alone: every state "
+          "and status is sent to one more reader on the loop's critical path)")
+    full = np.mean(rates["the view and a page"])
+    print(f"view-process-slowdown: {100 * (1 - proc / base):.1f} %  (its node reads /joint_states and the status "
+          "best-effort and draws 30 frames/s)")
+    print(f"view-slowdown: {100 * (1 - full / base):.1f} %  (with Chromium rendering the page in software WebGL on the "
+          "same 2 cores; target within 10 %)")

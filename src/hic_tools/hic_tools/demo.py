@@ -42,6 +42,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     plot_runs(runs, fig)
     print(table(runs))
     print(f"bags: {', '.join(str(b) for b in bags)}\nfigure: {fig}")
+    print(f"see them side by side in a browser: scripts/hic view {' '.join(str(b) for b in bags)} "
+          "(then open http://127.0.0.1:8080)")
     return 0
 
 

@@ -189,12 +189,30 @@ def cmd_run(args: argparse.Namespace) -> int:
             os.environ["ROS_DOMAIN_ID"] = str(d)  # this process's DDS and every node it starts
             print(f"hic run: ROS_DOMAIN_ID={d} (from another terminal: scripts/hic param --domain {d} ..., "
                   f"or export ROS_DOMAIN_ID={d})", flush=True)
-        code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
+        view = start_view(args, logdir) if args.view else None
+        try:
+            code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
+        finally:
+            if view is not None:
+                stop_all([view])
     except HicError as exc:
         print(f"hic run: {exc}", file=sys.stderr)
         return 2
     print_summary(summary, code)
     return code
+
+
+def start_view(args: argparse.Namespace, logdir: pathlib.Path) -> Proc:
+    """``hic view`` beside the run (its own process: it waits for the controller, joins as a best-effort
+    reader, and ends with the run)."""
+    logdir.mkdir(parents=True, exist_ok=True)
+    log = logdir / "hic_view.log"
+    cmd = [sys.executable, "-m", "hic_tools.cli", "view", "--port", str(args.view_port), "--host", args.view_host,
+           "--timeout", "120"]
+    popen = subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    print(f"hic run: the live view at http://{args.view_host}:{args.view_port} (once the controller is up; "
+          f"log {log})", flush=True)
+    return Proc("hic_view", popen, log)
 
 
 class DomainBusy(HicError):
@@ -447,6 +465,9 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--domain", type=_domain, metavar="N|auto",
                    help="the ROS_DOMAIN_ID of this run (auto: a free one, printed)")
+    p.add_argument("--view", action="store_true", help="start the live web view with the run (scripts/hic view)")
+    p.add_argument("--view-port", type=int, default=8080, help="the view's port (default 8080)")
+    p.add_argument("--view-host", default="127.0.0.1", help="the view's address (default 127.0.0.1)")
     p.set_defaults(func=cmd_run)
 
 

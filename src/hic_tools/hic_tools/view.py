@@ -46,6 +46,8 @@ from .view_scene import (
 __all__ = ["ViewPage", "BagSource", "register"]
 
 FPS = 30.0  # frames pushed to the page per second
+SPIN_RATE = 60.0  # [1/s] how often the live view takes its inputs (newest only)
+NICE = 10  # the view's CPU priority below the loop's: it yields to the simulator and the controller
 PLOT_SAMPLES = 600  # samples in the live plots' window
 PLOT_PERIOD = 0.25  # [s] wall time between plot redraws (a plot's data is the heavy part of a frame)
 ARM_SPACING = 0.8  # [m] at least, between two bags' arms side by side
@@ -102,7 +104,7 @@ class ViewPage:
             off = np.array([i * spacing, 0.0, 0.0])
             root = f"/arm{i}"
             sc.add_frame(root, show_axes=False, position=tuple(off))
-            links = sc.add_line_segments(f"{root}/links", np.zeros((robot.nv, 2, 3)), (60, 60, 70), thickness=0.02)
+            links = sc.add_line_segments(f"{root}/links", np.zeros((robot.nv, 2, 3)), (40, 70, 160), thickness=0.025)
             joints = [sc.add_icosphere(f"{root}/joint{j}", radius=0.02, color=_share_color(0.0))
                       for j in range(robot.nv)]
             ee = sc.add_frame(f"{root}/ee", axes_length=0.08, axes_radius=0.006)
@@ -189,7 +191,7 @@ class ViewPage:
                         zip(names, ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"), strict=False)),
                       *(uplot.Series(label=f"d{n} target", stroke="#000000", dash=(4, 4), width=1) for n in names))
             self.plot_dx = self.server.gui.add_uplot(data_dx, series, title="dX against the target impedance",
-                                                     scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=10)
+                                                     scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=1)
         else:
             self.plot_dx.data = data_dx
         if parts:
@@ -199,7 +201,7 @@ class ViewPage:
                           *(uplot.Series(label=f"|{k}| [N·m]", stroke=c, width=2) for k, c in
                             zip(parts, ("#000000", "#1f77b4", "#2ca02c", "#ff7f0e"), strict=False)))
                 self.plot_tau = self.server.gui.add_uplot(data_tau, series, title="tau and its parts",
-                                                          scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=11)
+                                                          scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=2)
             else:
                 self.plot_tau.data = data_tau
 
@@ -273,7 +275,7 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
     start = min(s.timeline.start for s in sources)
     end = max(s.timeline.end for s in sources)
     gui = server.gui
-    with gui.add_folder("timeline", order=1):
+    with gui.add_folder("timeline", order=0.5):
         play = gui.add_button("play / pause")
         slider = gui.add_slider("time [s]", min=start, max=end, step=0.001, initial_value=start)
         goto = gui.add_number("go to time [s]", initial_value=start, min=start, max=end, step=0.001)
@@ -321,11 +323,12 @@ class LiveView:
     def __init__(self, host: str, port: int, controller: str = "hic_controller", timeout: float = 30.0) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
 
         from .view_node import HicViewNode
 
-        if not rclpy.ok():
-            rclpy.init()
+        if not rclpy.ok():  # (hic view's own SIGINT/SIGTERM handling ends the page and the node cleanly)
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = HicViewNode(controller)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -345,9 +348,14 @@ class LiveView:
         self.host, self.port = host, port
 
     def _spin_loop(self) -> None:
+        """Take what is there SPIN_RATE times a second, not on every message: the subscriptions keep only the
+        newest sample (depth 1), so the 1 kHz states and statuses in between are never deserialised in Python
+        (measured: the view's process took 23 % of a lockstep loop's rate on 2 cores when woken per message)."""
         try:
             while self.node.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
+                for _ in range(8):  # every ready entity of this tick (states, status, events, service answers)
+                    self.executor.spin_once(timeout_sec=0.0)
+                time.sleep(1.0 / SPIN_RATE)
         except Exception:  # noqa: BLE001 - the context went down at exit
             pass
 
@@ -360,7 +368,7 @@ class LiveView:
         gui = self.server.gui
         values = self.node.values
         self._pending: dict[str, object] = {}
-        with gui.add_folder("tuning (the controller's parameter services)", order=2):
+        with gui.add_folder("tuning (the controller's parameter services)", order=20):
             self.reply = gui.add_markdown(f"edit a value, then apply: /{self.node.controller}/set_parameters")
             apply = gui.add_button("apply changes")
             for p in tunable(SCHEMA):
@@ -470,12 +478,23 @@ class LiveView:
             rclpy.try_shutdown()
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def cmd_view(args: argparse.Namespace) -> int:
+    import signal
+
     try:
         import viser  # noqa: F401
     except ImportError:
         print("hic view: viser is not installed (scripts/setup installs requirements.lock)")
         return 2
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # every way to end it stops the page cleanly
+        signal.signal(sig, _interrupt)
+    import os
+
+    os.nice(NICE)  # a viewer never takes the CPU from the control loop on the same machine
     if args.bags:
         bags = [pathlib.Path(b) for b in args.bags]
         if len(bags) > 2:
@@ -492,6 +511,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     except HicError as exc:
         print(f"hic view: {exc}")
         return 2
+    except KeyboardInterrupt:  # ended while it waited for the controller
+        return 0
     return 0
 
 

@@ -48,8 +48,8 @@ def start_view(tmp: pathlib.Path, *args: str) -> tuple[subprocess.Popen, str]:
     port = free_port()
     log = (tmp / f"view{port}.log").open("w")
     # 10 frames/s: the browser renders WebGL in software on these 2 cores, beside the running system
-    proc = subprocess.Popen([*HIC, "view", *args, "--port", str(port), "--fps", "10"], stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    proc = subprocess.Popen([*HIC, "view", *args, "--port", str(port), "--fps", "10"], stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
     url = f"http://127.0.0.1:{port}"
 
     def up() -> bool:
