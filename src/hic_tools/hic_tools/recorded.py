@@ -56,8 +56,8 @@ class RecordedController:
         v.update(overrides or {})
         return {k: (list(x) if isinstance(x, (list, tuple)) or hasattr(x, "tolist") else x) for k, x in v.items()}
 
-    def robot(self) -> RobotModel:
-        """The controller's robot model, frame and task, as recorded (its own recipe: robot_source)."""
+    def description(self):
+        """The controller's :class:`~hic_common.model.RobotDescription` (URDF text, joints, frames), as recorded."""
         from hic_common.robot_source import ROBOT_SCHEMA, description_of
 
         v = self.values_at(0)
@@ -67,7 +67,24 @@ class RecordedController:
                 given[p.name] = {k.split(".", 1)[1]: x for k, x in v.items() if k.startswith(p.name + ".")}
             elif p.name in v:
                 given[p.name] = v[p.name]
-        return build_robot(description_of(ROBOT_SCHEMA.validate(given), self.urdf))
+        return description_of(ROBOT_SCHEMA.validate(given), self.urdf)
+
+    def robot(self) -> RobotModel:
+        """The controller's robot model, frame and task, as recorded (its own recipe: robot_source)."""
+        return build_robot(self.description())
+
+    def package_dirs(self) -> list[str]:
+        """Where the URDF's package:// meshes are looked for: example-robot-data's share, a file's folders."""
+        import pathlib
+
+        from hic_common.model import _erd_share
+
+        dirs = [str(_erd_share()), str(_erd_share().parent)]
+        f = self.values_at(0).get("robot_description_file")
+        if f:
+            here = pathlib.Path(f).resolve().parent
+            dirs += [str(here), str(here.parent)]
+        return dirs
 
     def controller_values(self, revision: int = 0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         """The controller's schema parameters in force at ``revision`` (an unknown override: ConfigError)."""

@@ -36,11 +36,14 @@ from .view_scene import (
     ArmPose,
     TargetTracker,
     Timeline,
+    VisualMesh,
     arm_pose,
     field_text,
+    frame_placements,
     parse_field,
     stiffness_ellipsoid,
     tunable,
+    visual_meshes,
 )
 
 __all__ = ["ViewPage", "BagSource", "register"]
@@ -82,7 +85,8 @@ class Frame:
 class ViewPage:
     """The page: one arm per source, the state line, plots, and (live) the tuning panel."""
 
-    def __init__(self, server, robots: list[tuple[str, RobotModel]]) -> None:
+    def __init__(self, server, robots: list[tuple[str, RobotModel]],
+                 meshes: list[list[VisualMesh]] | None = None) -> None:
         self.server = server
         self.robots = robots
         self._lock = threading.Lock()
@@ -113,9 +117,19 @@ class ViewPage:
                                   head_radius=0.014, head_length=0.03)
             ell = sc.add_icosphere(f"{root}/stiffness", radius=1.0, color=(40, 200, 120), opacity=0.35,
                                    scale=(ELLIPSOID_SCALE,) * 3)
+            visuals = (meshes[i] if meshes else None) or []
+            mesh_nodes = []
+            for k, vm in enumerate(visuals):  # the URDF's own look; the links' lines then stay thin inside
+                node = sc.add_frame(f"{root}/visual{k}", show_axes=False)
+                sc.add_mesh_simple(f"{root}/visual{k}/mesh", vm.vertices, vm.faces, color=vm.color,
+                                   position=tuple(vm.placement[:3, 3]), wxyz=_wxyz(vm.placement[:3, :3]))
+                mesh_nodes.append(node)
+            if visuals:
+                links.thickness = 0.004
             sc.add_label(f"{root}/label", label, position=(0.0, -0.12, 0.0))
             self.arms.append(dict(robot=robot, links=links, joints=joints, ee=ee, target=target, force=force,
-                                  ell=ell))
+                                  ell=ell, visuals=visuals, mesh_nodes=mesh_nodes,
+                                  mesh_frames=[vm.frame for vm in visuals]))
         self.state = gui.add_markdown("state: waiting for the first state", order=0)
         self.plot_dx = None
         self.plot_tau = None
@@ -149,6 +163,10 @@ class ViewPage:
         for j, h in enumerate(arm["joints"]):
             h.position = tuple(pts[min(j, len(pts) - 1)])
             h.color = _share_color(float(p.nullspace[j]) if j < p.nullspace.size else 0.0)
+        if arm["visuals"]:
+            for node, T in zip(arm["mesh_nodes"], frame_placements(robot, fr.q, arm["mesh_frames"]), strict=True):
+                node.position = tuple(T[:3, 3])
+                node.wxyz = _wxyz(T[:3, :3])
         arm["ee"].position = tuple(pts[-1])
         arm["ee"].wxyz = _wxyz(p.ee_rotation)
         arm["target"].visible = p.target is not None
@@ -187,7 +205,7 @@ class ViewPage:
         if self.plot_dx is None:
             names = ("x", "y", "z", "rx", "ry", "rz")[:l] if l != 2 else ("x", "y")
             series = (uplot.Series(label="t [s]"),
-                      *(uplot.Series(label=f"d{n} [mm]", stroke=c, width=2) for n, c in
+                      *(uplot.Series(label=f"d{n} [{'mrad' if n.startswith('r') else 'mm'}]", stroke=c, width=2) for n, c in
                         zip(names, ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"), strict=False)),
                       *(uplot.Series(label=f"d{n} target", stroke="#000000", dash=(4, 4), width=1) for n in names))
             self.plot_dx = self.server.gui.add_uplot(data_dx, series, title="dX against the target impedance",
@@ -217,6 +235,8 @@ class BagSource:
         if run.robot is None:
             raise HicError(f"hic view: {bag}: no robot model in the bag ({run.note})")
         self.robot = run.robot
+        self.meshes, self.meshes_note = visual_meshes(run.controller.description().urdf,
+                                                      run.controller.package_dirs())
         self.timeline = Timeline(run.t)
         order = [run.joint_names.index(n) for n in self.robot.joint_names]
         self.q = run.q[:, order]
@@ -271,7 +291,11 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
 
     sources = [BagSource(b) for b in bags]
     server = viser.ViserServer(host=host, port=port, verbose=False)
-    page = ViewPage(server, [(f"{b.name} ({s.run.mode})", s.robot) for b, s in zip(bags, sources, strict=True)])
+    page = ViewPage(server, [(f"{b.name} ({s.run.mode})", s.robot) for b, s in zip(bags, sources, strict=True)],
+                    [s.meshes for s in sources])
+    for b, s in zip(bags, sources, strict=True):
+        if s.meshes_note:
+            print(f"hic view: {b.name}: {s.meshes_note}: simple shapes", flush=True)
     start = min(s.timeline.start for s in sources)
     end = max(s.timeline.end for s in sources)
     gui = server.gui
@@ -334,11 +358,14 @@ class LiveView:
         self.executor.add_node(self.node)
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
         self._spin.start()
-        robot = self.node.robot_model(timeout)
+        robot, desc, dirs = self.node.robot_model(timeout)
+        meshes, note = visual_meshes(desc.urdf, dirs)
+        if note:
+            print(f"hic view: {robot.name}: {note}: simple shapes", flush=True)
         import viser
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.page = ViewPage(self.server, [(f"/{controller}", robot)])
+        self.page = ViewPage(self.server, [(f"/{controller}", robot)], [meshes])
         self.robot = robot
         self.tracker = TargetTracker()
         self._last_t: float | None = None

@@ -103,9 +103,10 @@ class HicViewNode(Node):
         self.values = {n: parameter_value_to_python(v) for n, v in zip(names, answers, strict=True)}
         return self.values
 
-    def robot_model(self, timeout: float = 30.0) -> RobotModel:
+    def robot_model(self, timeout: float = 30.0) -> tuple[RobotModel, object, list[str]]:
         """The controller's robot, from its own parameters (``robot``, ``robot_description``, ``joints``, ...),
-        or from ``/robot_description`` when it reads its robot there."""
+        or from ``/robot_description`` when it reads its robot there; with its description (the URDF) and where
+        its meshes are looked for."""
         from .recorded import RecordedController
 
         values = self.fetch_values(timeout)
@@ -113,7 +114,11 @@ class HicViewNode(Node):
         if not values.get("robot") and not values.get("robot_description") and not values.get(
                 "robot_description_file"):
             urdf = self._robot_description(timeout)
-        return RecordedController(values, [], self.controller, urdf).robot()
+        rec = RecordedController(values, [], self.controller, urdf)
+        desc = rec.description()
+        from hic_common.model import build_robot
+
+        return build_robot(desc), desc, rec.package_dirs()
 
     def _robot_description(self, timeout: float) -> str:
         from std_msgs.msg import String

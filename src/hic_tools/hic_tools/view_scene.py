@@ -15,7 +15,8 @@ from hic_common.model import RobotModel, Task
 from hic_common.schema import Param, PType, Schema
 
 __all__ = ["ArmPose", "arm_pose", "stiffness_ellipsoid", "TargetTracker", "Timeline", "tunable", "field_text",
-           "parse_field", "to_world", "FORCE_SCALE", "ELLIPSOID_SCALE"]
+           "parse_field", "to_world", "FORCE_SCALE", "ELLIPSOID_SCALE", "VisualMesh", "visual_meshes",
+           "frame_placements"]
 
 FORCE_SCALE = 0.01  # [m/N] arrow length per newton
 ELLIPSOID_SCALE = 0.05  # [m] the ellipsoid's largest semi-axis
@@ -188,3 +189,73 @@ def parse_field(p: Param, text: str):
 
 def finite_or(x: float, default: float = 0.0) -> float:
     return x if math.isfinite(x) else default
+
+
+@dataclass
+class VisualMesh:
+    """One visual of the URDF: the robot frame it moves with, its pose in that frame (4×4), its triangles [m]."""
+
+    frame: str
+    placement: np.ndarray
+    vertices: np.ndarray  # (n, 3) float32
+    faces: np.ndarray  # (k, 3) uint32
+    color: tuple[int, int, int]
+
+
+def visual_meshes(urdf: str, package_dirs: list[str]) -> tuple[list[VisualMesh], str]:
+    """The URDF's ``<visual>`` geometry, for drawing the arm as it looks: Pinocchio's geometry model (mesh
+    paths resolved over ``package_dirs``, package:// too), mesh files read by trimesh (COLLADA through
+    pycollada), boxes, cylinders and spheres built. Returns (meshes, '') or ([], why none) — a URDF without
+    visuals (the paper's arm) is drawn with simple shapes."""
+    import pinocchio as pin
+    import trimesh
+
+    try:
+        full = pin.buildModelFromXML(urdf)
+        geom = pin.buildGeomFromUrdfString(full, urdf, pin.GeometryType.VISUAL, package_dirs=package_dirs)
+    except (ValueError, RuntimeError) as exc:
+        return [], f"its visuals cannot be read ({' '.join(str(exc).split())[:160]})"
+    out, skipped = [], []
+    for obj in geom.geometryObjects:
+        frame = full.frames[obj.parentFrame]
+        rel = (frame.placement.inverse() * obj.placement).homogeneous
+        shape = obj.geometry
+        kind = type(shape).__name__
+        try:
+            if obj.meshPath and kind not in ("Box", "Cylinder", "Sphere", "Capsule"):
+                mesh = trimesh.load(obj.meshPath, force="mesh")
+                mesh.apply_scale(np.asarray(obj.meshScale, dtype=float))
+            elif kind == "Box":
+                mesh = trimesh.creation.box(extents=2.0 * np.asarray(shape.halfSide, dtype=float))
+            elif kind == "Cylinder":
+                mesh = trimesh.creation.cylinder(radius=shape.radius, height=2.0 * shape.halfLength)
+            elif kind == "Sphere":
+                mesh = trimesh.creation.icosphere(radius=shape.radius)
+            elif kind == "Capsule":
+                mesh = trimesh.creation.capsule(radius=shape.radius, height=2.0 * shape.halfLength)
+            else:
+                skipped.append(obj.name)
+                continue
+        except Exception:  # noqa: BLE001 - a file trimesh cannot read: that visual is left out, said below
+            skipped.append(obj.name)
+            continue
+        if not len(mesh.faces):
+            skipped.append(obj.name)
+            continue
+        rgba = np.asarray(obj.meshColor, dtype=float)
+        color = (180, 180, 190) if not rgba.any() else tuple(int(255 * min(max(c, 0.0), 1.0)) for c in rgba[:3])
+        out.append(VisualMesh(frame.name, rel, np.asarray(mesh.vertices, dtype=np.float32),
+                              np.asarray(mesh.faces, dtype=np.uint32), color))
+    why = "" if out else "the URDF has no visuals" if not skipped else f"no visual could be read ({skipped[:3]})"
+    if out and skipped:
+        why = f"{len(skipped)} visuals left out ({skipped[:3]})"
+    return out, why
+
+
+def frame_placements(robot: RobotModel, q: np.ndarray, frames: list[str]) -> list[np.ndarray]:
+    """World placements (4×4) of these robot frames at θ, from one forward-kinematics pass."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.data
+    pin.framesForwardKinematics(model, data, robot.configuration(np.asarray(q, dtype=float)))
+    return [data.oMf[model.getFrameId(f)].homogeneous for f in frames]

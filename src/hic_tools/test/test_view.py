@@ -70,6 +70,15 @@ def stop(proc: subprocess.Popen) -> None:
             proc.kill()
 
 
+def end_run(run: subprocess.Popen) -> None:
+    """Ctrl-C to a background hic run (it ends every node), killed if it does not end."""
+    run.send_signal(2)
+    try:
+        run.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        run.kill()
+
+
 def page_state(page) -> tuple[float, np.ndarray] | None:
     """The time and joint angles the page says it shows (its "state" line; read in one evaluation: the page
     redraws it up to 30 times a second)."""
@@ -198,11 +207,7 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
     finally:
         if proc is not None:
             stop(proc)
-        run.send_signal(2)
-        try:
-            run.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            run.kill()
+        end_run(run)
 
 
 def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
@@ -232,10 +237,6 @@ def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
     finally:
         if proc is not None:
             stop(proc)
-        run.send_signal(2)
-        try:
-            run.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            run.kill()
+        end_run(run)
         ex.shutdown()
         node.destroy_node()

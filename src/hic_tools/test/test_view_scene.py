@@ -71,3 +71,27 @@ def test_arm_pose_has_every_joint_the_hand_and_the_target():
     assert np.allclose(pose.points[-1], robot.frame_pose(Q0)[0])
     assert np.allclose(pose.target[:2], [0.3, 0.2])
     assert np.allclose(pose.nullspace, [0.0, 0.5, 0.05, 0.0])
+
+
+def test_visual_meshes_of_a_urdf_with_meshes_and_of_one_without():
+    """Panda (example-robot-data): its COLLADA visuals, each on its link's frame; the paper's arm has none
+    (drawn with simple shapes, and the reason said); a box primitive is built."""
+    from hic_common.model import _erd_share, describe_builtin
+    from hic_tools.view_scene import frame_placements, visual_meshes
+
+    dirs = [str(_erd_share()), str(_erd_share().parent)]
+    meshes, why = visual_meshes(describe_builtin("panda").urdf, dirs)
+    assert why == "" and len(meshes) >= 8
+    assert {m.frame for m in meshes} >= {f"panda_link{i}" for i in range(8)}
+    assert all(m.vertices.shape[1] == 3 and len(m.faces) > 100 for m in meshes)
+    none, why = visual_meshes(describe_builtin("planar4").urdf, dirs)
+    assert none == [] and "no visuals" in why
+    box_urdf = """<robot name="b"><link name="base"><visual><origin xyz="0 0 0.1"/><geometry><box size="0.2 0.1 0.05"/>
+      </geometry></visual><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>
+      </inertial></link></robot>"""
+    (box,), why = visual_meshes(box_urdf, dirs)
+    assert why == "" and np.allclose(np.ptp(box.vertices, axis=0), [0.2, 0.1, 0.05], atol=1e-6)
+    assert np.allclose(box.placement[:3, 3], [0.0, 0.0, 0.1])
+    robot = load_robot("planar4")
+    (T,) = frame_placements(robot, Q0, ["ee"])
+    assert np.allclose(T[:3, 3], robot.frame_pose(Q0)[0])
