@@ -204,9 +204,11 @@ class ViewPage:
         data_dx = tuple(np.array(c) for c in zip(*self._rows_dx, strict=True))
         if self.plot_dx is None:
             names = ("x", "y", "z", "rx", "ry", "rz")[:l] if l != 2 else ("x", "y")
+            units = ["mrad" if n.startswith("r") else "mm" for n in names]
             series = (uplot.Series(label="t [s]"),
-                      *(uplot.Series(label=f"d{n} [{'mrad' if n.startswith('r') else 'mm'}]", stroke=c, width=2) for n, c in
-                        zip(names, ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"), strict=False)),
+                      *(uplot.Series(label=f"d{n} [{u}]", stroke=c, width=2) for n, u, c in
+                        zip(names, units, ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"),
+                            strict=False)),
                       *(uplot.Series(label=f"d{n} target", stroke="#000000", dash=(4, 4), width=1) for n in names))
             self.plot_dx = self.server.gui.add_uplot(data_dx, series, title="dX against the target impedance",
                                                      scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=1)
