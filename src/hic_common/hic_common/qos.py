@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "INPUT", "INPUT_DEPTH", "STATUS", "STATUS_LATEST", "LATCHED",
+__all__ = ["DEEP_RELIABLE", "LATEST_RELIABLE", "INPUT", "INPUT_DEPTH", "STATUS", "STATUS_LATEST", "LATCHED", "VIEW",
            "RECORDER", "RECORDER_LATCHED",
            "DEEP_DEPTH"]
 
@@ -41,3 +41,8 @@ RECORDER = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPol
 RECORDER_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """A recorder's reader of a latched topic (/robot_description): it gets the sample published before it joined."""
+
+
+VIEW = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                  durability=DurabilityPolicy.VOLATILE)
+"""For viewers (hic view): best effort, newest only; a reader that falls behind never holds the writer."""

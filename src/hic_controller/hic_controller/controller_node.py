@@ -27,7 +27,7 @@ from hic_common.msgutil import nanoseconds, wrench_to_array
 from hic_common.msgutil import seconds as _stamp
 from hic_common.node import run_node
 from hic_common.profiling import loop_starts, timed
-from hic_common.qos import DEEP_RELIABLE, INPUT, STATUS
+from hic_common.qos import DEEP_RELIABLE, INPUT, STATUS, VIEW
 from hic_common.robot_source import ROBOT_SCHEMA, resolve_robot
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
 from hic_common.schema import ParamValues
@@ -142,6 +142,10 @@ class HicControllerNode(ParameterizedNode, Node):
         # JointGroupEffortControllers; /joint_states is the robot's, shared (a joint_state_broadcaster's)
         self.effort_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
+        # the same status, every view_every cycles, best effort: what a viewer reads instead of the 1 kHz topics
+        # (a reader of those makes every state and status go to one more reader on the loop's critical path)
+        self.view_pub = self.create_publisher(HicStatus, "~/status_view", VIEW)
+        self._q_last: np.ndarray | None = None
         self.joint_state_sub = self.create_subscription(JointState, "/joint_states", self._on_joint_state,
                                                         INPUT)
         self.create_subscription(WrenchStamped, "ft_sensor/wrench", self._on_wrench, INPUT)
@@ -455,9 +459,15 @@ class HicControllerNode(ParameterizedNode, Node):
         self.cycles += 1
         every = self.values.status_every
         faults = self.faults.changes
+        self._q_last = q
+        view = self.values.view_every
         if self.cycles % every == 0 or faults != self._status_faults:
             self._status_faults = faults
             self._publish_status(msg.header.stamp, result, tau)
+            if view and self.cycles % view == 0:
+                self.view_pub.publish(self._status_msg)
+        elif view and self.cycles % view == 0:
+            self._publish_status(msg.header.stamp, result, tau, self.view_pub)
 
     @timed("statistics")
     def _update_stats(self, q: np.ndarray, r) -> None:
@@ -552,7 +562,7 @@ class HicControllerNode(ParameterizedNode, Node):
                              None)
 
     @timed("publish status")
-    def _publish_status(self, stamp, r, tau: np.ndarray | None = None) -> None:
+    def _publish_status(self, stamp, r, tau: np.ndarray | None = None, pub=None) -> None:
         """The HicStatus of a cycle's result ``r`` (None: a status without a cycle), stamped ``stamp``
         (builtin_interfaces/Time: the state it reports on)."""
         s = self._status_msg
@@ -608,7 +618,8 @@ class HicControllerNode(ParameterizedNode, Node):
             s.max_joint_motion = _f64(self._max_motion)
         if len(s.faults_seen) != len(self.faults.seen):  # only grows: refilled when it does
             s.faults_seen = list(self.faults.seen)
-        self.status_pub.publish(s)
+        s.position = self._empty if self._q_last is None else _f64(self._q_last)
+        (pub or self.status_pub).publish(s)
 
 
 def main(args: list[str] | None = None) -> None:

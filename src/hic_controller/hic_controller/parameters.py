@@ -189,6 +189,9 @@ SCHEMA = Schema("hic_controller", (
           "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
     *SAFETY_PARAMS,
     *POINT_PARAMS,
+    Param("view_every", PType.INT, 33, "cycles", "Publish the status on ~/status_view (best effort, with the joint "
+          "positions) every N cycles, for viewers (hic view reads it instead of the 1 kHz /joint_states and "
+          "~/status, which would make the loop send every sample to one more reader); 0 = off", min=0, max=100000),
     Param("status_every", PType.INT, 1, "cycles", "Publish the full HicStatus every N cycles (and at once when a "
           "fault starts or clears); its running statistics and faults stay exact every cycle. 1: every cycle, "
           "what hic check replays; N > 1 saves the status's cost in a fast loop", min=1, max=10000),

@@ -59,3 +59,5 @@ float64[] point_error_rate      # dx_p_dot [m/s, rad/s]
 float64[] point_force           # F_p the law used, measured or estimated from the joint torques [N, N·m]
 float64[] tau_points            # the points' torque (part of tau_add) [N·m]
 uint32[] point_rank             # per point level: the directions the null space above leaves it (clamp: point_singular_threshold)
+
+float64[] position              # theta the cycle used [rad], joint_names order (what a viewer of ~/status_view draws)

@@ -361,6 +361,7 @@ class LiveView:
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
         self._spin.start()
         robot, desc, dirs = self.node.robot_model(timeout)
+        print(f"hic view: reading {self.node.subscribe_inputs()}", flush=True)
         meshes, note = visual_meshes(desc.urdf, dirs)
         if note:
             print(f"hic view: {robot.name}: {note}: simple shapes", flush=True)

@@ -45,8 +45,8 @@ class HicViewNode(Node):
         self.on_parameter_change: Callable[[str, Any], None] | None = None
         self._gains_cache: tuple | None = None
         self._gains_key: tuple | None = None
-        self.create_subscription(JointState, "/joint_states", self._on_js, VIEW_QOS)
-        self.create_subscription(HicStatus, f"/{self.controller}/status", self._on_status, VIEW_QOS)
+        self._types = (JointState, HicStatus)
+        self._via_view = False
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_event, 100)
         self._get = self.create_client(GetParameters, f"/{self.controller}/get_parameters")
         self._list = self.create_client(ListParameters, f"/{self.controller}/list_parameters")
@@ -56,6 +56,28 @@ class HicViewNode(Node):
         self._last_markers = 0.0
 
     # ------------------------------------------------------------------ inputs
+    def _on_view(self, m) -> None:
+        if not m.position or list(m.joint_names) == []:
+            return
+        from sensor_msgs.msg import JointState
+
+        js = JointState(name=list(m.joint_names), position=list(m.position))
+        js.header = m.header
+        with self._lock:
+            self._via_view = True
+            self._js, self._status = js, m
+
+    def subscribe_inputs(self) -> str:
+        """The controller's decimated status (its ``view_every``, with θ): nothing on the loop's 1 kHz topics.
+        A controller with view_every 0 (or without it) is read on /joint_states and its status. Returns which."""
+        JointState, HicStatus = self._types
+        if self.values.get("view_every"):
+            self.create_subscription(HicStatus, f"/{self.controller}/status_view", self._on_view, VIEW_QOS)
+            return f"/{self.controller}/status_view (every {self.values['view_every']} cycles)"
+        self.create_subscription(JointState, "/joint_states", self._on_js, VIEW_QOS)
+        self.create_subscription(HicStatus, f"/{self.controller}/status", self._on_status, VIEW_QOS)
+        return f"/joint_states and /{self.controller}/status (the controller's view_every is 0: every sample)"
+
     def _on_js(self, m) -> None:
         with self._lock:
             self._js = m
