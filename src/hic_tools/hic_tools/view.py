@@ -49,7 +49,6 @@ from .view_scene import (
 __all__ = ["ViewPage", "BagSource", "register"]
 
 FPS = 30.0  # frames pushed to the page per second
-SPIN_RATE = 60.0  # [1/s] how often the live view takes its inputs (newest only)
 NICE = 10  # the view's CPU priority below the loop's: it yields to the simulator and the controller
 PLOT_SAMPLES = 600  # samples in the live plots' window
 PLOT_PERIOD = 0.25  # [s] wall time between plot redraws (a plot's data is the heavy part of a frame)
@@ -378,14 +377,12 @@ class LiveView:
         self.host, self.port = host, port
 
     def _spin_loop(self) -> None:
-        """Take what is there SPIN_RATE times a second, not on every message: the subscriptions keep only the
-        newest sample (depth 1), so the 1 kHz states and statuses in between are never deserialised in Python
-        (measured: the view's process took 23 % of a lockstep loop's rate on 2 cores when woken per message)."""
+        """rclpy's executor, woken by what arrives: the controller's ~/status_view at ~30 Hz, parameter events,
+        service answers (a wake-up costs ~0.2 ms here; taking the loop's own 1 kHz topics instead, when the
+        controller has view_every 0, costs a core's tenth)."""
         try:
             while self.node.context.ok():
-                for _ in range(8):  # every ready entity of this tick (states, status, events, service answers)
-                    self.executor.spin_once(timeout_sec=0.0)
-                time.sleep(1.0 / SPIN_RATE)
+                self.executor.spin_once(timeout_sec=0.1)
         except Exception:  # noqa: BLE001 - the context went down at exit
             pass
 
