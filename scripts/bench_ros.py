@@ -579,10 +579,9 @@ def bench_view() -> None:
     base = np.mean(rates["no view"])
     idle = np.mean(rates["the view's process, no page, 1 frame/s"])
     proc = np.mean(rates["the view's process, no page"])
-    print(f"view-reader-slowdown: {100 * (1 - idle / base):.1f} %  (its two best-effort readers alone: every state "
-          "and status is sent to one more reader on the loop's critical path)")
+    print(f"view-reader-slowdown: {100 * (1 - idle / base):.1f} %  (its node alone: the controller's ~/status_view "
+          "every 33 cycles, best effort)")
     full = np.mean(rates["the view and a page"])
-    print(f"view-process-slowdown: {100 * (1 - proc / base):.1f} %  (its node reads /joint_states and the status "
-          "best-effort and draws 30 frames/s)")
+    print(f"view-process-slowdown: {100 * (1 - proc / base):.1f} %  (no page open: it then draws nothing)")
     print(f"view-slowdown: {100 * (1 - full / base):.1f} %  (with Chromium rendering the page in software WebGL on the "
           "same 2 cores; target within 10 %)")

@@ -138,8 +138,11 @@ class ViewPage:
 
     # ------------------------------------------------------------------ drawing
     def draw(self, frames: list[Frame | None]) -> None:
-        """Push one frame per arm to every connected browser (called at :data:`FPS`)."""
-        with self._lock:
+        """Push one frame per arm to every connected browser (called at :data:`FPS`): nothing while no page is
+        open (a view left running costs the machine nothing then), one batched message otherwise."""
+        if not self.server.get_clients():
+            return
+        with self._lock, self.server.atomic():
             texts = []
             for arm, fr in zip(self.arms, frames, strict=True):
                 if fr is None:

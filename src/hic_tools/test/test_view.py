@@ -173,9 +173,10 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         wait_for(lambda: page_state(page)[0] > push + 1.0, timeout=60, spin=spin, what="1 s after the push")
-        t_after, q_after = page_state(page)
-        assert np.abs(q_after - q_before).max() > 0.05  # the arm moved under the step force ...
-        assert np.abs(shot(page) - before).mean() > 0.2  # ... and the picture with it
+        # the arm moved under the step force (the page shows the newest status: wait for it, do not sample once)
+        wait_for(lambda: np.abs(page_state(page)[1] - q_before).max() > 0.05, timeout=60, spin=spin,
+                 what="the page's arm moving under the push")
+        assert np.abs(shot(page) - before).mean() > 0.2  # and the picture with it
 
         # the tuning panel: ee_stiffness with its unit, set from the page through the parameter service
         assert page.get_by_text("ee_stiffness [N/m]").count() >= 1
