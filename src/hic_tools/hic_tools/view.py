@@ -493,10 +493,12 @@ class LiveView:
         stop = stop or threading.Event()
         try:
             while not stop.is_set():
-                fr = self.frame()
-                if fr is not None:
-                    self.page.draw([fr])
-                    self.node.publish_markers(fr, self.robot)
+                # nothing to compute while nobody looks (no page open, no marker subscriber)
+                if self.server.get_clients() or self.node.markers.get_subscription_count() > 0:
+                    fr = self.frame()
+                    if fr is not None:
+                        self.page.draw([fr])
+                        self.node.publish_markers(fr, self.robot)
                 stop.wait(1.0 / fps)
         except KeyboardInterrupt:
             pass

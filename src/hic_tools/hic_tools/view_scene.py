@@ -93,6 +93,7 @@ class TargetTracker:
         self.z: np.ndarray | None = None
         self._key: tuple | None = None
         self._Ad = self._Bd = None
+        self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # discretisations by (dt, gains)
 
     def reset(self) -> None:
         self.z = None
@@ -103,7 +104,10 @@ class TargetTracker:
 
         F = np.asarray(F, dtype=float)
         l = F.size
-        key = (round(dt, 12), np.asarray(Me).tobytes(), np.asarray(Be).tobytes(), np.asarray(Ke).tobytes())
+        key = (round(dt, 9), np.asarray(Me).tobytes(), np.asarray(Be).tobytes(), np.asarray(Ke).tobytes())
+        if key != self._key and key in self._cache:  # a live view's samples come at a few distinct steps
+            self._Ad, self._Bd = self._cache[key]
+            self._key = key
         if key != self._key:
             Mi = np.linalg.inv(np.asarray(Me, dtype=float))
             aug = np.zeros((3 * l, 3 * l))
@@ -113,6 +117,9 @@ class TargetTracker:
             aug[l:2 * l, 2 * l:] = Mi
             E = expm(aug * max(dt, 0.0))
             self._Ad, self._Bd, self._key = E[:2 * l, :2 * l], E[:2 * l, 2 * l:], key
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[key] = (self._Ad, self._Bd)
         if self.z is None or self.z.size != 2 * l:
             self.z = np.zeros(2 * l)
         out = self.z[:l].copy()
