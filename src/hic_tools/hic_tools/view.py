@@ -19,7 +19,6 @@ The page's "state" line holds the time and joint angles shown (what the browser 
 from __future__ import annotations
 
 import argparse
-import math
 import pathlib
 import threading
 import time
@@ -558,7 +557,3 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=FPS, help="frames per second pushed to the page (a machine "
                    "without a GPU renders WebGL in software: lower it there)")
     p.set_defaults(func=cmd_view)
-
-
-def finite(x: float) -> float:
-    return x if math.isfinite(x) else 0.0

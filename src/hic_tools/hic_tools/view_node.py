@@ -46,7 +46,6 @@ class HicViewNode(Node):
         self._gains_cache: tuple | None = None
         self._gains_key: tuple | None = None
         self._types = (JointState, HicStatus)
-        self._via_view = False
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_event, 100)
         self._get = self.create_client(GetParameters, f"/{self.controller}/get_parameters")
         self._list = self.create_client(ListParameters, f"/{self.controller}/list_parameters")
@@ -64,7 +63,6 @@ class HicViewNode(Node):
         js = JointState(name=list(m.joint_names), position=list(m.position))
         js.header = m.header
         with self._lock:
-            self._via_view = True
             self._js, self._status = js, m
 
     def subscribe_inputs(self) -> str:

@@ -6,7 +6,6 @@ ellipsoid, the target impedance's own response, a bag's timeline, and the tuning
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,10 +191,6 @@ def parse_field(p: Param, text: str):
     except (TypeError, ValueError):
         pass
     raise ValueError(f"{p.name}: '{text}' is not a {t.value}")
-
-
-def finite_or(x: float, default: float = 0.0) -> float:
-    return x if math.isfinite(x) else default
 
 
 @dataclass
