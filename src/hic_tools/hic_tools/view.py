@@ -374,7 +374,6 @@ class LiveView:
         self.tracker = TargetTracker()
         self._last_t: float | None = None
         self._fields: dict[str, object] = {}
-        self._quiet: set[str] = set()
         self._build_panel()
         self.host, self.port = host, port
 
@@ -396,7 +395,10 @@ class LiveView:
 
         gui = self.server.gui
         values = self.node.values
-        self._pending: dict[str, object] = {}
+        # what each field showed last from the controller: a field differing from it is an edit. Read at "apply"
+        # from the handles themselves (viser sets them on its event loop, in the page's order, before the click's
+        # callback runs), never from update callbacks, which viser runs in a thread pool in any order.
+        self._shown: dict[str, object] = {}
         with gui.add_folder("tuning (the controller's parameter services)", order=20):
             self.reply = gui.add_markdown(f"edit a value, then apply: /{self.node.controller}/set_parameters")
             apply = gui.add_button("apply changes")
@@ -407,28 +409,36 @@ class LiveView:
                 bounds = p.doc_range()
                 hint = p.description + (f" (range {bounds})" if bounds else "")
                 label = f"{p.name}{unit}"
-                v = values[p.name]
+                text = self._text(p, values[p.name])
                 if p.type.name == "BOOL":
-                    h = gui.add_checkbox(label, bool(v), hint=hint)
+                    h = gui.add_checkbox(label, text, hint=hint)
                 elif p.choices:
-                    h = gui.add_dropdown(label, p.choices, initial_value=str(v), hint=hint)
+                    h = gui.add_dropdown(label, p.choices, initial_value=text, hint=hint)
                 else:
-                    h = gui.add_text(label, field_text(p, v), hint=hint)
+                    h = gui.add_text(label, text, hint=hint)
                 self._fields[p.name] = (p, h)
-                h.on_update(lambda _e, p=p, h=h: self._edited(p, h))
+                self._shown[p.name] = h.value
         apply.on_click(lambda _e: self.apply())
         self.node.on_parameter_change = self._follow
 
-    def _edited(self, p, handle) -> None:
-        if p.name in self._quiet:  # the field following a change made elsewhere
-            self._quiet.discard(p.name)
-            return
-        self._pending[p.name] = handle.value
+    @staticmethod
+    def _text(p, value) -> object:
+        """A parameter's value as its field holds it (bool for a checkbox, the choice, else the panel text)."""
+        if p.type.name == "BOOL":
+            return bool(value)
+        return str(value) if p.choices else field_text(p, value)
+
+    def edits(self) -> dict[str, object]:
+        """The fields whose value differs from what the controller last said (the staged edits)."""
+        return {name: h.value for name, (_p, h) in self._fields.items() if h.value != self._shown.get(name)}
 
     def apply(self) -> list[str]:
-        """Send the staged edits, one set_parameters call each; the page shows every answer."""
+        """Send the staged edits, one set_parameters call each; the page shows every answer (a failure too: viser
+        runs this in its thread pool, where an exception would only reach the terminal)."""
+        pending = self.edits()
+        if pending:
+            self.reply.content = "applying " + ", ".join(pending) + " ..."
         lines = []
-        pending, self._pending = self._pending, {}
         for name, raw in pending.items():
             p, _h = self._fields[name]
             try:
@@ -436,9 +446,15 @@ class LiveView:
             except ValueError as exc:
                 lines.append(f"**{name} not sent**: {exc}")
                 continue
-            ok, reason = self.node.set_parameter(name, value)
-            lines.append(f"**{name} set** to {field_text(p, value)}" if ok
-                         else f"**{name} refused** by the controller: {reason}")
+            try:
+                ok, reason = self.node.set_parameter(name, value)
+            except Exception as exc:  # noqa: BLE001 - shown on the page, never lost in viser's thread pool
+                ok, reason = False, f"{type(exc).__name__}: {exc}"
+            if ok:
+                self._shown[name] = self._text(p, value)
+                lines.append(f"**{name} set** to {field_text(p, value)}")
+            else:
+                lines.append(f"**{name} refused** by the controller: {reason}")
         self.reply.content = "\n\n".join(lines) if lines else "nothing edited"
         return lines
 
@@ -448,9 +464,9 @@ class LiveView:
         if item is None:
             return
         p, h = item
-        text = value if isinstance(value, bool) else (str(value) if p.choices else field_text(p, value))
+        text = self._text(p, value)
+        self._shown[name] = text
         if h.value != text:
-            self._quiet.add(name)
             h.value = text
 
     def frame(self) -> Frame | None:

@@ -97,6 +97,17 @@ def field(page, label: str):
                         "[contains(@class,'mantine-Flex-root')][1]//input").first
 
 
+def wait_answer(page, pattern: str, spin, log: pathlib.Path) -> None:
+    """Wait for the tuning panel's answer; on a timeout say what the panel said instead, and the view's log."""
+    try:
+        wait_for(lambda: page.get_by_text(re.compile(pattern)).count() > 0, timeout=60, spin=spin,
+                 what=f"the page's answer {pattern!r}")
+    except AssertionError as exc:
+        said = page.evaluate("""() => [...document.querySelectorAll('p')].map(e => e.textContent)
+            .filter(t => /set|refused|sent|edited|applying|apply/.test(t || '')).join(' | ')""")
+        raise AssertionError(f"{exc}; the panel says: {said!r}; the view's log: {log.read_text()[-3000:]}") from None
+
+
 def open_page(browser, url: str):
     page = browser.new_page(viewport={"width": 1000, "height": 640})
     page.goto(url)
@@ -183,16 +194,15 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
         box = field(page, "ee_stiffness [N/m]")
         box.fill("[150, 150]")
         page.get_by_text("apply changes").click()
-        wait_for(lambda: page.get_by_text("ee_stiffness set").count() > 0, timeout=30, spin=spin,
-                 what="the page's answer")
+        log = next(tmp_path.glob("view*.log"))
+        wait_answer(page, "ee_stiffness set", spin, log)
         r = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
                            timeout=60)
         assert r.returncode == 0 and "[150.0, 150.0]" in r.stdout, r.stdout + r.stderr
         # a refused value shows the controller's reason on the page, and the value stays
         box.fill("[-5, 100]")
         page.get_by_text("apply changes").click()
-        wait_for(lambda: page.get_by_text(re.compile("ee_stiffness refused")).count() > 0, timeout=30, spin=spin,
-                 what="the refusal on the page")
+        wait_answer(page, "ee_stiffness refused", spin, log)
         text = page.evaluate("""() => { for (const e of document.querySelectorAll('p')) {
             if ((e.textContent || '').includes('ee_stiffness refused')) return e.textContent; } return ''; }""")
         assert "positive semi-definite" in text, text
