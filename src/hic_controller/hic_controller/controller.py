@@ -2,7 +2,7 @@
 
 Per cycle at t [s] (dt = t − t_previous)::
 
-    gains      ← GainRamp (a live change blended over gain_ramp_time)
+    gains      ← GainRamp (a live change blended over gain_ramp_time; the impedance points' Mp, Bp, Kp too)
     X_d, Ẋ_d, Ẍ_d ← target limiter (target_pose, or target_twist moving the goal, through
                     max_target_velocity/acceleration)
     θ_d, θ̇_d, θ̈_d ← joint-target limiter (joint_targets through max_joint_target_velocity/acceleration)
@@ -30,7 +30,7 @@ import numpy as np
 from hic_common.model import RobotModel, Task
 
 from .law import HicLaw, HicResult, Mode, Reference
-from .points import point_forces_from_wrenches
+from .points import PointGains, point_forces_from_wrenches
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
 from .stability import StabilityGuard, subtask_scaled
 
@@ -88,6 +88,8 @@ class HicController:
         self._watch: tuple | None = None  # the last cycle's inputs for the guard's probe (watch())
         self._set_guard()
         self.ramp = GainRamp()
+        self.point_ramp = GainRamp()  # the impedance points' Mp, Bp, Kp
+        self._point_gains = law.point_gains  # the points' gains in force (configured, or a ramp's blend)
         self.ref: Reference | None = None
         self.pos: MotionLimiter | None = None
         self.rot: OrientationLimiter | None = None
@@ -102,20 +104,33 @@ class HicController:
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, law: HicLaw, options: SafetyOptions) -> None:
-        """A new law and options (an accepted parameter change): gains ramp from where they stand."""
-        old, new = self._gains, law.gains  # old: the gains in force now (during a ramp, the blend)
+        """A new law and options (an accepted parameter change): gains ramp from where they stand, the impedance
+        points' too (while the points themselves stay: a new frame or task starts at once)."""
+        old_law, old_points = self.law, self._point_gains
         self.law, self.options = law, options
-        if self.ramp.active and new.same_as(self.ramp.new):  # another parameter changed: the ramp goes on
-            law.set_gains(old)
-        elif options.gain_ramp_time > 0.0 and not old.same_as(new):
-            self.ramp.start(old, new, options.gain_ramp_time)
-            law.set_gains(old)  # the new law starts from the gains in force; the ramp moves them
+        self._gains = self._ramp_to(self.ramp, self._gains, law.gains, law.set_gains)
+        if old_points is not None and law.point_gains is not None and PointGains.same_points(old_law.points,
+                                                                                             law.points):
+            self._point_gains = self._ramp_to(self.point_ramp, old_points, law.point_gains, law.set_point_gains)
         else:
-            self.ramp.stop()
-        self._gains = law.gains
+            self.point_ramp.stop()
+            self._point_gains = law.point_gains
         self._scaled = None
         self._set_guard()
         self._limits_to_limiters()
+
+    def _ramp_to(self, ramp: GainRamp, old, new, set_gains):
+        """Start (or go on with) ``ramp`` from the gains in force ``old`` (during a ramp, the blend) to ``new``;
+        the new law starts from ``old`` (``set_gains``) and the ramp moves them. Returns the gains in force."""
+        if ramp.active and new.same_as(ramp.new):  # another parameter changed: the ramp goes on
+            set_gains(old)
+            return old
+        if self.options.gain_ramp_time > 0.0 and not old.same_as(new):
+            ramp.start(old, new, self.options.gain_ramp_time)
+            set_gains(old)
+            return old
+        ramp.stop()
+        return new
 
     def _set_guard(self) -> None:
         """The stability guard the options ask for (HIC mode only: impedance mode has no sub-task); a
@@ -234,6 +249,9 @@ class HicController:
         gains = self.ramp.at(t)
         if gains is not None:
             self._gains = gains
+        if self.point_ramp.active:
+            self._point_gains = self.point_ramp.at(t)
+            self.law.set_point_gains(self._point_gains)
         sg = self.guard
         if sg is not None and sg.stage > 0.0:
             cached = self._scaled
@@ -297,7 +315,8 @@ class HicController:
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
-        self._watch = (t, dt, q, v, f_task, ref) if sg is not None and not r.runaway else None
+        self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
+                       if sg is not None and not r.runaway else None)
         return Cycle(r, tau, f_task, extra is not None, clamped)
 
     def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
@@ -320,7 +339,7 @@ class HicController:
         shares the model's Pinocchio data with the law; the fade it sets acts from the next cycle)."""
         w, self._watch = self._watch, None
         if w is not None:
-            self.guard.set_gains(self._gains)
+            self.guard.set_gains(self._gains, self._point_gains)
             self.guard.observe(*w)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
@@ -336,6 +355,6 @@ class HicController:
 
     @property
     def ramp_active(self) -> bool:
-        return self.ramp.active
+        return self.ramp.active or self.point_ramp.active
 
 

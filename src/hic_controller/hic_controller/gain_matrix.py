@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from hic_common.errors import GainError
 
-__all__ = ["as_gain_matrix"]
+__all__ = ["as_gain_matrix", "BlendableGains"]
 
 
 def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> np.ndarray:
@@ -38,3 +40,19 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
     if not definite and w.min() < -1e-12 * max(1.0, abs(w.max())):
         raise GainError(name, f"not positive semi-definite (smallest eigenvalue {w.min():.3g})")
     return a
+
+
+class BlendableGains:
+    """A dataclass of gain matrices that a gain ramp blends (the law's HicGains, the points' PointGains)."""
+
+    def blend(self, other, s: float):
+        """(1 − s)·self + s·other, matrix by matrix, for s in [0, 1]: a convex combination of symmetric positive
+        (semi-)definite matrices is one too, so the blend is valid without a check (a gain ramp's step)."""
+        # a matrix both share (the same object: GainRamp shares those a change leaves alone) stays that object,
+        # so what the law derived from it is kept
+        return type(self)(*(a if a is b else (1.0 - s) * a + s * b
+                            for a, b in ((getattr(self, f.name), getattr(other, f.name)) for f in fields(self))))
+
+    def same_as(self, other) -> bool:
+        """Every matrix equal (dataclass ``==`` cannot compare arrays)."""
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))

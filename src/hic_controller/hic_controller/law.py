@@ -33,7 +33,7 @@ from __future__ import annotations
 import enum
 import math
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -43,10 +43,11 @@ from hic_common.model import RobotModel, Task
 from hic_common.profiling import timed
 
 from . import _kernel
-from .gain_matrix import as_gain_matrix
+from .gain_matrix import BlendableGains, as_gain_matrix
 from .points import (
     POINT_RANK_THRESHOLD,
     ImpedancePoint,
+    PointGains,
     PointsResult,
     add_point_frame,
     clamped_solve,
@@ -87,7 +88,7 @@ PAPER_GAINS: dict[str, tuple[float, ...]] = {
 
 
 @dataclass(frozen=True)
-class HicGains:
+class HicGains(BlendableGains):
     """Impedance gains. Task space (l×l): Me [kg], Be [N·s/m], Ke [N/m] (rotation rows: N·m/rad...).
 
     Joint space (m×m): Mj [kg·m²], Bj [N·m·s/rad], Kj [N·m/rad]; W the dimensionless weighting of
@@ -120,18 +121,6 @@ class HicGains:
     def paper(cls) -> HicGains:
         """Section 4 of the paper: planar 4-link arm (:data:`PAPER_GAINS`)."""
         return cls.from_values(2, 4, **PAPER_GAINS)
-
-    def blend(self, other: HicGains, s: float) -> HicGains:
-        """(1 − s)·self + s·other, matrix by matrix, for s in [0, 1]: a convex combination of symmetric positive
-        (semi-)definite matrices is one too, so the blend is valid without a check (a gain ramp's step)."""
-        # a matrix both share (the same object: GainRamp shares those a change leaves alone) stays that object,
-        # so set_gains keeps what it derived from it
-        return HicGains(*(a if a is b else (1.0 - s) * a + s * b
-                          for a, b in ((getattr(self, f.name), getattr(other, f.name)) for f in fields(self))))
-
-    def same_as(self, other: HicGains) -> bool:
-        """Every matrix equal (dataclass ``==`` cannot compare arrays)."""
-        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
 
 
 WEIGHT_MODES = ("fixed", "inertia", "inverse_inertia")
@@ -332,12 +321,30 @@ class HicLaw:
         self._point_dim = start
         self._levels = [[i for i, p in enumerate(points) if p.priority == prio]
                         for prio in sorted({p.priority for p in points})]
-        # per level: its points, their rows in the stacked point vectors, Mp⁻¹, Bp, Kp (block-diagonal)
+        self._point_gains = PointGains.of(points) if points else None
+        self._set_level_gains()
+
+    def _set_level_gains(self) -> None:
+        """Per level: its points, their rows in the stacked point vectors, Mp⁻¹, Bp, Kp (block-diagonal)."""
+        points, rows = self.points, self._point_rows
         self._level_gains = []
         for level in self._levels:
             idx = np.concatenate([np.arange(rows[i].start, rows[i].stop) for i in level])
             Mp, Bp, Kp = (_block([getattr(points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
             self._level_gains.append((level, idx, np.linalg.inv(Mp), Bp, Kp))
+
+    @property
+    def point_gains(self) -> PointGains | None:
+        """The points' Mp, Bp, Kp in force, block-diagonal in point order (None: no points)."""
+        return self._point_gains
+
+    def set_point_gains(self, gains: PointGains) -> None:
+        """Replace the points' Mp, Bp, Kp (a gain ramp's blend; the points and their rows stay)."""
+        if self._point_gains is None or gains.Mp.shape != self._point_gains.Mp.shape:
+            raise GainError("point_inertia", f"expected the gains of {self._point_dim} point rows")
+        self.points = gains.apply_to(self.points, self._point_rows)
+        self._point_gains = gains
+        self._set_level_gains()
 
     @property
     def torque_limits(self) -> np.ndarray:

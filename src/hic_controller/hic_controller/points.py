@@ -20,14 +20,19 @@ so a level's torque gives no acceleration to any level above it (for i = 0: J̄�
 paper's condition (7), at any number of points): strict priorities by nested projections.
 
 The torque of level k (rows J_k): with θ̈ = M⁻¹(τ − h + τ_ext) the point's acceleration is
-ẍ_k = J_k M⁻¹ Γ_k J_kᵀ u_k + c_k, where c_k = J_k θ̈_<k + J̇_kθ̇ is what the levels above (the
-end-effector law, its compensation, the external forces, the higher points) give it. The target
-asks ẍ_k = a*_k = ẍ_k,d + Mp⁻¹(F_k − Bp dẋ_k − Kp dx_k), so::
+ẍ_k = J_k M⁻¹ τ_k + c_k, where c_k = J_k θ̈_<k + J̇_kθ̇ is what the levels above (the end-effector
+law, its compensation, the external forces, the higher points) give it. The target asks
+ẍ_k = a*_k = ẍ_k,d + Mp⁻¹(F_k − Bp dẋ_k − Kp dx_k). Among the torques τ_k = Γ_k τ*_k the one of least
+W-norm (the paper's meaning of W; ``J_kᵀ u`` alone would leave a point only part of the room when W is
+far from I, e.g. the paper's elbow gets rank 1 of 2 with it) is::
 
-    Λ_k⁻¹ = J_k M⁻¹ Γ_k J_kᵀ,   u_k = Λ_k (a*_k − c_k),   τ_k = Γ_k J_kᵀ u_k
+    Λ_k⁻¹ = J_k M⁻¹ Γ_k W⁻² M⁻¹ J_kᵀ,   u_k = Λ_k (a*_k − c_k),   τ_k = Γ_k W⁻² M⁻¹ J_kᵀ u_k
 
-(for a lone point with Γ_k = I and no other load this is eq. (4) + (5) written for the point:
-J_pᵀ[Λ_p{ẍ_d − Mp⁻¹(Bp dẋ + Kp dx) − J̇_pθ̇} − (I − Λ_p Mp⁻¹)F_p] + J_pᵀJ̄_pᵀh). Λ_k⁻¹ is inverted
+computed in z = L⁻¹τ (W⁻² = L Lᵀ) as τ_k = L N_k Y_kᵀ u_k, N_k the orthonormal basis :func:`null_basis`
+leaves and Y_k = J_k M⁻¹ L N_k. With W⁻² = M (``nullspace_weights_mode: inverse_inertia``) Λ_k is the
+dynamically consistent Λ_{p|N} of the operational-space literature, and for a lone point (Γ_k = I, no other
+load) the torque is eq. (4) + (5) written for the point:
+J_pᵀ[Λ_p{ẍ_d − Mp⁻¹(Bp dẋ + Kp dx) − J̇_pθ̇} − (I − Λ_p Mp⁻¹)F_p] + J_pᵀJ̄_pᵀh. Λ_k⁻¹ is inverted
 with its eigenvalues clamped to ≥ ``POINT_RANK_THRESHOLD`` × the largest (as the law inverts Λ⁻¹ at a
 singular posture): the directions below it are the ones the null space above does not leave to the
 point (``rank`` in :class:`PointsResult` counts the others); there it gets a bounded, damped share
@@ -46,7 +51,7 @@ torque-sensing arm estimates: τ_x = τ_ext − JᵀF, F_p = (J_Pᵀ)⁺ τ_x ov
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -55,9 +60,9 @@ import pinocchio as pin
 from hic_common.errors import ConfigError, GainError
 from hic_common.model import RobotModel, Task
 
-from .gain_matrix import as_gain_matrix
+from .gain_matrix import BlendableGains, as_gain_matrix
 
-__all__ = ["ImpedancePoint", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
+__all__ = ["ImpedancePoint", "PointGains", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
            "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis",
            "truncated_solve", "clamped_solve"]
 
@@ -128,6 +133,41 @@ class ImpedancePoint:
         except GainError as exc:
             raise GainError(exc.name, f"point '{name}': {exc.reason}") from None
         return cls(name, frame, t, *gains, priority=int(priority), offset=off)
+
+
+@dataclass(frozen=True)
+class PointGains(BlendableGains):
+    """Every point's Mp [kg], Bp [N·s/m], Kp [N/m], block-diagonal over the stacked point rows in point order:
+    what a gain ramp blends (``gain_ramp_time``), as it blends the end-effector's and the joints' gains. A blend
+    of block-diagonal SPD matrices is block-diagonal and SPD: every point keeps a valid target all the way."""
+
+    Mp: np.ndarray
+    Bp: np.ndarray
+    Kp: np.ndarray
+
+    @classmethod
+    def of(cls, points: tuple[ImpedancePoint, ...]) -> PointGains:
+        def block(name: str) -> np.ndarray:
+            n = sum(p.dim for p in points)
+            out, k = np.zeros((n, n)), 0
+            for p in points:
+                out[k:k + p.dim, k:k + p.dim] = getattr(p, name)
+                k += p.dim
+            return out
+
+        return cls(block("Mp"), block("Bp"), block("Kp"))
+
+    def apply_to(self, points: tuple[ImpedancePoint, ...], rows: list[slice]) -> tuple[ImpedancePoint, ...]:
+        """The points with these gains (each its diagonal block)."""
+        return tuple(replace(p, Mp=self.Mp[r, r].copy(), Bp=self.Bp[r, r].copy(), Kp=self.Kp[r, r].copy())
+                     for p, r in zip(points, rows, strict=True))
+
+    @staticmethod
+    def same_points(a: tuple[ImpedancePoint, ...], b: tuple[ImpedancePoint, ...]) -> bool:
+        """The same points but for their gains (a ramp can blend from one set to the other)."""
+        return len(a) == len(b) and all(
+            (p.name, p.frame, p.task, p.priority) == (q.name, q.frame, q.task, q.priority)
+            and np.array_equal(p.offset, q.offset) for p, q in zip(a, b, strict=True))
 
 
 def add_point_frame(robot: RobotModel, point: ImpedancePoint) -> int:

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .law import HicGains, HicLaw, Reference
+from .points import PointGains
 
 __all__ = ["closed_loop_jacobian", "growth", "Growth", "StabilityGuard"]
 
@@ -43,21 +44,31 @@ def _upper_blocks(n: int) -> np.ndarray:
     return A
 
 
-def _column(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference, qdd0: np.ndarray,
-            i: int) -> np.ndarray:
+def _qdd(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+         point_forces: np.ndarray | None) -> np.ndarray:
+    """θ̈ of the law's model at (θ, θ̇) with its inputs held (the impedance points' forces too, if it has any)."""
+    if not law.points:
+        return law.compute(q, v, f_task, ref).qdd
+    return law.compute(q, v, f_task, ref, point_forces=point_forces).qdd
+
+
+def _column(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+            point_forces: np.ndarray | None, qdd0: np.ndarray, i: int) -> np.ndarray:
     """∂θ̈/∂x_i by a forward difference from θ̈(x) = ``qdd0``: x_i is θ_i for i < n, θ̇_{i−n} after."""
     n = q.size
     if i < n:
         x = q.copy()
         x[i] += EPS_Q
-        return (law.compute(x, v, f_task, ref).qdd - qdd0) / EPS_Q
+        return (_qdd(law, x, v, f_task, ref, point_forces) - qdd0) / EPS_Q
     x = v.copy()
     x[i - n] += EPS_V
-    return (law.compute(q, x, f_task, ref).qdd - qdd0) / EPS_V
+    return (_qdd(law, q, x, f_task, ref, point_forces) - qdd0) / EPS_V
 
 
-def closed_loop_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> np.ndarray:
-    """A = ∂f/∂x [2n × 2n] of the law's closed loop ẋ = [θ̇; θ̈(x)] at (θ, θ̇), F and the reference held.
+def closed_loop_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+                         point_forces: np.ndarray | None = None) -> np.ndarray:
+    """A = ∂f/∂x [2n × 2n] of the law's closed loop ẋ = [θ̇; θ̈(x)] at (θ, θ̇), F and the reference held
+    (and the impedance points' forces ``point_forces`` [N, N·m], stacked; None: zero, if the law has points).
 
     The upper blocks are [0, I] exactly; ∂θ̈/∂θ and ∂θ̈/∂θ̇ are forward differences of the law's own
     model acceleration (:attr:`HicResult.qdd`), 2n + 1 evaluations at once (:class:`StabilityGuard`
@@ -65,9 +76,9 @@ def closed_loop_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.n
     eigenvectors): give it a law of its own if that matters."""
     n = q.size
     A = _upper_blocks(n)
-    qdd0 = law.compute(q, v, f_task, ref).qdd
+    qdd0 = _qdd(law, q, v, f_task, ref, point_forces)
     for i in range(2 * n):
-        A[n:, i] = _column(law, q, v, f_task, ref, qdd0, i)
+        A[n:, i] = _column(law, q, v, f_task, ref, point_forces, qdd0, i)
     return A
 
 
@@ -134,7 +145,8 @@ class StabilityGuard:
 
     def __init__(self, law: HicLaw, rate_limit: float = 1.0, fade_time: float = 0.05,
                  restore_time: float = 0.5, every: int = 1) -> None:
-        self.probe = HicLaw(law.robot, law.gains, law.options)
+        # the law in use, its impedance points included (their levels take room from the joint impedance)
+        self.probe = HicLaw(law.robot, law.gains, law.options, points=law.points)
         self.every = max(1, int(every))  # one probe evaluation per this many cycles (its cost / every)
         self._cycle = 0
         self.gains = law.gains  # the law as configured (or a gain ramp's blend): the full law
@@ -159,16 +171,20 @@ class StabilityGuard:
         """The sub-task is (partly) faded."""
         return self.stage > 0.0
 
-    def set_gains(self, gains: HicGains) -> None:
-        """The gains in force before the guard (the configured ones, or a ramp's blend)."""
+    def set_gains(self, gains: HicGains, point_gains: PointGains | None = None) -> None:
+        """The gains in force before the guard (the configured ones, or a ramp's blend); the impedance points'
+        (a ramp's blend: the guard does not fade them)."""
         self.gains = gains
+        if point_gains is not None and point_gains is not self.probe.point_gains:
+            self.probe.set_point_gains(point_gains)
 
-    def observe(self, t: float, dt: float, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> None:
+    def observe(self, t: float, dt: float, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+                point_forces: np.ndarray | None = None) -> None:
         """One cycle at t [s] (dt since the last): one probe evaluation (every ``every``-th cycle), then the
-        fade moves."""
+        fade moves. ``point_forces``: the impedance points' forces the law used (held, like F)."""
         self._cycle += 1
         if self._cycle % self.every == 0:
-            self._probe_step(t, q, v, f_task, ref)
+            self._probe_step(t, q, v, f_task, ref, point_forces)
         step = dt / self.fade_time
         if self._fading:
             self._stable_since = None
@@ -176,15 +192,17 @@ class StabilityGuard:
         elif self.stage > 0.0 and self._stable_since is not None and t - self._stable_since >= self.restore_time:
             self.stage = max(0.0, self.stage - step)
 
-    def _probe_step(self, t: float, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> None:
+    def _probe_step(self, t: float, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+                    point_forces: np.ndarray | None) -> None:
         n = q.size
         if self._base is None:
             self._of_full = self.stage <= 0.0 or not self._of_full  # alternate while acting
             g = self.gains if self._of_full else subtask_scaled(self.gains, self.stage)
             if g is not self.probe.gains:
                 self.probe.set_gains(g)
-            self._base = (q.copy(), v.copy(), np.array(f_task, dtype=float), dataclasses.replace(ref))
-            self._qdd0 = self.probe.compute(*self._base).qdd
+            self._base = (q.copy(), v.copy(), np.array(f_task, dtype=float), dataclasses.replace(ref),
+                          None if point_forces is None else np.array(point_forces, dtype=float))
+            self._qdd0 = _qdd(self.probe, *self._base)
             self._A = _upper_blocks(n)
             self._col = 0
             return

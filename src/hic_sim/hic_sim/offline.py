@@ -23,7 +23,7 @@ from hic_controller.law import HicLaw, Reference
 
 from .dynamics import SimState, step
 
-__all__ = ["ClosedLoopResult", "run_closed_loop"]
+__all__ = ["ClosedLoopResult", "run_closed_loop", "point_inputs"]
 
 
 @dataclass
@@ -67,7 +67,8 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     elbow; several disturbances). The controller's impedance points sense them as the simulator node's
     sensors do: ``point_source`` ``wrench`` (an F/T sensor at each point's frame reads what acts at that
     frame) or ``joint_torques`` (the exact external joint torque Σ J_fᵀ F_f, the hand's included). Rows of
-    the points' displacement and force go to ``extra["point_dX"]``, ``extra["point_force"]``.
+    the points' displacement and force go to ``extra["point_dX"]``, ``extra["point_force"]`` (and each
+    point level's rank to ``extra["point_rank"]``; empty in impedance mode, where the points are only watched).
     """
     ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)
     robot = ctrl.robot
@@ -96,12 +97,13 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
                                                  for name, w in frame_wrenches(t)]
         sensed: dict = {}
         if points or at:
-            sensed = _sensed(plant, state.q, wrench, at, point_frames, point_source)
+            sensed = point_inputs(plant, state.q, wrench, at, point_frames, point_source)
         c, tau = ctrl.step(t, state.q, state.v, wrench, **sensed)
         r = c.result
         if r.points is not None:
             extra_rows.setdefault("point_dX", []).append(r.points.dX)
             extra_rows.setdefault("point_force", []).append(r.points.force)
+            extra_rows.setdefault("point_rank", []).append(r.points.rank)
         if r.runaway:
             result.runaway, result.runaway_time, result.runaway_reason = True, t, r.runaway_reason
             break
@@ -138,9 +140,11 @@ def _fid(plant: RobotModel, cache: dict[str, int], name: str) -> int:
     return cache[name]
 
 
-def _sensed(plant: RobotModel, q: np.ndarray, wrench: np.ndarray, at: list[tuple[int, np.ndarray]],
-            point_frames: list[str], source: str) -> dict:
-    """What the controller's point inputs read at state q: the wrench at each point's frame, or Σ J_fᵀ F_f."""
+def point_inputs(plant: RobotModel, q: np.ndarray, wrench: np.ndarray, at: list[tuple[int, np.ndarray]],
+                 point_frames: list[str], source: str) -> dict:
+    """What the controller's point inputs read at state q as the simulator's sensors give them: the wrench at
+    each point's frame (``point_wrenches``, source ``wrench``), or Σ J_fᵀ F_f (``tau_ext``, ``joint_torques``);
+    ``wrench`` acts at the end-effector, ``at`` (frame id, world wrench) elsewhere."""
     import pinocchio as pin
 
     if source == "wrench":

@@ -78,3 +78,51 @@ def test_conventional_impedance_lets_the_elbow_push_move_the_hand():
 def test_bad_source_is_refused(source):
     with pytest.raises(ValueError, match="point_source"):
         run(source=source)
+
+
+@pytest.mark.parametrize("ramp", [0.0, 0.5])
+def test_a_live_point_stiffness_change_ramps_like_the_other_gains(ramp):
+    """point_stiffness 400 -> 1600 N/m while the elbow is pushed (at F/Kp = 25 mm per axis): with gain_ramp_time
+    0 the change is one torque step (measured 123 N·m); with 0.5 s it is spread over the ramp (measured
+    0.246 N·m per cycle = 123/500: evenly; asked ≤ 0.5 above the motion's own steps), the blend is in force
+    half way, and both end at the new stiffness's F/Kp with the hand still holding."""
+    import pathlib
+
+    import yaml
+
+    from hic_controller.parameters import SCHEMA, build_controller, build_law, build_safety, sizes_of
+
+    cfg = yaml.safe_load((pathlib.Path(__file__).resolve().parents[3] / "config" / "paper_elbow.yaml").read_text())
+    params = {**cfg["hic_controller"]["ros__parameters"], "gain_ramp_time": ramp, "stability_guard": False}
+    params.pop("use_sim_time")
+    robot, plant = load_robot("planar4"), load_robot("planar4")
+    ctrl = build_controller(robot, params)
+    t_c, dt = 0.6, 1e-3
+    seen = {}
+
+    def on_cycle(t, c):
+        if abs(t - t_c) < 0.5 * dt:
+            values = SCHEMA.validate({**params, "point_stiffness": [1600.0, 1600.0]}, sizes_of(c.robot))
+            c.reconfigure(build_law(c.robot, values), build_safety(c.robot, values))
+            seen["active"] = c.ramp_active
+        if abs(t - (t_c + 0.25)) < 0.5 * dt:
+            seen["half"] = c.law.points[0].Kp.copy()
+
+    res = run_closed_loop(ctrl, plant, Q0, 1.6, dt, lambda t: np.zeros(6),
+                          frame_wrenches=lambda t: [("link2_tip", F_ELBOW)] if t >= 0.1 else [], on_cycle=on_cycle)
+    assert not res.runaway
+    k = int(round(t_c / dt))
+    step = np.abs(np.diff(res.tau, axis=0)).max(axis=1)
+    before = step[k - 50:k - 1].max()
+    if ramp == 0.0:
+        assert not seen["active"]
+        assert step[k - 1:k + 1].max() > 50.0  # one step of ~120 N·m
+        assert np.allclose(seen["half"], 1600.0 * np.eye(2))
+    else:
+        assert seen["active"]
+        # the blend half way (the ramp's clock starts at the change's cycle; read before the cycle at t_c + 0.25)
+        assert np.allclose(seen["half"], (400.0 + 1200.0 * (0.25 - dt) / ramp) * np.eye(2), atol=1e-6)
+        assert step[k - 1:k + int(ramp / dt)].max() <= before + 0.5  # never the jump
+        assert not ctrl.ramp_active and np.allclose(ctrl.law.points[0].Kp, 1600.0 * np.eye(2))
+    assert np.abs(res.dX).max() <= 2e-4  # the hand holds through the change
+    assert np.abs(res.extra["point_dX"][-1] - F_ELBOW[:2] / 1600.0).max() < 2e-4

@@ -74,6 +74,47 @@ def _known(schema, values: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in values.items() if k in schema.by_name}
 
 
+def _disturbance(cfg: Mapping[str, Any], overrides: Mapping[str, Any], key: str) -> tuple[Disturbance, str] | None:
+    """The disturbance node ``key``'s F(t) and its apply_frame ('' = the end-effector), None if not configured."""
+    if not (key in cfg or "/" + key in cfg or key in overrides):
+        return None
+    values = {**_section(cfg, key), **_unflatten(overrides.get(key, {}))}
+    d = DISTURBANCE_SCHEMA.validate(_known(DISTURBANCE_SCHEMA, values))
+    frame = "" if d.apply_frame in ("", "world") else d.apply_frame
+    return Disturbance(d.profile, d.force, d.torque, d.start_time, d.duration, d.frequency, d.impulse_width), frame
+
+
+def _frame_disturbances(cfg: Mapping[str, Any], overrides: Mapping[str, Any], robot: RobotModel, sim: ParamValues,
+                        main: Disturbance, main_frame: str) -> tuple[tuple[str, Disturbance], ...]:
+    """Every push the simulator applies to this arm away from its hand: the arm's own disturbance with an
+    apply_frame, and each disturbance of the config whose ``external_wrench`` is one of the simulator's
+    ``wrench_topics`` (``elbow/hic_disturbance`` publishes ``/elbow/external_wrench``) at its apply_frame."""
+    out: list[tuple[str, Disturbance]] = []
+    several = bool(sim.effort_groups)  # several arms: a frame of another arm is that arm's push
+    if main_frame and main_frame != robot.ee_frame:
+        if not robot.model.existFrame(main_frame):
+            raise ConfigError("apply_frame", f"robot '{robot.name}' has no frame '{main_frame}'")
+        out.append((main_frame, main))
+    for topic in sim.wrench_topics:
+        ns, _, leaf = topic.strip("/").rpartition("/")
+        if leaf != "external_wrench" or not ns:
+            continue  # not a hic_disturbance's topic: what publishes it is not in this config
+        found = _disturbance(cfg, overrides, f"{ns}/hic_disturbance")
+        if found is None:
+            continue
+        dist, frame = found
+        if not frame:
+            raise ConfigError("apply_frame", f"{ns}/hic_disturbance publishes {topic}, one of hic_sim's wrench_topics,"
+                                             " without an apply_frame: the simulator rejects its wrenches (name the "
+                                             "robot frame it pushes at)")
+        if not robot.model.existFrame(frame):
+            if several:
+                continue
+            raise ConfigError("apply_frame", f"{ns}/hic_disturbance: robot '{robot.name}' has no frame '{frame}'")
+        out.append((frame, dist))
+    return tuple(out)
+
+
 @dataclasses.dataclass
 class Scenario:
     """One configured arm's closed loop (see the module)."""
@@ -85,6 +126,9 @@ class Scenario:
     disturbance: Disturbance
     robot_values: ParamValues  # where the controller's model comes from
     q0: np.ndarray
+    # pushes elsewhere than the hand: (robot frame, F(t) [N, N·m] world), as the simulator applies them (the
+    # disturbance's apply_frame; more disturbances on the simulator's wrench_topics)
+    frame_disturbances: tuple[tuple[str, Disturbance], ...] = ()
 
     @classmethod
     def from_config(cls, config: str | pathlib.Path, params: list[str] | None = None,
@@ -111,18 +155,17 @@ class Scenario:
         dist_key = f"{ns}/hic_disturbance" if ns else "hic_disturbance"
         ctrl_v = {**_section(cfg, key), **_unflatten(overrides.get(key, {}))}
         sim_v = {**_section(cfg, sim_key), **_unflatten(overrides.get(sim_key, {}))}
-        dist_v = {**_section(cfg, dist_key), **_unflatten(overrides.get(dist_key, {}))}
         sim = SIM_SCHEMA.validate(_known(SIM_SCHEMA, sim_v))
-        if dist_key in cfg or "/" + dist_key in cfg or dist_key in overrides:
-            d = DISTURBANCE_SCHEMA.validate(_known(DISTURBANCE_SCHEMA, dist_v))
-            dist = Disturbance(d.profile, d.force, d.torque, d.start_time, d.duration, d.frequency, d.impulse_width)
-        else:
-            dist = Disturbance("none")
+        found = _disturbance(cfg, overrides, dist_key)
+        dist, main_frame = found if found is not None else (Disturbance("none"), "")
         robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, ctrl_v))
         if needs_topic(robot_v):  # the controller takes the simulator's /robot_description
             robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, sim_v))
         scn = cls(path, key, _known(CONTROLLER_SCHEMA, ctrl_v), sim, dist, robot_v, np.zeros(0))
         robot = scn.robot()
+        scn.frame_disturbances = _frame_disturbances(cfg, overrides, robot, sim, dist, main_frame)
+        if main_frame and main_frame != robot.ee_frame:  # the arm's own disturbance pushes elsewhere
+            scn.disturbance = Disturbance("none")
         q0 = np.array(sim.initial_positions, dtype=float) if sim.initial_positions else robot.default_q.copy()
         if q0.shape != (robot.nv,):
             raise ConfigError("initial_positions", f"{q0.size} values for {robot.nv} joints")
@@ -164,8 +207,17 @@ class Scenario:
         return float(self.sim.duration) if self.sim.duration > 0 else 2.0
 
     def wrench(self, t: float) -> np.ndarray:
-        """F(t) at the end-effector [N, N·m] (apply_frame other than the end-effector is not modelled here)."""
+        """F(t) at the end-effector [N, N·m] (the pushes elsewhere: :meth:`frame_wrenches`)."""
         return self.disturbance(t)
+
+    def frame_wrenches(self, t: float) -> list[tuple[str, np.ndarray]]:
+        """The pushes elsewhere than the hand at t: (robot frame, world [f; n] [N, N·m])."""
+        return [(frame, d(t)) for frame, d in self.frame_disturbances]
+
+    @property
+    def point_source(self) -> str:
+        """Where the controller's impedance points read their forces (point_force_source)."""
+        return str(self.controller_values.get("point_force_source", "wrench"))
 
     def run(self, duration: float | None = None, ctrl: HicController | None = None,
             kick: np.ndarray | None = None, on_cycle=None) -> ClosedLoopResult:
@@ -174,4 +226,5 @@ class Scenario:
         ctrl = self.controller() if ctrl is None else ctrl
         return run_closed_loop(ctrl, self.plant(), self.q0, self.duration if duration is None else duration, self.dt,
                                self.wrench, method=self.sim.integrator, substeps=self.sim.substeps, v0=kick,
-                               on_cycle=on_cycle)
+                               on_cycle=on_cycle, frame_wrenches=self.frame_wrenches if self.frame_disturbances
+                               else None, point_source=self.point_source)

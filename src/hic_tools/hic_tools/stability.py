@@ -25,16 +25,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from hic_common.model import RobotModel
 from hic_controller.law import HicLaw, Mode, Reference, projector
+from hic_controller.points import point_forces_from_wrenches
 from hic_controller.target import target_response
-from hic_sim.offline import ClosedLoopResult
+from hic_sim.offline import ClosedLoopResult, point_inputs
 
 from .scenario import Scenario
 
@@ -47,24 +48,24 @@ EPS = 1e-6  # central-difference step of the law's torque Jacobian [rad, rad/s]
 
 # ---------------------------------------------------------------------- the sampled one-step map
 def _accel_derivatives(plant: RobotModel, q: np.ndarray, v: np.ndarray, u: np.ndarray,
-                       wrench: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """θ̈ = ABA(θ, θ̇, u + J_eeᵀF) and ∂θ̈/∂θ, ∂θ̈/∂θ̇, ∂θ̈/∂u = M⁻¹ (Pinocchio's analytic derivatives; the
-    wrench's J(θ)ᵀF by central differences of J)."""
+                       wrenches: list[tuple[int, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """θ̈ = ABA(θ, θ̇, u + Σ J_fᵀF_f) and ∂θ̈/∂θ, ∂θ̈/∂θ̇, ∂θ̈/∂u = M⁻¹ (Pinocchio's analytic derivatives; each
+    wrench's J_f(θ)ᵀF_f, (frame id, world [f; n]), by central differences of J_f)."""
     model, data = plant.model, plant.data
     c = plant.configuration(q)
     tau = u.copy()
     dext = np.zeros((plant.nv, plant.nv))
-    if wrench is not None and np.any(wrench):
-        J6 = pin.computeFrameJacobian(model, data, c, plant.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    for fid, wrench in wrenches:
+        if wrench is None or not np.any(wrench):
+            continue
+        J6 = pin.computeFrameJacobian(model, data, c, fid, pin.LOCAL_WORLD_ALIGNED)
         tau = tau + J6.T @ wrench
         for i in range(plant.nv):
             d = np.zeros(plant.nv)
             d[i] = EPS
-            Jp = pin.computeFrameJacobian(model, data, plant.configuration(q + d), plant.frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)
-            Jm = pin.computeFrameJacobian(model, data, plant.configuration(q - d), plant.frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)
-            dext[:, i] = (Jp.T @ wrench - Jm.T @ wrench) / (2 * EPS)
+            Jp = pin.computeFrameJacobian(model, data, plant.configuration(q + d), fid, pin.LOCAL_WORLD_ALIGNED)
+            Jm = pin.computeFrameJacobian(model, data, plant.configuration(q - d), fid, pin.LOCAL_WORLD_ALIGNED)
+            dext[:, i] += (Jp.T @ wrench - Jm.T @ wrench) / (2 * EPS)
     pin.computeABADerivatives(model, data, c, v, tau)
     Minv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
     a = pin.aba(model, data, c, v, tau).copy()
@@ -72,14 +73,17 @@ def _accel_derivatives(plant: RobotModel, q: np.ndarray, v: np.ndarray, u: np.nd
 
 
 def _plant_step_jacobians(plant: RobotModel, q: np.ndarray, v: np.ndarray, u: np.ndarray, wrench: np.ndarray | None,
-                          dt: float, method: str, substeps: int) -> tuple[np.ndarray, np.ndarray]:
-    """(∂x'/∂x, ∂x'/∂u) of one simulator step with u and F held (``hic_sim.dynamics.step``'s maths)."""
+                          dt: float, method: str, substeps: int,
+                          at: list[tuple[int, np.ndarray]] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """(∂x'/∂x, ∂x'/∂u) of one simulator step with u and F held (``hic_sim.dynamics.step``'s maths); ``at``: the
+    wrenches acting elsewhere, (frame id, world [f; n]), held too."""
     n = plant.nv
+    wrenches = [(plant.frame_id, wrench), *at]
     h = dt / substeps
     Px, Pu = np.eye(2 * n), np.zeros((2 * n, n))  # d(state)/d(x0), d(state)/du, composed over substeps
     for _ in range(substeps):
         if method == "euler":
-            a, aq, av, Mi = _accel_derivatives(plant, q, v, u, wrench)
+            a, aq, av, Mi = _accel_derivatives(plant, q, v, u, wrenches)
             # v' = v + h a(q, v); q' = q + h v'
             Sv_x = np.hstack([h * aq, np.eye(n) + h * av])
             Sq_x = np.hstack([np.eye(n), np.zeros((n, n))]) + h * Sv_x
@@ -93,7 +97,7 @@ def _plant_step_jacobians(plant: RobotModel, q: np.ndarray, v: np.ndarray, u: np
             k_prev = None
             for frac in (0.0, 0.5, 0.5, 1.0):  # the classical RK4 stages at z + frac·h·k_{i−1}
                 zs = z if k_prev is None else z + frac * h * k_prev
-                a, aq, av, Mi = _accel_derivatives(plant, zs[:n], zs[n:], u, wrench)
+                a, aq, av, Mi = _accel_derivatives(plant, zs[:n], zs[n:], u, wrenches)
                 k_prev = np.concatenate([zs[n:], a])
                 stages.append(k_prev)
                 G.append((frac, np.block([[np.zeros((n, n)), np.eye(n)], [aq, av]]),
@@ -115,37 +119,67 @@ def _plant_step_jacobians(plant: RobotModel, q: np.ndarray, v: np.ndarray, u: np
     return Px, Pu
 
 
-def torque_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference) -> np.ndarray:
-    """K = ∂τ/∂x [n × 2n] of the law at (θ, θ̇), F and the reference held: central differences."""
+def torque_jacobian(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
+                    inputs: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+    """K = ∂τ/∂x [n × 2n] of the law at (θ, θ̇), F, the reference and the points' ``inputs`` (the law's
+    point_forces or tau_ext) held: central differences."""
     n = q.size
+    inputs = inputs or {}
     K = np.zeros((n, 2 * n))
     for i in range(2 * n):
         d = np.zeros(2 * n)
         d[i] = EPS
-        tp = law.compute(q + d[:n], v + d[n:], f_task, ref).tau
-        tm = law.compute(q - d[:n], v - d[n:], f_task, ref).tau
+        tp = law.compute(q + d[:n], v + d[n:], f_task, ref, **inputs).tau
+        tm = law.compute(q - d[:n], v - d[n:], f_task, ref, **inputs).tau
         K[:, i] = (tp - tm) / (2 * EPS)
     return K
 
 
-def _at(scn: Scenario, q: np.ndarray | None, v: np.ndarray | None, t: float):
+class _Start(NamedTuple):
+    """What both one-step maps linearise (see :func:`_at`)."""
+
+    law: HicLaw
+    plant: RobotModel
+    q: np.ndarray
+    v: np.ndarray
+    ref: Reference
+    w: np.ndarray  # the hand's F(t) [N, N·m] world
+    f_task: np.ndarray  # its task rows
+    at: list[tuple[int, np.ndarray]]  # the pushes elsewhere (plant frame id, world wrench)
+    inputs: dict[str, np.ndarray]  # the law's point inputs as its sensors read them at θ (point_forces | tau_ext)
+
+
+def _at(scn: Scenario, q: np.ndarray | None, v: np.ndarray | None, t: float) -> _Start:
     """What both one-step maps linearise: the bare law (the stateful protections, rate limit and limiters,
-    are not in it), a plant, (θ, θ̇) (default θ(0), at rest), the reference holding θ(0), F(t) and its task part."""
+    are not in it), a plant, (θ, θ̇) (default θ(0), at rest), the reference holding θ(0) (its impedance points'
+    poses too), F(t) and its task part, the pushes elsewhere at t and what the points' sensors read of them."""
     law = scn.controller().law
+    plant = scn.plant()
     q = scn.q0.copy() if q is None else np.asarray(q, dtype=float)
     v = np.zeros_like(q) if v is None else np.asarray(v, dtype=float)
     w = scn.wrench(t)
-    return law, scn.plant(), q, v, Reference.hold(law.robot, scn.q0), w, law.robot.task_wrench(w)
+    at = [(plant.model.getFrameId(name), np.asarray(f, dtype=float)) for name, f in scn.frame_wrenches(t)]
+    inputs: dict[str, np.ndarray] = {}
+    if law.points or at:
+        frames = [law.robot.model.frames[fid].name for fid in law._point_fids]
+        sensed = point_inputs(plant, q, w, at, frames, scn.point_source)
+        if "point_wrenches" in sensed:
+            inputs["point_forces"] = point_forces_from_wrenches(law.robot, law.points, sensed["point_wrenches"])
+        elif "tau_ext" in sensed:
+            inputs["tau_ext"] = sensed["tau_ext"]
+    return _Start(law, plant, q, v, Reference.hold(law.robot, scn.q0, law.points), w, law.robot.task_wrench(w), at,
+                  inputs)
 
 
 def one_step_map(scn: Scenario, q: np.ndarray | None = None, v: np.ndarray | None = None,
                  t: float = 0.0) -> np.ndarray:
-    """Φ = ∂x_{k+1}/∂x_k of the sampled closed loop at (θ, θ̇) (default θ(0), at rest) with F(t) held and the
-    reference holding θ(0): the law's own torque held over dt through the configured integrator."""
-    law, plant, q, v, ref, w, f_task = _at(scn, q, v, t)
-    K = torque_jacobian(law, q, v, f_task, ref)
-    u = law.compute(q, v, f_task, ref).tau
-    Px, Pu = _plant_step_jacobians(plant, q, v, u, w, scn.dt, scn.sim.integrator, scn.sim.substeps)
+    """Φ = ∂x_{k+1}/∂x_k of the sampled closed loop at (θ, θ̇) (default θ(0), at rest) with F(t) (and the pushes
+    elsewhere) held and the reference holding θ(0): the law's own torque held over dt through the configured
+    integrator."""
+    s = _at(scn, q, v, t)
+    K = torque_jacobian(s.law, s.q, s.v, s.f_task, s.ref, s.inputs)
+    u = s.law.compute(s.q, s.v, s.f_task, s.ref, **s.inputs).tau
+    Px, Pu = _plant_step_jacobians(s.plant, s.q, s.v, u, s.w, scn.dt, scn.sim.integrator, scn.sim.substeps, s.at)
     return Px + Pu @ K
 
 
@@ -155,16 +189,16 @@ def fd_one_step_map(scn: Scenario, q: np.ndarray | None = None, v: np.ndarray | 
     the independent check of :func:`one_step_map`."""
     from hic_sim.dynamics import SimState, step
 
-    law, plant, q, v, ref, w, f_task = _at(scn, q, v, t)
-    n = q.size
+    s = _at(scn, q, v, t)
+    n = s.q.size
 
     def f(x: np.ndarray) -> np.ndarray:
-        tau = law.compute(x[:n], x[n:], f_task, ref).tau
-        s = step(plant, SimState(0.0, x[:n], x[n:]), tau, w, scn.dt, method=scn.sim.integrator,
-                 substeps=scn.sim.substeps)
-        return np.concatenate([s.q, s.v])
+        tau = s.law.compute(x[:n], x[n:], s.f_task, s.ref, **s.inputs).tau
+        nxt = step(s.plant, SimState(0.0, x[:n], x[n:]), tau, s.w, scn.dt, method=scn.sim.integrator,
+                   substeps=scn.sim.substeps, wrenches=s.at)
+        return np.concatenate([nxt.q, nxt.v])
 
-    x0 = np.concatenate([q, v])
+    x0 = np.concatenate([s.q, s.v])
     Phi = np.zeros((2 * n, 2 * n))
     for i in range(2 * n):
         d = np.zeros(2 * n)
@@ -251,6 +285,11 @@ class Nonlinear:
     guard_acted_at: float | None
     guard_stage_max: float
     result: ClosedLoopResult
+    # each impedance point's max |dx_p − its own target's response to the F_p it sensed| [m, rad], and the
+    # directions the null space left it (min over the run): informative, not part of the verdict (a point gets
+    # only what the end-effector and the points above it leave)
+    point_errors: dict[str, float] = dataclasses.field(default_factory=dict)
+    point_ranks: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 def _target(scn: Scenario, law: HicLaw, r: ClosedLoopResult) -> np.ndarray:
@@ -285,9 +324,29 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
                                                                                              else None)
     conds = [law_conditioning(configured, configured.robot, q) for q in r.q[::every]] or [(1.0, 1.0, math.inf)]
     acted = next((t for t, s in stages if s > 0), None)
+    errors, ranks = _point_tracking(scn, configured, r, ctrl)
     return Nonlinear(runaway_time is None, runaway_time, reason, float(err.max()) if err.size else 0.0, settle,
                      max(c[0] for c in conds), max(c[1] for c in conds), min(c[2] for c in conds), acted,
-                     max((s for _t, s in stages), default=0.0), r)
+                     max((s for _t, s in stages), default=0.0), r, errors, ranks)
+
+
+def _point_tracking(scn: Scenario, law: HicLaw, r: ClosedLoopResult, ctrl) -> tuple[dict[str, float], dict[str, int]]:
+    """Each point's max distance from the exact response of its own Mp, Bp, Kp to the force it sensed."""
+    if not law.points or "point_dX" not in r.extra or not len(r.extra["point_dX"]):
+        return {}, {}
+    dX, F = r.extra["point_dX"], r.extra["point_force"]
+    errors, k = {}, 0
+    for p in law.points:
+        rows = slice(k, k + p.dim)
+        k += p.dim
+        errors[p.name] = float(np.abs(dX[:, rows] - target_response(F[:, rows], scn.dt, p.Mp, p.Bp, p.Kp)).max())
+    ranks = {}
+    if "point_rank" in r.extra and len(r.extra["point_rank"]):
+        low = r.extra["point_rank"].min(axis=0)
+        for level, rank in zip(law._levels, low, strict=False):
+            for i in level:
+                ranks[law.points[i].name] = int(rank)
+    return errors, ranks
 
 
 def _saturated(ctrl, r: ClosedLoopResult) -> bool:
@@ -387,6 +446,7 @@ class Verdict:
             "max_lambda_condition": n.max_lambda_condition, "min_singular_value": n.min_singular_value,
             "max_tracking_error": n.max_tracking_error, "settling_time": n.settling_time,
             "guard_acted_at": n.guard_acted_at, "guard_stage_max": n.guard_stage_max,
+            "point_tracking_error": n.point_errors, "point_rank_min": n.point_ranks,
             "slowest_mode": dataclasses.asdict(lo.slowest),
             "unstable_modes": [dataclasses.asdict(m) for m in lo.unstable],
             "largest_stable_scale": self.scales, "w_choices_stable": self.w, "mode": self.mode,

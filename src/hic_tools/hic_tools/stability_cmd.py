@@ -46,6 +46,14 @@ def summary(v, scn) -> str:
                      f"{n.max_tracking_error * 1e3:.3f} mm, settled at {settle}")
     else:
         lines.append(f"nonlinear (the scenario offline): UNSTABLE at {n.runaway_time:.3f} s: {n.runaway_reason}")
+    for frame, d in scn.frame_disturbances:
+        lines.append(f"  a push at {frame} ({d.profile}, [{', '.join(f'{x:g}' for x in d.force)}] N): in the run and "
+                     "the linearisation; the hand's target is its response to the hand's own force")
+    for name, e in n.point_errors.items():
+        rank = n.point_ranks.get(name)
+        lines.append(f"  impedance point {name}: max |dx_p - its target's response| {e * 1e3:.3f} mm"
+                     + (f" (the null space left it {rank} directions at worst)" if rank is not None
+                        else " (watched only)"))
     if n.guard_acted_at is not None:
         lines.append(f"  the stability guard acted from {n.guard_acted_at:.3f} s (fade stage up to "
                      f"{n.guard_stage_max:.2f} of 3): without it see -p hic_controller.stability_guard:=false")

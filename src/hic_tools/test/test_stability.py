@@ -56,6 +56,51 @@ def test_one_step_map_of_panda_with_gravity_equals_finite_differences():
     np.testing.assert_allclose(S.one_step_map(scn, q, v, 0.5), S.fd_one_step_map(scn, q, v, 0.5), rtol=0, atol=1e-8)
 
 
+ELBOW = share("hic_tools") / "config" / "paper_elbow.yaml"
+
+
+def test_a_push_at_the_elbow_is_in_the_scenario_the_linearisation_and_the_verdict():
+    """config/paper_elbow.yaml pushes at link2_tip only (elbow/hic_disturbance on the simulator's wrench_topics):
+    the scenario applies it there, the run is the offline loop's with it (the elbow ends at F/Kp = 25 mm, the
+    hand holds), and the one-step map holds it and what the points' sensors read of it (both sources)."""
+    scn = Scenario.from_config(ELBOW)
+    assert [f for f, _d in scn.frame_disturbances] == ["link2_tip"]
+    assert not scn.wrench(0.5).any()  # nothing at the hand
+    np.testing.assert_allclose(scn.frame_wrenches(0.5)[0][1][:3], [10.0, -10.0, 0.0])
+    n = S.nonlinear(scn, duration=0.8)
+    assert n.stable and n.max_tracking_error <= 1e-4
+    np.testing.assert_allclose(n.result.extra["point_dX"][-1], [0.025, -0.025], atol=1e-4)
+    assert n.point_errors["elbow"] <= 1.5e-4 and n.point_ranks["elbow"] == 2  # sampling only; the plane is its
+    from hic_tools.stability_cmd import summary
+
+    text = summary(S.analyse(scn, duration=0.3, scales=False), scn)
+    assert "a push at link2_tip (step, [10, -10, 0] N)" in text and "impedance point elbow" in text, text
+    rng = np.random.default_rng(5)
+    for source in ("wrench", "joint_torques"):
+        s = Scenario.from_config(ELBOW, [f"hic_controller.point_force_source:={source}"])
+        q, v = s.q0 + 0.2 * rng.normal(size=4), 0.3 * rng.normal(size=4)
+        Phi, fd = S.one_step_map(s, q, v, 0.5), S.fd_one_step_map(s, q, v, 0.5)
+        assert np.abs(Phi - S.one_step_map(s, q, v, 0.0)).max() > 1e-6  # the push is in it
+        np.testing.assert_allclose(Phi, fd, rtol=0, atol=1e-8)
+
+
+def test_a_disturbance_the_simulator_would_reject_is_refused_by_name(tmp_path):
+    import yaml
+
+    from hic_common.errors import ConfigError
+
+    cfg = yaml.safe_load(ELBOW.read_text())
+    cfg["elbow/hic_disturbance"]["ros__parameters"].pop("apply_frame")
+    bad = tmp_path / "no_frame.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="apply_frame.*without an apply_frame"):
+        Scenario.from_config(bad)
+    cfg["elbow/hic_disturbance"]["ros__parameters"]["apply_frame"] = "link9_tip"
+    bad.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="no frame 'link9_tip'"):
+        Scenario.from_config(bad)
+
+
 @pytest.mark.parametrize("params,grows", [([], False),
                                           (["hic_sim.dt:=0.005", "hic_controller.joint_damping:=[200, 20, 200, 20]"],
                                            True)])
