@@ -33,6 +33,7 @@ from .view_scene import (
     ELLIPSOID_SCALE,
     FORCE_SCALE,
     ArmPose,
+    PointMark,
     TargetTracker,
     Timeline,
     VisualMesh,
@@ -40,6 +41,8 @@ from .view_scene import (
     field_text,
     frame_placements,
     parse_field,
+    point_marks,
+    point_specs,
     stiffness_ellipsoid,
     tunable,
     visual_meshes,
@@ -78,6 +81,7 @@ class Frame:
     dX: np.ndarray | None = None
     dX_target: np.ndarray | None = None
     tau_parts: dict[str, float] = field(default_factory=dict)
+    points: list[PointMark] = field(default_factory=list)  # the impedance points (hic_controller.points)
 
 
 class ViewPage:
@@ -127,8 +131,9 @@ class ViewPage:
             sc.add_label(f"{root}/label", label, position=(0.0, -0.12, 0.0))
             self.arms.append(dict(robot=robot, links=links, joints=joints, ee=ee, target=target, force=force,
                                   ell=ell, visuals=visuals, mesh_nodes=mesh_nodes,
-                                  mesh_frames=[vm.frame for vm in visuals]))
+                                  mesh_frames=[vm.frame for vm in visuals], root=root, points={}))
         self.state = gui.add_markdown("state: waiting for the first state", order=0)
+        self.points_text = None  # a line per arm with impedance points, made at the first one
         self.plot_dx = None
         self.plot_tau = None
         self._rows_dx: list[list[float]] = []
@@ -150,6 +155,13 @@ class ViewPage:
                 texts.append(f"t = {fr.t:.3f} s, q = [" + ", ".join(f"{x:.4f}" for x in fr.q) + "] rad")
             if texts:
                 self.state.content = "state: " + " | ".join(texts)
+            marks = [", ".join(f"{m.name} |dx_p| {m.error * 1e3:.2f} mm, |F_p| {np.linalg.norm(m.force):.1f} N"
+                               + (f" (rank {m.rank})" if m.rank is not None else "") for m in fr.points)
+                     for fr in frames if fr is not None and fr.points]
+            if marks:
+                if self.points_text is None:
+                    self.points_text = self.server.gui.add_markdown("", order=0.1)
+                self.points_text.content = "points: " + " | ".join(marks)
             first = next((f for f in frames if f is not None), None)
             if first is not None:
                 self._plot(first)
@@ -183,6 +195,26 @@ class ViewPage:
             arm["ell"].position = tuple(tip)
             arm["ell"].wxyz = _wxyz(V)
             arm["ell"].scale = tuple(radii)
+        for m in fr.points:
+            self._draw_point(arm, m)
+
+    def _draw_point(self, arm: dict, m: PointMark) -> None:
+        """An impedance point: a violet sphere where it is, a small blue one at its target, the force on it as
+        an arrow ending at it (made at its first frame)."""
+        nodes = arm["points"].get(m.name)
+        if nodes is None:
+            sc, root = self.server.scene, f"{arm['root']}/point_{m.name}"
+            nodes = arm["points"][m.name] = dict(
+                at=sc.add_icosphere(f"{root}/at", radius=0.018, color=(150, 60, 200)),
+                target=sc.add_icosphere(f"{root}/target", radius=0.01, color=(0, 160, 255)),
+                force=sc.add_arrows(f"{root}/force", np.zeros((1, 2, 3)), (220, 30, 30), shaft_radius=0.005,
+                                    head_radius=0.012, head_length=0.025),
+                label=sc.add_label(f"{root}/label", m.name))
+        nodes["at"].position = tuple(m.position)
+        nodes["target"].position = tuple(m.target)
+        nodes["label"].position = tuple(m.position + np.array([0.0, 0.0, 0.04]))
+        nodes["force"].visible = bool(np.linalg.norm(m.force) > 1e-9)
+        nodes["force"].points = np.array([[m.position - m.force * FORCE_SCALE, m.position]])
 
     def _plot(self, fr: Frame) -> None:
         from viser import uplot
@@ -245,6 +277,7 @@ class BagSource:
         self.q = run.q[:, order]
         self._status = self._statuses(bag)
         law = run.controller.law(self.robot) if run.controller is not None else None
+        self._points = point_specs(run.controller.values_at(0)) if run.controller is not None else []
         self.Ke = None if law is None else law.gains.Ke
         self._target = None
         gains = run.controller.target_impedance(self.robot) if run.controller is not None else None
@@ -285,7 +318,8 @@ class BagSource:
         if self._target is not None and dX is not None:
             k = int(np.searchsorted(self.run.t_status, ts + 1e-9, side="right")) - 1
             dXt = self._target[max(k, 0)]
-        return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts)
+        marks = point_marks(self.robot, q, self._points, st) if self._points and st is not None else []
+        return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts, marks)
 
 
 def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.Event | None = None,
@@ -501,7 +535,9 @@ class LiveView:
                     dt = 0.0
                 self._last_t = ts
                 dXt = self.tracker.step(np.array(st.f_ext), dt if dt > 0 else 1e-3, Me, Be, Ke)
-        return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts)
+        specs = point_specs(self.node.values)
+        marks = point_marks(robot, q, specs, st) if specs and st is not None else []
+        return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts, marks)
 
     def run(self, stop: threading.Event | None = None, fps: float = FPS) -> None:
         print(f"hic view: live at http://{self.host}:{self.port}", flush=True)

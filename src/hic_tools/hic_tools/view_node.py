@@ -195,7 +195,8 @@ class HicViewNode(Node):
 
     # ------------------------------------------------------------------ markers
     def publish_markers(self, frame, robot: RobotModel) -> None:
-        """/hic_controller/markers (frame ``world``): the stiffness ellipsoid, the force arrow, the target."""
+        """/hic_controller/markers (frame ``world``): the stiffness ellipsoid, the force arrow, the target; per
+        impedance point (namespace ``hic/point/<name>``) its target and the force on it."""
         now = time.monotonic()
         if now - self._last_markers < MARKERS_PERIOD:
             return
@@ -245,5 +246,20 @@ class HicViewNode(Node):
             m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(x) for x in pose.target)
             m.scale.x = m.scale.y = m.scale.z = 0.3 * ELLIPSOID_SCALE
             m.color.b, m.color.g, m.color.a = 1.0, 0.6, 0.9
+            out.markers.append(m)
+        for i, pm in enumerate(frame.points):  # each impedance point: its target, the force on it
+            m = marker(10 + 2 * i, Marker.SPHERE)
+            m.ns = f"hic/point/{pm.name}"
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(x) for x in pm.target)
+            m.scale.x = m.scale.y = m.scale.z = 0.2 * ELLIPSOID_SCALE
+            m.color.r, m.color.b, m.color.a = 0.6, 0.8, 0.9
+            out.markers.append(m)
+            m = marker(11 + 2 * i, Marker.ARROW)
+            m.ns = f"hic/point/{pm.name}"
+            start = pm.position - pm.force * FORCE_SCALE
+            m.points = [Point(x=float(start[0]), y=float(start[1]), z=float(start[2])),
+                        Point(x=float(pm.position[0]), y=float(pm.position[1]), z=float(pm.position[2]))]
+            m.scale.x, m.scale.y, m.scale.z = 0.008, 0.02, 0.03
+            m.color.r, m.color.a = 0.9, 1.0
             out.markers.append(m)
         self.markers.publish(out)

@@ -6,7 +6,9 @@ ellipsoid, the target impedance's own response, a bag's timeline, and the tuning
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +17,7 @@ from hic_common.schema import Param, PType, Schema
 
 __all__ = ["ArmPose", "arm_pose", "stiffness_ellipsoid", "TargetTracker", "Timeline", "tunable", "field_text",
            "parse_field", "to_world", "FORCE_SCALE", "ELLIPSOID_SCALE", "VisualMesh", "visual_meshes",
-           "frame_placements"]
+           "frame_placements", "PointMark", "point_specs", "point_marks"]
 
 FORCE_SCALE = 0.01  # [m/N] arrow length per newton
 ELLIPSOID_SCALE = 0.05  # [m] the ellipsoid's largest semi-axis
@@ -62,6 +64,75 @@ def arm_pose(robot: RobotModel, q: np.ndarray, target: np.ndarray | None = None,
         if scale > 0.0:
             share = np.clip(np.abs(np.asarray(tau_add, dtype=float)) / scale, 0.0, 1.0)
     return ArmPose(pts, R, tgt, f, share)
+
+
+@dataclass
+class PointMark:
+    """An impedance point as the view draws it (``hic_controller.points``), world coordinates: where it is [m],
+    its target [m] (where dx_p = 0), the force on it [N] (the F_p the law used), |dx_p| [m] and the directions
+    the null space leaves its level (None: not known)."""
+
+    name: str
+    position: np.ndarray
+    target: np.ndarray
+    force: np.ndarray
+    error: float
+    rank: int | None
+
+
+def point_specs(values: Mapping[str, Any]) -> list[tuple[str, str, np.ndarray, float]]:
+    """(name, frame, offset [m], priority) of every impedance point the controller's parameters configure
+    (``points``, ``point_frames``, ``point_offsets``, ``point_priorities``)."""
+    names = list(values.get("points") or ())
+    frames = list(values.get("point_frames") or ())
+    offsets = list(values.get("point_offsets") or ())
+    prios = list(values.get("point_priorities") or ())
+    out = []
+    for i, (name, frame) in enumerate(zip(names, frames, strict=False)):
+        off = np.array(offsets[3 * i:3 * i + 3], dtype=float) if len(offsets) >= 3 * (i + 1) else np.zeros(3)
+        out.append((str(name), str(frame), off, float(prios[i]) if i < len(prios) else 1.0))
+    return out
+
+
+def point_marks(robot: RobotModel, q: np.ndarray, specs: list[tuple[str, str, np.ndarray, float]],
+                status) -> list[PointMark]:
+    """The points of a HicStatus (``point_names``, ``point_dims``, ``point_error``, ``point_force``,
+    ``point_rank`` per level) at θ [rad]: the point at its frame + offset, its target x_p − dx_p (the position
+    rows; a planar point's x, y), its force's position rows, in world coordinates, and its level's rank (levels
+    by priority, as the law forms them). A point whose frame the model lacks is left out."""
+    import pinocchio as pin
+
+    if not specs or status is None or not len(status.point_names):
+        return []
+    by_name = {n: (f, off, prio) for n, f, off, prio in specs}
+    levels = sorted({prio for _n, _f, _o, prio in specs})
+    err = np.asarray(status.point_error, dtype=float)
+    force = np.asarray(status.point_force, dtype=float)
+    ranks = list(status.point_rank)
+    model, data = robot.model, robot.data
+    pin.framesForwardKinematics(model, data, robot.configuration(np.asarray(q, dtype=float)))
+    base = robot._base
+    out, k = [], 0
+    for name, d in zip(status.point_names, status.point_dims, strict=True):
+        dim = int(d)
+        rows = 2 if dim == 2 else 3
+        spec = by_name.get(name)
+        if spec is None or not model.existFrame(spec[0]) or err.size < k + dim or force.size < k + dim:
+            k += dim
+            continue
+        oMf = data.oMf[model.getFrameId(spec[0])]
+        p_world = oMf.translation + oMf.rotation @ spec[1]
+        p_base = p_world if base is None else base[0] @ (p_world - base[1])
+        t_base = p_base.copy()
+        t_base[:rows] -= err[k:k + rows]
+        f = np.zeros(3)
+        f[:rows] = force[k:k + rows]
+        level = levels.index(spec[2])
+        out.append(PointMark(name, p_world, to_world(robot, t_base), f if base is None else base[0].T @ f,
+                             float(np.linalg.norm(err[k:k + rows])),
+                             int(ranks[level]) if len(ranks) == len(levels) else None))
+        k += dim
+    return out
 
 
 def stiffness_ellipsoid(Ke: np.ndarray, task: Task, scale: float = ELLIPSOID_SCALE) -> tuple[np.ndarray, np.ndarray]:

@@ -123,9 +123,9 @@ def shot(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot(timeout=120_000))).convert("L"), dtype=float)
 
 
-def make_bag(tmp: pathlib.Path) -> pathlib.Path:
+def make_bag(tmp: pathlib.Path, config: str = "paper_4link.yaml", duration: float = 1.5) -> pathlib.Path:
     bag = tmp / "bag"
-    r = subprocess.run([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "1.5", "--quiet",
+    r = subprocess.run([*HIC, "run", str(ROOT / "config" / config), "--duration", str(duration), "--quiet",
                         "--bag", str(bag), "--logdir", str(tmp / "logs")], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -251,3 +251,17 @@ def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
         end_run(run)
         ex.shutdown()
         node.destroy_node()
+
+
+def test_a_bag_with_impedance_points_shows_each_point_as_it_was(tmp_path):
+    """The elbow demo's run recorded (config/paper_elbow.yaml, lockstep over ROS): at t = 1 s the view's frame
+    has the elbow 25 mm per axis from its target (F/Kp of the 10 N push), the push on it, rank 2 (no browser:
+    the frame is what the page draws, test_view_scene draws one)."""
+    from hic_tools.view import BagSource
+
+    fr = BagSource(make_bag(tmp_path, "paper_elbow.yaml", 1.2)).frame(1.0)
+    (m,) = fr.points
+    assert m.name == "elbow" and m.rank == 2
+    np.testing.assert_allclose(m.position[:2] - m.target[:2], [0.025, -0.025], atol=5e-4)
+    np.testing.assert_allclose(m.force, [10.0, -10.0, 0.0], atol=1e-9)
+

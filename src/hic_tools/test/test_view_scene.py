@@ -95,3 +95,77 @@ def test_visual_meshes_of_a_urdf_with_meshes_and_of_one_without():
     robot = load_robot("planar4")
     (T,) = frame_placements(robot, Q0, ["ee"])
     assert np.allclose(T[:3, 3], robot.frame_pose(Q0)[0])
+
+
+def _points_cycle():
+    """A real controller cycle of the paper's arm with two impedance points (one fixed in link 1 at an offset,
+    priority 1; the elbow, priority 2), displaced and pushed: (robot, θ, the parameters, its HicStatus)."""
+    from hic_controller.parameters import build_controller
+    from hic_msgs.msg import HicStatus
+
+    values = {"robot": "planar4", "points": ["elbow", "mid"], "point_frames": ["link2_tip", "link1_tip"],
+              "point_offsets": [0.0, 0.0, 0.0, -0.1, 0.02, 0.0], "point_priorities": [2.0, 1.0],
+              "point_inertia": [1.0] * 4, "point_stiffness": [400.0] * 4}
+    ctrl = build_controller(load_robot("planar4"), values)
+    ctrl.start(Q0)
+    q = Q0 + np.array([0.05, -0.1, 0.08, 0.02])
+    push = [np.array([10.0, -10.0, 0.0, 0.0, 0.0, 0.0]), np.array([0.0, 4.0, 0.0, 0.0, 0.0, 0.0])]
+    c, _tau = ctrl.step(0.0, q, np.zeros(4), np.zeros(6), point_wrenches=push)
+    pts = c.result.points
+    st = HicStatus(point_names=list(pts.names), point_dims=[2, 2], point_error=list(pts.dX),
+                   point_force=list(pts.force), point_rank=list(pts.rank))
+    return ctrl.robot, q, values, st
+
+
+def test_point_marks_put_each_point_at_its_frame_and_its_target_where_dx_p_is_zero():
+    """The view's points from a real cycle's status: each at the law's own point frame (the offset one at the
+    operational frame the law added), the target at x_p − dx_p, the force's rows, its level's rank (levels by
+    priority: mid is level 1, elbow level 2)."""
+    import pinocchio as pin
+
+    from hic_tools.view_scene import point_marks, point_specs
+
+    law_robot, q, values, st = _points_cycle()
+    marks = {m.name: m for m in point_marks(load_robot("planar4"), q, point_specs(values), st)}
+    assert set(marks) == {"elbow", "mid"}
+    pin.framesForwardKinematics(law_robot.model, law_robot.data, law_robot.configuration(q))
+    for name, frame, rows in (("elbow", "link2_tip", slice(0, 2)), ("mid", "hic_point_mid", slice(2, 4))):
+        m = marks[name]
+        at = law_robot.data.oMf[law_robot.model.getFrameId(frame)].translation
+        np.testing.assert_allclose(m.position, at, atol=1e-12)
+        np.testing.assert_allclose(m.target[:2], at[:2] - np.array(st.point_error)[rows], atol=1e-12)
+        np.testing.assert_allclose(m.force[:2], np.array(st.point_force)[rows], atol=1e-12)
+        assert m.error > 1e-3  # displaced: the target is not where the point is
+    assert np.allclose(marks["elbow"].force[:2], [10.0, -10.0])
+    assert marks["mid"].rank == st.point_rank[0] and marks["elbow"].rank == st.point_rank[1]
+    assert point_marks(load_robot("planar4"), q, [], st) == []  # no points configured: nothing drawn
+
+
+def test_the_page_draws_each_impedance_point_where_the_status_puts_it():
+    """The page's scene (a real viser server; what it sends a browser is these nodes' state): a sphere at each
+    point, one at its target, the force arrow ending at the point, and the "points" line."""
+    import socket
+
+    import viser
+
+    from hic_tools.view import Frame, ViewPage
+    from hic_tools.view_scene import point_marks, point_specs
+
+    _law_robot, q, values, st = _points_cycle()
+    robot = load_robot("planar4")
+    marks = point_marks(robot, q, point_specs(values), st)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    try:
+        page = ViewPage(server, [("paper elbow", robot)])
+        page._draw_arm(page.arms[0], Frame(arm_pose(robot, q), q, 0.1, points=marks))
+        for m in marks:
+            nodes = page.arms[0]["points"][m.name]
+            np.testing.assert_allclose(nodes["at"].position, m.position, atol=1e-9)
+            np.testing.assert_allclose(nodes["target"].position, m.target, atol=1e-9)
+            np.testing.assert_allclose(nodes["force"].points[0, 1], m.position, atol=1e-6)  # it ends at the point
+            assert nodes["force"].visible
+    finally:
+        server.stop()
