@@ -242,6 +242,15 @@ def intruder(tmp, spawn) -> Outcome:
     return out
 
 
+def point_input_missing(tmp, spawn) -> Outcome:
+    cfg = yaml.safe_load((ROOT / "config" / "paper_elbow.yaml").read_text())
+    cfg["hic_controller"]["ros__parameters"]["point_wrench_topics"] = ["/nobody/wrench"]
+    out = Rig(tmp, spawn, cfg_text=yaml.safe_dump(cfg, sort_keys=False)).start(
+        "--duration", "0.8", "-p", "hic_controller.input_timeout:=0.2").finish()
+    assert "input stale" in out.texts["hic run"], out.texts["hic run"]  # the run's summary says it too
+    return out
+
+
 def runaway(tmp, spawn) -> Outcome:
     out = Rig(tmp, spawn).start("--duration", "1.0", "-p", "hic_controller.max_joint_velocity:=0.05").finish()
     assert "runaway stopped: joint speed" in out.texts["hic_controller"], out.texts["hic_controller"]
@@ -263,6 +272,7 @@ PROVOKE = {
     "unknown_joint": bad_messages("names"),
     "nan_wrench": bad_messages("wrench"),
     "stale_input": stale_input,
+    "point_input_missing": point_input_missing,
     "non_spd_gain": non_spd_gain,
     "kill_sim": kill("hic_sim"),
     "kill_controller": kill("hic_controller"),

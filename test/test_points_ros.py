@@ -96,3 +96,36 @@ def test_demo_multipoint_writes_both_bags_and_the_figure(tmp_path):
     rows = {line.split()[0]: line.split() for line in r.stdout.splitlines() if line.startswith(("hic ", "impedance "))}
     # the last column: the points' largest distance from their own target impedance [mm]
     assert float(rows["hic"][-1]) < 0.15 and float(rows["impedance"][-1]) > 10.0, r.stdout
+
+
+@pytest.mark.parametrize("source", ["wrench", "joint_torques"])
+def test_two_arms_a_point_on_one_reads_its_own_namespaced_sensor(tmp_path, source):
+    """Baxter's two arms (config/baxter_dual.yaml), an elbow point on the left one and a third disturbance
+    pushing that elbow: the simulator publishes the link's sensor (or the left arm's external joint torques) in
+    the left arm's namespace, where the controller's default topics are; the controller senses the push exactly,
+    the left hand holds, and hic check replays the namespaced sensor."""
+    from hic_tools.bag import read_messages
+
+    cfg = yaml.safe_load((ROOT / "config" / "baxter_dual.yaml").read_text())
+    sim = cfg["hic_sim"]["ros__parameters"]
+    sim.update(duration=0.6, wrench_topics=["/left_elbow/external_wrench"], ft_frames=["left_lower_elbow"],
+               publish_external_torques=True)
+    cfg["left_arm/hic_controller"]["ros__parameters"].update(
+        points=["elbow"], point_frames=["left_lower_elbow"], point_tasks=["position"], point_inertia=[1.0] * 3,
+        point_stiffness=[200.0] * 3, point_force_source=source)
+    cfg.pop("left_arm/hic_disturbance")  # the left hand unpushed: it should not move at all
+    cfg["left_elbow/hic_disturbance"] = {"ros__parameters": {"profile": "step", "force": [0.0, 5.0, 0.0],
+                                                             "start_time": 0.1, "apply_frame": "left_lower_elbow"}}
+    path = tmp_path / "dual.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    bag = tmp_path / "bag"
+    r = subprocess.run([*HIC, "run", str(path), "--quiet", "--bag", str(bag), "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "input stale" not in r.stdout, r.stdout + r.stderr
+    status = [m for _t, _ty, _lt, m in read_messages(bag, ["/left_arm/hic_controller/status"])]
+    assert list(status[-1].point_names) == ["elbow"]
+    np.testing.assert_allclose(status[-1].point_force, [0.0, 5.0, 0.0], atol=1e-6)
+    assert max(np.abs(s.ee_error).max() for s in status if len(s.ee_error)) <= 1e-4  # the left hand holds
+    chk = subprocess.run([*HIC, "check", str(bag), "--controller", "left_arm/hic_controller"], capture_output=True,
+                         text=True, timeout=300)
+    assert chk.returncode == 0 and "= 0 N·m" in chk.stdout, chk.stdout + chk.stderr

@@ -113,6 +113,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self._wrench_ns: int | None = None
         self.wrench_recv: float | None = None
         self.state_recv: float | None = None
+        self.first_state_recv: float | None = None  # node clock at the first joint state
         self._last_stamp = None  # header stamp of the last state cycled
         self._status_faults = 0  # FaultLog.changes when the last status went out (status_every)
         # states awaiting the wrench stamped like them: stamp [ns] -> (state, mapped q and v, wall time of
@@ -170,6 +171,7 @@ class HicControllerNode(ParameterizedNode, Node):
         self.point_wrenches: list[np.ndarray] | None = None
         self.tau_ext: np.ndarray | None = None
         self._point_stamps: list[int | None] = []  # newest stamp [ns] of each synchronised point input
+        self._point_topics: list[str] = []  # their resolved names
         self._point_recv: list[float | None] = []
         if not n:
             return
@@ -181,11 +183,12 @@ class HicControllerNode(ParameterizedNode, Node):
                 raise ConfigError("point_wrench_topics", f"expected {n} topics (one per point), got {len(topics)}")
             self.point_wrenches = [np.zeros(6) for _ in range(n)]
             self._point_stamps, self._point_recv = [None] * n, [None] * n
-            for i, topic in enumerate(topics):
-                self.create_subscription(WrenchStamped, topic, lambda m, i=i: self._on_point_wrench(i, m), INPUT)
+            self._point_topics = [self.create_subscription(WrenchStamped, topic, lambda m, i=i: self._on_point_wrench(
+                i, m), INPUT).topic_name for i, topic in enumerate(topics)]
         else:
             self._point_stamps, self._point_recv = [None], [None]
-            self.create_subscription(JointState, "external_joint_torques", self._on_external_torques, INPUT)
+            self._point_topics = [self.create_subscription(JointState, "external_joint_torques",
+                                                           self._on_external_torques, INPUT).topic_name]
 
     def _on_point_wrench(self, i: int, msg: WrenchStamped) -> None:
         w = wrench_to_array(msg.wrench)
@@ -358,6 +361,8 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         self.state_recv = self._now_node()
+        if self.first_state_recv is None:
+            self.first_state_recv = self.state_recv
         mapped = self._map_joints(msg)
         if isinstance(mapped, str):  # rejected at once: a malformed state waits for nothing
             self._reject_input(mapped)
@@ -485,13 +490,21 @@ class HicControllerNode(ParameterizedNode, Node):
         timeout = self.values.input_timeout
         wrench_age = None if self.wrench_recv is None else now - self.wrench_recv
         stale = wrench_age is not None and wrench_age > timeout
-        what = "wrench"
+        reason = f"wrench older than input_timeout {timeout} s"
         if not stale and self._point_recv:
             ages = [now - r for r in self._point_recv if r is not None]
             stale = bool(ages) and max(ages) > timeout
-            what = "a point's force input (point_force_source)"
+            reason = f"a point's force input (point_force_source) older than input_timeout {timeout} s"
+            never = [t for t, r in zip(self._point_topics, self._point_recv, strict=True) if r is None]
+            if not stale and never and self.first_state_recv is not None and now - self.first_state_recv > timeout:
+                # a point's force never came: the law would take F_p = 0 and the hand would not hold under a push
+                stale = True
+                reason = (f"nothing on {never[0]} (a point's force input, point_force_source "
+                          f"{self.values.point_force_source}) within input_timeout {timeout} s of the first joint "
+                          "state: is it published under this name? (the simulator's ft_frames or "
+                          "publish_external_torques; else name it in point_wrench_topics)")
         self.stale = stale
-        self.faults.set("input stale", stale, f"{what} older than input_timeout {timeout} s")
+        self.faults.set("input stale", stale, reason)
         return stale
 
     @timed("sync watchdog")
@@ -518,9 +531,8 @@ class HicControllerNode(ParameterizedNode, Node):
                 if self.values.stale_action == "zero" and not self.runaway_stopped:
                     self._start_ramp_down()
                 self._publish_status_now()
-        elif self.stale and (self.wrench_recv is None or now - self.wrench_recv <= timeout):
-            self.stale = False
-            self.faults.set("input stale", False)
+        elif self.stale:  # the joint states flow again: still stale only if the wrench or a point's input is
+            self._input_stale()
 
     def _start_ramp_down(self) -> None:
         """Zero efforts without a cycle to carry them: at once without a rate limit, else a ramp on the

@@ -32,12 +32,13 @@ SIM_SCHEMA = Schema("hic_sim", (
           "/external_wrench", read_only=True, default_doc="[] = none"),
     Param("ft_frames", PType.STRING_ARRAY, [], "", "Frames with an ideal F/T sensor: ft_sensor/<frame>/wrench "
           "(world frame) stamped t_k carries the external wrench acting at that frame over step k, published "
-          "before the state (what a controller's impedance point at a link reads: point_force_source wrench)",
+          "before the state (what a controller's impedance point at a link reads: point_force_source wrench); "
+          "with effort_groups in the namespace of the arm carrying the frame: /<ns>/ft_sensor/<frame>/wrench",
           read_only=True, default_doc="[] = none"),
     Param("publish_external_torques", PType.BOOL, False, "", "Publish external_joint_torques (sensor_msgs/"
           "JointState, effort = sum of J_f^T F_f over every external wrench [N·m], by joint name) stamped t_k "
-          "before the state: what a torque-sensing arm (a Franka) estimates (point_force_source joint_torques)",
-          read_only=True),
+          "before the state: what a torque-sensing arm (a Franka) estimates (point_force_source joint_torques); "
+          "with effort_groups also /<ns>/external_joint_torques per arm (its joints)", read_only=True),
     Param("dt", PType.DOUBLE, 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
     Param("integrator", PType.STRING, "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
     Param("substeps", PType.INT, 1, "", "Integrator substeps per dt", min=1, max=1000),

@@ -221,12 +221,21 @@ class HicSimNode(ParameterizedNode, Node):
                                                f"{frame_names(self.robot.model)})")
             msg = WrenchStamped()
             msg.header.frame_id = "world"
-            self._frame_sensors.append((self.robot.model.getFrameId(frame), self.create_publisher(
-                WrenchStamped, f"ft_sensor/{frame}/wrench", DEEP_RELIABLE), msg))
+            fid = self.robot.model.getFrameId(frame)
+            ns = self._owner(fid)  # several arms: in the namespace of the arm that carries the frame
+            self._frame_sensors.append((fid, self.create_publisher(
+                WrenchStamped, f"/{ns}/ft_sensor/{frame}/wrench" if ns else f"ft_sensor/{frame}/wrench",
+                DEEP_RELIABLE), msg))
         self._ext_pub = None
+        self._ext_groups: list = []  # several arms: (publisher, message, joint indices) per arm
         if v.publish_external_torques:
             self._ext_msg = JointState(name=list(self.robot.joint_names))
             self._ext_pub = self.create_publisher(JointState, "external_joint_torques", DEEP_RELIABLE)
+            for g in self.groups:
+                if g.ns:  # what each arm's controller reads in its namespace: its own joints, by name
+                    self._ext_groups.append((self.create_publisher(JointState, f"/{g.ns}/external_joint_torques",
+                                                                   DEEP_RELIABLE),
+                                             JointState(name=list(g.joint_names)), g.index))
         if self.lockstep:
             self.create_timer(RESEND_CHECK_PERIOD, self._lockstep_tick, clock=self._wall)
         # realtime: paced by next_deadline()/on_deadline() from the spin loop (hic_common.node.run_node),
@@ -614,6 +623,23 @@ class HicSimNode(ParameterizedNode, Node):
         self._ext_msg.header.stamp = self._stamp()
         self._ext_msg.effort = _f64(tau)
         self._ext_pub.publish(self._ext_msg)
+        for pub, msg, index in self._ext_groups:
+            msg.header.stamp = self._ext_msg.header.stamp
+            msg.effort = _f64(tau[index])
+            pub.publish(msg)
+
+    def _owner(self, fid: int) -> str:
+        """The namespace of the effort group whose joints carry frame ``fid`` (its nearest group joint up the
+        tree); '' for one arm, or a frame on no group's chain (a shared torso)."""
+        model = self.robot.model
+        named = [g for g in self.groups if g.ns]
+        j = model.frames[fid].parentJoint
+        while named and j > 0:
+            for g in named:
+                if model.names[j] in g.joint_names:
+                    return g.ns
+            j = model.parents[j]
+        return ""
 
     @timed("publish ft wrench")
     def _publish_ft(self, k: int) -> None:

@@ -24,6 +24,7 @@ from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
 from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC
 
 from .bag import read_messages
+from .parameters import point_input_topics
 from .recorded import CONTROLLER_NODE, controller_keys, parameter_change, recorded_controller
 
 __all__ = ["CheckResult", "check_bag", "register"]
@@ -40,15 +41,10 @@ class CheckResult:
 def _point_inputs(recorded) -> tuple[list[str], str | None]:
     """The topics a controller's impedance points read (its recorded parameters): one wrench topic per point,
     or the external joint torques (namespaced like the controller)."""
-    v = recorded.values
-    points = list(v.get("points") or [])
-    if not points:
-        return [], None
-    ns = recorded.namespace
-    if v.get("point_force_source", "wrench") == "joint_torques":
-        return [], f"{ns}/external_joint_torques"
-    topics = list(v.get("point_wrench_topics") or []) or [f"ft_sensor/{f}/wrench" for f in v.get("point_frames") or []]
-    return [t if t.startswith("/") else f"{ns}/{t}" for t in topics], None
+    topics = point_input_topics(recorded.key, recorded.values)
+    if topics and recorded.values.get("point_force_source", "wrench") == "joint_torques":
+        return [], topics[0]
+    return topics, None
 
 
 def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,

@@ -57,6 +57,10 @@ FAULTS: tuple[Fault, ...] = (
           "efforts zeroed (a ramp at `max_effort_rate` when it is on; or held: `stale_action`), `input_stale`; "
           "cleared when states flow again",
           "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
+    Fault("point_input_missing", "an impedance point's force input that never comes (a misspelt "
+          "`point_wrench_topics`, a sensor nobody publishes)", "efforts zeroed as for a stale input, `input_stale`,"
+          " the topic named: the law would otherwise take F_p = 0 and the hand would not hold under a push",
+          "input stale: nothing on /nobody/wrench (a point's force input", "hic_controller", 0),
     Fault("non_spd_gain", "a live gain that is not positive semi-definite (`ee_stiffness [-100, 100]`)",
           "refused: the old gains stay in force, the reason goes back to the caller",
           "hic param: 'ee_stiffness' refused by /hic_controller: gain 'ee_stiffness': not positive "

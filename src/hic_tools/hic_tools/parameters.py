@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from hic_common.schema import Param, PType, Schema
 
-__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional", "split_key", "prefix", "status_topic"]
+__all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional", "split_key", "prefix", "status_topic",
+           "point_input_topics"]
 
 HIC_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -76,3 +77,17 @@ def prefix(key: str) -> str:
 def status_topic(key: str) -> str:
     """The HicStatus topic of a controller (``/hic_controller/status``, ``/left_arm/hic_controller/status``)."""
     return f"/{key.strip('/')}/status"
+
+
+def point_input_topics(key: str, values: dict) -> list[str]:
+    """The topics a controller's impedance points read (its parameters ``points``, ``point_force_source``,
+    ``point_wrench_topics``, ``point_frames``), resolved in its namespace: one wrench topic per point, or its
+    external joint torques; [] without points."""
+    if not values.get("points"):
+        return []
+    ns = prefix(key)
+    if values.get("point_force_source", "wrench") == "joint_torques":
+        return [f"{ns}/external_joint_torques"]
+    topics = list(values.get("point_wrench_topics") or []) or [f"ft_sensor/{f}/wrench"
+                                                              for f in values.get("point_frames") or []]
+    return [t if t.startswith("/") else f"{ns}/{t}" for t in topics]

@@ -23,7 +23,7 @@ from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 
 from .config_check import check_config, check_overrides, config_file, load_config, normalised
-from .parameters import prefix, split_key, status_topic
+from .parameters import point_input_topics, prefix, split_key, status_topic
 
 __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
            "print_summary", "register"]
@@ -415,12 +415,17 @@ def checked_config(config: pathlib.Path, overrides: dict[str, list[str]],
 
 
 def sensor_topics(cfg: dict) -> list[str]:
-    """The simulator's link sensors a config turns on (``ft_frames``, ``publish_external_torques``): what
-    impedance points read, recorded so that ``hic check`` replays them."""
+    """The link sensors a run's impedance points read, recorded so that ``hic check`` replays them: each
+    controller's point inputs in its namespace, and the simulator's own (``ft_frames``,
+    ``publish_external_torques``) of a one-arm run."""
     sim = (cfg.get("hic_sim") or {}).get("ros__parameters") or {}
-    topics = [f"/ft_sensor/{frame}/wrench" for frame in sim.get("ft_frames") or []]
-    if sim.get("publish_external_torques"):
+    topics = [] if sim.get("effort_groups") else [f"/ft_sensor/{frame}/wrench" for frame in sim.get("ft_frames") or []]
+    if sim.get("publish_external_torques") and not sim.get("effort_groups"):
         topics.append("/external_joint_torques")
+    for key, section in cfg.items():
+        if isinstance(key, str) and split_key(key)[1] == "hic_controller":
+            values = (section or {}).get("ros__parameters") or {}
+            topics += [t for t in point_input_topics(key, values) if t not in topics]
     return topics
 
 

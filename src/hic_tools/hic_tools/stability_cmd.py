@@ -52,7 +52,8 @@ def summary(v, scn) -> str:
     for name, e in n.point_errors.items():
         rank = n.point_ranks.get(name)
         lines.append(f"  impedance point {name}: max |dx_p - its target's response| {e * 1e3:.3f} mm"
-                     + (f" (the null space left it {rank} directions at worst)" if rank is not None
+                     + (f" (the null space left it {rank} direction{'s' if rank != 1 else ''} at worst)"
+                        if rank is not None
                         else " (watched only)"))
     if n.guard_acted_at is not None:
         lines.append(f"  the stability guard acted from {n.guard_acted_at:.3f} s (fade stage up to "
