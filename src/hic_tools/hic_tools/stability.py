@@ -366,6 +366,7 @@ def _as_param(M: np.ndarray) -> list[float]:
 
 
 SCALED = ("ee_stiffness", "ee_damping", "joint_stiffness", "joint_damping", "nullspace_weights")
+POINT_SCALED = ("point_stiffness", "point_damping")  # with impedance points (HIC mode)
 
 
 def largest_stable_scale(scn: Scenario, name: str, duration: float | None = None, tolerance: float = 0.01,
@@ -374,14 +375,19 @@ def largest_stable_scale(scn: Scenario, name: str, duration: float | None = None
     """The largest c with the scenario stable (nonlinear, guard off) for the parameter ``name`` scaled by c
     (``nullspace_weights``: W^c, so 0 is no weighting and 1 the given W; searched in [0, 2]). Doubling up
     from 1 (to ``hi``) or halving down (to 1/``hi``), then ``steps`` bisections; 0 when none is stable."""
-    base = scn.controller().law.gains
-    mat = {"ee_stiffness": base.Ke, "ee_damping": base.Be, "joint_stiffness": base.Kj, "joint_damping": base.Bj,
-           "nullspace_weights": base.W}[name]
+    law = scn.controller().law
+    base = law.gains
+    if name in POINT_SCALED:  # the points' diagonals, one point after the other (as the parameter takes them)
+        g = "Kp" if name == "point_stiffness" else "Bp"
+        mat = np.concatenate([np.diag(getattr(p, g)) for p in law.points])
+    else:
+        mat = {"ee_stiffness": base.Ke, "ee_damping": base.Be, "joint_stiffness": base.Kj, "joint_damping": base.Bj,
+               "nullspace_weights": base.W}[name]
     guard_off = scn.with_params(stability_guard=False)
 
     def at(c: float) -> bool:
         m = matrix_power(mat, c) if name == "nullspace_weights" else mat * c
-        s = guard_off.with_params(**{name: _as_param(m)})
+        s = guard_off.with_params(**{name: _as_param(m) if m.ndim == 2 else [float(x) for x in m]})
         return is_stable(s) if is_stable is not None else nonlinear(s, duration, tolerance, every=10**9).stable
 
     if name == "nullspace_weights":
@@ -466,7 +472,9 @@ def analyse(scn: Scenario, duration: float | None = None, tolerance: float = 0.0
     found: dict[str, float] = {}
     w: dict[str, bool] = {}
     if scales:
-        names = [x for x in SCALED if ctrl.law.options.mode is Mode.HIC or not x.startswith(("joint", "null"))]
+        hic = ctrl.law.options.mode is Mode.HIC
+        names = [x for x in SCALED if hic or not x.startswith(("joint", "null"))]
+        names += list(POINT_SCALED) if hic and ctrl.law.points else []
         for name in names:
             say(f"largest stable scale of {name} (bisection, guard off)")
             found[name] = largest_stable_scale(scn, name, duration, tolerance)

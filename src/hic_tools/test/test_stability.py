@@ -75,6 +75,8 @@ def test_a_push_at_the_elbow_is_in_the_scenario_the_linearisation_and_the_verdic
 
     text = summary(S.analyse(scn, duration=0.3, scales=False), scn)
     assert "a push at link2_tip (step, [10, -10, 0] N)" in text and "impedance point elbow" in text, text
+    # the points' gains have their largest stable scale too (the configured ones are stable: at least 1)
+    assert S.largest_stable_scale(scn, "point_stiffness", duration=0.3, steps=1) >= 1.0
     rng = np.random.default_rng(5)
     for source in ("wrench", "joint_torques"):
         s = Scenario.from_config(ELBOW, [f"hic_controller.point_force_source:={source}"])
