@@ -24,7 +24,7 @@ STATE = re.compile(r"state: t = ([0-9.]+) s, q = \[([^\]]*)\] rad")
 
 
 @pytest.fixture(scope="module")
-def browser():
+def chromium():
     """Headless Chromium through Playwright's own API with the distribution's browser (scripts/test installs
     Debian's chromium when it is missing and it runs as root; Playwright's browser download is not reachable)."""
     if not os.path.exists(CHROMIUM):
@@ -36,6 +36,15 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         yield b
         b.close()
+
+
+@pytest.fixture
+def browser(chromium):
+    """The module's Chromium, every page a test opened closed after it: a page left open renders on (WebGL in
+    software) and starves the next test's nodes on these 2 cores."""
+    yield chromium
+    for context in list(chromium.contexts):
+        context.close()
 
 
 def free_port() -> int:
@@ -68,6 +77,13 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def running(run: subprocess.Popen, log: pathlib.Path) -> bool:
+    """The background run is still going (else fail with its log: a wait would only time out)."""
+    if run.poll() is not None:
+        raise AssertionError(f"the run ended (exit {run.returncode}) while the view waited: {log.read_text()[-2000:]}")
+    return True
 
 
 def end_run(run: subprocess.Popen) -> None:
@@ -161,11 +177,10 @@ def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path)
 
 
 def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_path):
-    # realtime (the page watches a running arm); the push waits (start_time far ahead) until the page is up
+    # lockstep (a realtime loop beside a software-rendering browser on 2 cores can miss enough cycles to run
+    # away before the page is up); the push waits (start_time far ahead) until the page is up
     run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "600", "--quiet",
-                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
-                            # normal scheduling: a SCHED_FIFO simulator would starve the browser on 2 cores
-                            "-p", "hic_sim.realtime_priority:=0", "-p", "hic_disturbance.start_time:=100000.0"],
+                            "--logdir", str(tmp_path / "logs"), "-p", "hic_disturbance.start_time:=100000.0"],
                            stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     proc = None
     try:
@@ -174,7 +189,8 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
         blank = browser.new_page(viewport={"width": 1000, "height": 640})
         blank.goto("about:blank")
         spin = lambda: page.wait_for_timeout(100)  # noqa: E731
-        wait_for(lambda: (s := page_state(page)) is not None and s[0] > 0.5, timeout=60, spin=spin,
+        wait_for(lambda: running(run, tmp_path / "run.log") and (s := page_state(page)) is not None and s[0] > 0.5,
+                 timeout=60, spin=spin,
                  what="sim time 0.5 s on the page")
         t_before, q_before = page_state(page)
         before = shot(page)
@@ -226,9 +242,10 @@ def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
     from rclpy.node import Node
     from visualization_msgs.msg import MarkerArray
 
+    # lockstep: a realtime run on a loaded machine can run away (missed cycles) before the view is up (measured
+    # once: 18 controller cycles in 0.59 s, then the paper gains' runaway, and no status left to draw)
     run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "600", "--quiet",
-                            "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
-                            "-p", "hic_sim.realtime_priority:=0"],
+                            "--logdir", str(tmp_path / "logs")],
                            stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     proc = None
     node = Node("marker_listener", context=rclpy_context)
@@ -240,7 +257,8 @@ def test_view_publishes_markers_for_rviz(tmp_path, rclpy_context):
     ex.add_node(node)
     try:
         proc, _url = start_view(tmp_path, "--timeout", "60")
-        wait_for(lambda: any(len(m.markers) == 3 for m in got), timeout=90, spin=lambda: ex.spin_once(timeout_sec=0.1),
+        wait_for(lambda: running(run, tmp_path / "run.log") and any(len(m.markers) == 3 for m in got), timeout=90,
+                 spin=lambda: ex.spin_once(timeout_sec=0.1),
                  what="a MarkerArray with the ellipsoid, the arrow and the target")
         m = next(m for m in got if len(m.markers) == 3)
         assert {x.header.frame_id for x in m.markers} == {"world"}
