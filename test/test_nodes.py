@@ -424,7 +424,11 @@ def test_joint_targets_move_theta_d_by_name_through_their_limiter(controller):
     np.testing.assert_allclose(qd[:, [0, 2, 3]], np.tile(PAPER_Q0[[0, 2, 3]], (len(qd), 1)), atol=1e-15)
     speed = np.abs(np.diff(qd[:, 1])) / np.diff(t)
     wmax = controller.ctl.values.max_joint_target_velocity
-    assert speed.max() <= wmax * (1 + 1e-9) and speed.max() >= 0.9 * wmax, speed.max()
+    assert speed.max() <= wmax * (1 + 1e-9), speed.max()  # never faster than the bound, whatever the step
+    # and not much slower than the bound allows: this move's ideal trapezoid averages 0.62 wmax (a machine stall
+    # between two states makes the limiter take one long step at up to wmax, so a per-step peak need not come)
+    average = (qd[-1, 1] - qd[0, 1]) / (t[-1] - t[0])
+    assert average >= 0.5 * wmax, (average, speed)
     # the efforts are the law's with that theta_d (the same law, so to rounding)
     law = controller.ctl.law
     ref = Reference(x_d=controller.ctl.ref.x_d.copy(), q_d=expected)
