@@ -495,11 +495,12 @@ class HicControllerNode(ParameterizedNode, Node):
             ages = [now - r for r in self._point_recv if r is not None]
             stale = bool(ages) and max(ages) > timeout
             reason = f"a point's force input (point_force_source) older than input_timeout {timeout} s"
-            never = [t for t, r in zip(self._point_topics, self._point_recv, strict=True) if r is None]
-            if not stale and never and self.first_state_recv is not None and now - self.first_state_recv > timeout:
+            if (not stale and None in self._point_recv and self.first_state_recv is not None
+                    and now - self.first_state_recv > timeout):
                 # a point's force never came: the law would take F_p = 0 and the hand would not hold under a push
                 stale = True
-                reason = (f"nothing on {never[0]} (a point's force input, point_force_source "
+                never = self._point_topics[self._point_recv.index(None)]
+                reason = (f"nothing on {never} (a point's force input, point_force_source "
                           f"{self.values.point_force_source}) within input_timeout {timeout} s of the first joint "
                           "state: is it published under this name? (the simulator's ft_frames or "
                           "publish_external_torques; else name it in point_wrench_topics)")

@@ -8,7 +8,7 @@ import numpy as np
 
 from hic_common.errors import GainError
 
-__all__ = ["as_gain_matrix", "BlendableGains"]
+__all__ = ["as_gain_matrix", "block_diagonal", "BlendableGains"]
 
 
 def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> np.ndarray:
@@ -40,6 +40,20 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
     if not definite and w.min() < -1e-12 * max(1.0, abs(w.max())):
         raise GainError(name, f"not positive semi-definite (smallest eigenvalue {w.min():.3g})")
     return a
+
+
+def block_diagonal(mats: list[np.ndarray]) -> np.ndarray:
+    """Block-diagonal of square matrices (stacked points' gains)."""
+    if len(mats) == 1:
+        return mats[0]
+    n = sum(m.shape[0] for m in mats)
+    out = np.zeros((n, n))
+    i = 0
+    for m in mats:
+        k = m.shape[0]
+        out[i:i + k, i:i + k] = m
+        i += k
+    return out
 
 
 class BlendableGains:

@@ -43,7 +43,7 @@ from hic_common.model import RobotModel, Task
 from hic_common.profiling import timed
 
 from . import _kernel
-from .gain_matrix import BlendableGains, as_gain_matrix
+from .gain_matrix import BlendableGains, as_gain_matrix, block_diagonal
 from .points import (
     POINT_RANK_THRESHOLD,
     ImpedancePoint,
@@ -330,7 +330,7 @@ class HicLaw:
         self._level_gains = []
         for level in self._levels:
             idx = np.concatenate([np.arange(rows[i].start, rows[i].stop) for i in level])
-            Mp, Bp, Kp = (_block([getattr(points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
+            Mp, Bp, Kp = (block_diagonal([getattr(points[i], g) for i in level]) for g in ("Mp", "Bp", "Kp"))
             self._level_gains.append((level, idx, np.linalg.inv(Mp), Bp, Kp))
 
     @property
@@ -654,20 +654,6 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
     _inv = np.linalg.inv
     _solve = np.linalg.solve
     _cholesky = np.linalg.cholesky
-
-
-def _block(mats: list[np.ndarray]) -> np.ndarray:
-    """Block-diagonal of square matrices (a stacked level's gains)."""
-    if len(mats) == 1:
-        return mats[0]
-    n = sum(m.shape[0] for m in mats)
-    out = np.zeros((n, n))
-    i = 0
-    for m in mats:
-        k = m.shape[0]
-        out[i:i + k, i:i + k] = m
-        i += k
-    return out
 
 
 def _sq(x: np.ndarray) -> float:

@@ -60,7 +60,7 @@ import pinocchio as pin
 from hic_common.errors import ConfigError, GainError
 from hic_common.model import RobotModel, Task
 
-from .gain_matrix import BlendableGains, as_gain_matrix
+from .gain_matrix import BlendableGains, as_gain_matrix, block_diagonal
 
 __all__ = ["ImpedancePoint", "PointGains", "PointKinematics", "PointsResult", "POINT_RANK_THRESHOLD", "point_task",
            "add_point_frame", "point_forces_from_wrenches", "point_kinematics", "point_error", "null_basis",
@@ -147,15 +147,7 @@ class PointGains(BlendableGains):
 
     @classmethod
     def of(cls, points: tuple[ImpedancePoint, ...]) -> PointGains:
-        def block(name: str) -> np.ndarray:
-            n = sum(p.dim for p in points)
-            out, k = np.zeros((n, n)), 0
-            for p in points:
-                out[k:k + p.dim, k:k + p.dim] = getattr(p, name)
-                k += p.dim
-            return out
-
-        return cls(block("Mp"), block("Bp"), block("Kp"))
+        return cls(*(block_diagonal([getattr(p, g) for p in points]) for g in ("Mp", "Bp", "Kp")))
 
     def apply_to(self, points: tuple[ImpedancePoint, ...], rows: list[slice]) -> tuple[ImpedancePoint, ...]:
         """The points with these gains (each its diagonal block)."""

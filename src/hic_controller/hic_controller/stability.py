@@ -47,8 +47,6 @@ def _upper_blocks(n: int) -> np.ndarray:
 def _qdd(law: HicLaw, q: np.ndarray, v: np.ndarray, f_task: np.ndarray, ref: Reference,
          point_forces: np.ndarray | None) -> np.ndarray:
     """θ̈ of the law's model at (θ, θ̇) with its inputs held (the impedance points' forces too, if it has any)."""
-    if not law.points:
-        return law.compute(q, v, f_task, ref).qdd
     return law.compute(q, v, f_task, ref, point_forces=point_forces).qdd
 
 

@@ -324,13 +324,13 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
                                                                                              else None)
     conds = [law_conditioning(configured, configured.robot, q) for q in r.q[::every]] or [(1.0, 1.0, math.inf)]
     acted = next((t for t, s in stages if s > 0), None)
-    errors, ranks = _point_tracking(scn, configured, r, ctrl)
+    errors, ranks = _point_tracking(scn, configured, r)
     return Nonlinear(runaway_time is None, runaway_time, reason, float(err.max()) if err.size else 0.0, settle,
                      max(c[0] for c in conds), max(c[1] for c in conds), min(c[2] for c in conds), acted,
                      max((s for _t, s in stages), default=0.0), r, errors, ranks)
 
 
-def _point_tracking(scn: Scenario, law: HicLaw, r: ClosedLoopResult, ctrl) -> tuple[dict[str, float], dict[str, int]]:
+def _point_tracking(scn: Scenario, law: HicLaw, r: ClosedLoopResult) -> tuple[dict[str, float], dict[str, int]]:
     """Each point's max distance from the exact response of its own Mp, Bp, Kp to the force it sensed."""
     if not law.points or "point_dX" not in r.extra or not len(r.extra["point_dX"]):
         return {}, {}

@@ -318,7 +318,7 @@ class BagSource:
         if self._target is not None and dX is not None:
             k = int(np.searchsorted(self.run.t_status, ts + 1e-9, side="right")) - 1
             dXt = self._target[max(k, 0)]
-        marks = point_marks(self.robot, q, self._points, st) if self._points and st is not None else []
+        marks = point_marks(self.robot, q, self._points, st)
         return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts, marks)
 
 
@@ -535,8 +535,7 @@ class LiveView:
                     dt = 0.0
                 self._last_t = ts
                 dXt = self.tracker.step(np.array(st.f_ext), dt if dt > 0 else 1e-3, Me, Be, Ke)
-        specs = point_specs(self.node.values)
-        marks = point_marks(robot, q, specs, st) if specs and st is not None else []
+        marks = point_marks(robot, q, point_specs(self.node.values), st)
         return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts, marks)
 
     def run(self, stop: threading.Event | None = None, fps: float = FPS) -> None:

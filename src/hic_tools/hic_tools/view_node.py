@@ -222,6 +222,11 @@ class HicViewNode(Node):
             m.pose.orientation.w = 1.0
             return m
 
+        def segment(a, b) -> list:
+            """An arrow from a to b [m]."""
+            return [Point(x=float(a[0]), y=float(a[1]), z=float(a[2])), Point(x=float(b[0]), y=float(b[1]),
+                                                                              z=float(b[2]))]
+
         if frame.Ke is not None:
             import pinocchio as pin
 
@@ -236,8 +241,7 @@ class HicViewNode(Node):
             out.markers.append(m)
         m = marker(1, Marker.ARROW)
         start = tip - pose.force * FORCE_SCALE
-        m.points = [Point(x=float(start[0]), y=float(start[1]), z=float(start[2])),
-                    Point(x=float(tip[0]), y=float(tip[1]), z=float(tip[2]))]
+        m.points = segment(start, tip)
         m.scale.x, m.scale.y, m.scale.z = 0.01, 0.025, 0.04
         m.color.r, m.color.a = 0.9, 1.0
         out.markers.append(m)
@@ -257,8 +261,7 @@ class HicViewNode(Node):
             m = marker(11 + 2 * i, Marker.ARROW)
             m.ns = f"hic/point/{pm.name}"
             start = pm.position - pm.force * FORCE_SCALE
-            m.points = [Point(x=float(start[0]), y=float(start[1]), z=float(start[2])),
-                        Point(x=float(pm.position[0]), y=float(pm.position[1]), z=float(pm.position[2]))]
+            m.points = segment(start, pm.position)
             m.scale.x, m.scale.y, m.scale.z = 0.008, 0.02, 0.03
             m.color.r, m.color.a = 0.9, 1.0
             out.markers.append(m)
