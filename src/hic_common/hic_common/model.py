@@ -294,6 +294,14 @@ class RobotModel:
             return data.M, data.nle, J6, a6, p, R
         return data.M, data.nle, J6, self._acc.vector, oMf.translation, oMf.rotation
 
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """g(θ) [N·m]: the joint torque that holds the arm against gravity at θ [rad] (its own Pinocchio data:
+        the per-cycle terms in :attr:`data` are left as they are)."""
+        gdata = self.__dict__.get("_gravity_data")
+        if gdata is None:
+            gdata = self._gravity_data = self.model.createData()
+        return pin.computeGeneralizedGravity(self.model, gdata, self.configuration(q)).copy()
+
     def inertia_diagonal(self) -> np.ndarray:
         """diag M [kg·m²] at the θ of the last :meth:`compute` or :meth:`terms` call (Pinocchio's CRBA
         result in this model's data): a cycle's law has just computed it, no second pass needed."""

@@ -10,6 +10,7 @@ Per cycle at t [s] (dt = t − t_previous)::
     F_ext      ← WrenchConditioner (payload, low-pass, dead band) of the measured wrench
     τ          ← HicLaw.compute(..., tau_extra = joint-limit repulsion)   (effort limits inside)
     τ          ← joint-limit clamp
+    τ          ← τ − g(θ)   (gravity_by_robot: the robot adds g(θ) to every command itself, a Franka)
     τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
     guard      ← after the command is out (:meth:`HicController.watch`): one probe of the law's frozen closed
                  loop (:class:`~hic_controller.stability.StabilityGuard`); the next cycles' sub-task gains
@@ -56,6 +57,7 @@ class SafetyOptions:
     stability_guard_every: int = 1  # one probe evaluation per this many cycles
     target_twist_timeout: float = 0.1  # [s] a target twist holds this long
     joint_limits: JointLimitGuard | None = None
+    gravity_by_robot: bool = False  # the robot adds g(θ) to every command itself: commands exclude it
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
 
 
@@ -308,12 +310,15 @@ class HicController:
         if first and not r.runaway:
             # the rate limit starts from what held the arm before the first command (brakes, the controller
             # before): its compensation torque (gravity), clipped to the effort limits; only the rest ramps in
-            self.tau_prev = np.clip(r.tau_comp, -self.law.torque_limits, self.law.torque_limits)
+            self.tau_prev = (np.zeros(self.robot.nv) if o.gravity_by_robot else
+                             np.clip(r.tau_comp, -self.law.torque_limits, self.law.torque_limits))
         tau, clamped = r.tau, False
         if extra is not None and not r.runaway:  # a joint inside its margin; the clamp acts inside half of it
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
+        if o.gravity_by_robot and not r.runaway:  # the robot adds g(θ) itself (a Franka): the command is the rest
+            tau = tau - self.robot.gravity_torque(q)
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
                        if sg is not None and not r.runaway else None)

@@ -168,6 +168,10 @@ SCHEMA = Schema("hic_controller", (
           choices=("model", "measured", "none")),
     Param("singular_threshold", PType.DOUBLE, 1e-6, "", "Eigenvalue ratio of Lambda^-1 below which J is singular",
           min=1e-12, max=0.5),
+    Param("gravity_by_robot", PType.BOOL, False, "", "The robot adds the gravity torque g(theta) to every command "
+          "itself (a Franka through libfranka or franka_ros2's effort interface): the efforts sent exclude it, the "
+          "law's limits act on the total, and zero efforts (a stop, stale input) leave the robot holding the arm "
+          "against gravity", read_only=True),
     Param("effort_limits", PType.DOUBLE_ARRAY, (), "N·m", "Per-joint |tau| limit (clip, flagged)", min=0.0,
           size="0|nv", validator=lambda v: "every limit must be > 0" if any(x <= 0.0 for x in v) else None,
           default_doc="[] = the URDF's &lt;limit effort&gt; (0 or none: no limit)"),
@@ -317,6 +321,7 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         max_joint_target_velocity=v.max_joint_target_velocity or None,
         max_joint_target_acceleration=v.max_joint_target_acceleration or None,
         gain_ramp_time=v.gain_ramp_time,
+        gravity_by_robot=v.gravity_by_robot,
         target_twist_timeout=v.target_twist_timeout,
         stability_guard=v.stability_guard,
         stability_guard_rate=v.stability_guard_rate,
