@@ -99,7 +99,8 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
 
 def resolve_uri(path: str) -> str:
     """A file path from ``package://PKG/REL`` (the package's share folder, by the ament index, as ROS
-    resolves it), ``file://PATH`` or a plain path."""
+    resolves it; else an installed Python package's folder: ``package://franky_sim/assets/fr3.urdf``),
+    ``file://PATH`` or a plain path."""
     if path.startswith("file://"):
         return path[len("file://"):]
     if not path.startswith("package://"):
@@ -112,7 +113,14 @@ def resolve_uri(path: str) -> str:
     try:
         return f"{get_package_share_directory(pkg)}/{rel}"
     except PackageNotFoundError:
-        raise ModelError(f"'{path}': no package '{pkg}' in the ament index (AMENT_PREFIX_PATH)") from None
+        pass
+    import importlib.util
+
+    spec = importlib.util.find_spec(pkg) if pkg.isidentifier() else None
+    if spec is not None and spec.submodule_search_locations:
+        return f"{list(spec.submodule_search_locations)[0]}/{rel}"
+    raise ModelError(f"'{path}': no package '{pkg}' in the ament index (AMENT_PREFIX_PATH) nor among the Python "
+                     "packages") from None
 
 
 def node_description(node, values: ParamValues) -> RobotDescription:
