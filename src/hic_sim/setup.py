@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "hic_sim = hic_sim.sim_node:main",
             "hic_disturbance = hic_sim.disturbance_node:main",
+            "hic_franka_sim = hic_sim.franka_sim_node:main",
         ],
     },
 )

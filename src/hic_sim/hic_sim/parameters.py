@@ -99,3 +99,21 @@ DISTURBANCE_SCHEMA = Schema("hic_disturbance", (
     Param("preview_steps", PType.INT, 2, "", "How many steps ahead the preview reaches (0 = only F(t))", min=0,
           max=1000),
 ))
+
+FR3_HOME = (0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785)  # [rad] franky-sim's default start posture of the FR3
+
+FRANKA_SIM_SCHEMA = Schema("hic_franka_sim", (
+    Param("address", PType.STRING, "127.0.0.2", "", "The loopback address the simulated robot answers on (what "
+          "libfranka's robot_ip names: its TCP port 1337 and the UDP state stream)", read_only=True),
+    Param("initial_positions", PType.DOUBLE_ARRAY, FR3_HOME, "rad", "The FR3's 7 joint positions at start",
+          size="7", read_only=True),
+    Param("apply_offset", PType.DOUBLE_ARRAY, (0.0, 0.0, 0.1034), "m", "Where external_wrench acts: this point of "
+          "the hand body (its frame, fr3_hand's), e.g. the controller's end-effector; the wrench's moment is "
+          "taken about it", size="3", read_only=True),
+    Param("realtime", PType.BOOL, True, "", "Step the simulation at 1 kHz on the wall clock, as a robot does "
+          "(false: as fast as it goes, for a client that paces itself)", read_only=True),
+    Param("joint_friction", PType.BOOL, True, "", "The FR3 model's joint friction (MuJoCo frictionloss, up to "
+          "1.1 N·m per joint, as a real arm has); false = none, to see the controller apart from it",
+          read_only=True),
+))
+"""``hic_franka_sim``: franky-sim's MuJoCo FR3 behind the libfranka protocol, the disturbance's wrench on it."""

@@ -38,13 +38,14 @@ def config_file(path: str, prog: str) -> pathlib.Path | None:
 
 
 def schemas() -> tuple[Schema, ...]:
-    """Every node's schema, in the docs' order (the simulator, the controller, the disturbance, the recorder)."""
+    """Every node's schema, in the docs' order (the simulator, the controller, the disturbance, the recorder, the
+    one-process loop, the simulated Franka)."""
     from hic_controller.parameters import SCHEMA as CONTROLLER
     from hic_robot.parameters import SCHEMA as ROBOT_LOOP
-    from hic_sim.parameters import DISTURBANCE_SCHEMA, SIM_SCHEMA
+    from hic_sim.parameters import DISTURBANCE_SCHEMA, FRANKA_SIM_SCHEMA, SIM_SCHEMA
     from hic_tools.topics import RECORDER_SCHEMA
 
-    return (SIM_SCHEMA, CONTROLLER, DISTURBANCE_SCHEMA, RECORDER_SCHEMA, ROBOT_LOOP)
+    return (SIM_SCHEMA, CONTROLLER, DISTURBANCE_SCHEMA, RECORDER_SCHEMA, ROBOT_LOOP, FRANKA_SIM_SCHEMA)
 
 
 def node_schemas() -> dict[str, Schema]:
