@@ -15,13 +15,15 @@ interval is set to ``SWITCH_INTERVAL`` so that a thread holding the GIL (the ROS
 gives it back within that long (the default 5 ms would cost five cycles). Pacing: ``realtime`` sleeps to
 each deadline t0 + k·dt (a cycle that starts more than one period late is a miss and the schedule restarts
 from then), ``fast`` runs the cycles back to back (a simulator's as-fast-as-it-goes run), ``robot`` lets the
-interface's ``read`` block until its next state (a real arm paces the loop).
+interface's ``read`` block until its next state (a real arm paces the loop; the quiet window is then the wait
+for that state: when it comes while a helper holds the GIL, the loop has it back within the switch interval).
 """
 
 from __future__ import annotations
 
 import collections
 import gc
+import math
 import sys
 import threading
 import time
@@ -90,6 +92,7 @@ class RobotLoop:
         self.stats = LoopStats()
         self.dropped = 0
         self.quiet_until = 0.0  # [s, monotonic] realtime: the loop needs no GIL before this (helpers work then)
+        self.t = 0.0  # [s] the robot's time of the newest state
         self.error = ""  # why the loop ended, if not by stop() or the robot's own end
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -138,6 +141,7 @@ class RobotLoop:
             while not self._stop.is_set():
                 while commands:
                     commands.popleft()()
+                self.t = state.t
                 begin = perf()
                 out = cycle.run(state.t, state.q, state.v, state.wrench,
                                 stale=self.stale is not None and self.stale(state.t), **state.inputs)
@@ -161,7 +165,10 @@ class RobotLoop:
                 j += 1
                 if self.pacing == "realtime":
                     t0, j = self._wait(t0, j, dt)
+                elif self.pacing == "robot":  # read blocks (the GIL released) until the robot's next state
+                    self.quiet_until = math.inf
                 state = robot.read()
+                self.quiet_until = 0.0
         except InterfaceError as exc:
             self.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - the loop never dies silently: zero torque, the reason kept
@@ -201,8 +208,9 @@ class RobotLoop:
 
     def quiet(self) -> bool:
         """Whether a helper thread (the bag's writer) may use the GIL now without delaying the loop: always when
-        the loop is not paced by the wall clock, else only inside its quiet window before the next deadline."""
-        return self.pacing != "realtime" or time.monotonic() < self.quiet_until
+        the loop runs as fast as it goes, else only inside its quiet window before the next deadline (realtime)
+        or the robot's next state (robot)."""
+        return self.pacing == "fast" or time.monotonic() < self.quiet_until
 
 
 def thread_fifo(priority: int) -> str:

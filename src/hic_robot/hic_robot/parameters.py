@@ -22,7 +22,7 @@ from .loop import PACINGS
 __all__ = ["SCHEMA", "LOOP_PARAMS", "PLANT_PARAMS", "DISTURBANCE_PARAMS", "from_sections", "NODE"]
 
 NODE = "hic_robot"
-INTERFACES = ("pinocchio",)
+INTERFACES = ("pinocchio", "franka")
 PLANT_PARAMS = ("initial_positions", "dt", "integrator", "substeps", "duration",
                 "realtime_priority")  # the simulator's, by name
 DISTURBANCE_PARAMS = ("profile", "force", "torque", "start_time", "duration", "frequency", "impulse_width",
@@ -30,14 +30,33 @@ DISTURBANCE_PARAMS = ("profile", "force", "torque", "start_time", "duration", "f
 
 LOOP_PARAMS = (
     Param("interface", PType.STRING, "pinocchio", "", "The robot behind the loop: pinocchio = hic_sim's plant "
-          "stepped inside the loop (the disturbance in-process or from /external_wrench)", choices=INTERFACES,
+          "stepped inside the loop (the disturbance in-process or from /external_wrench); franka = a Franka through "
+          "libfranka (pylibfranka), torque control, the robot pacing the loop (robot_ip)", choices=INTERFACES,
           read_only=True),
+    Param("robot_ip", PType.STRING, "sim", "", "franka: the robot's address (its FCI); sim = start the simulated "
+          "FR3 (hic_franka_sim: franky-sim, a MuJoCo FR3 speaking libfranka's protocol) in a process of its own on "
+          "a free loopback address, pushed by the disturbance's external_wrench", read_only=True),
+    Param("sim_joint_friction", PType.BOOL, True, "", "robot_ip sim: the simulated FR3's joint friction (MuJoCo "
+          "frictionloss, up to 1.1 N·m per joint, as a real arm has); false = none", read_only=True),
+    Param("realtime_config", PType.STRING, "auto", "", "franka: libfranka's RealtimeConfig. enforce = refuse to "
+          "run without a realtime kernel (what a real arm wants); ignore = run anyway; auto = enforce for an arm, "
+          "ignore for robot_ip sim", choices=("auto", "enforce", "ignore"), read_only=True),
+    Param("error_recovery", PType.BOOL, False, "", "franka: a robot found in Reflex (an earlier error) at start is "
+          "recovered by libfranka's automatic error recovery (said on the console); false = refuse to start, "
+          "naming the errors. An error during the run always stops it", read_only=True),
+    Param("collision_torque_thresholds", PType.DOUBLE_ARRAY, (), "N·m", "franka: per joint, above this external "
+          "torque the robot stops with a reflex (libfranka's lower and upper collision thresholds alike)",
+          size="0|7", min=0.0, read_only=True, default_doc="[] = the robot's own"),
+    Param("collision_force_thresholds", PType.DOUBLE_ARRAY, (), "N, N·m", "franka: [fx, fy, fz, nx, ny, nz] at the "
+          "end-effector, above which the robot stops with a reflex (with collision_torque_thresholds)",
+          size="0|6", min=0.0, read_only=True, default_doc="[] = the robot's own"),
     Param("pacing", PType.STRING, "realtime", "", "realtime: one cycle per dt on the wall clock (a start more than "
           "one period late is a miss); fast: cycles back to back (a simulation as fast as it goes); robot: the "
           "interface paces (a real arm)", choices=PACINGS, read_only=True),
-    Param("wrench_source", PType.STRING, "config", "", "config: the disturbance_* profile, in-process (exact); "
-          "topic: the newest /external_wrench (the disturbance node), its age checked against input_timeout",
-          choices=("config", "topic"), read_only=True),
+    Param("wrench_source", PType.STRING, "config", "", "config: the disturbance_* profile, in-process (exact; "
+          "pinocchio); topic: the newest /external_wrench (the disturbance node), its age checked against "
+          "input_timeout; robot: the robot's own measurement (franka: -O_F_ext_hat_K, libfranka's estimate)",
+          choices=("config", "topic", "robot"), read_only=True),
     Param("bag", PType.STRING, "", "", "Record every cycle into this bag folder from inside the process (a writer "
           "thread; the same rosbag2/MCAP format as hic_recorder); '' = off", read_only=True),
     Param("publish_every", PType.INT, 10, "cycles", "Publish /joint_states, the efforts, /clock and ~/status over "

@@ -9,6 +9,7 @@ cycles) published from the loop's records; ``bag`` recording every cycle from in
 
 from __future__ import annotations
 
+import os
 import pathlib
 import time
 from typing import Any
@@ -37,7 +38,9 @@ from hic_controller.status import fill_status
 from hic_controller.target_inputs import TargetInputs
 from hic_msgs.msg import HicStatus
 from hic_sim.disturbance import Disturbance
+from hic_sim.parameters import FR3_HOME
 
+from .franka import FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .interface import PinocchioInterface
 from .loop import CycleRecord, RobotLoop
 from .parameters import NODE, SCHEMA
@@ -46,6 +49,7 @@ from .recording import CycleBag
 DRAIN_PERIOD = 0.005  # [s] wall clock: how often the ROS side takes the loop's records
 GATE_WAIT = 0.002  # [s] the ROS side waits at most this long for the loop's quiet window
 GATE_POLL = 5e-5  # [s]
+SIM_HAND_FRAME = "fr3_hand"  # the simulated FR3's hand frame (franky-sim's hand body)
 
 
 class HicRobotNode(ParameterizedNode, Node):
@@ -69,17 +73,12 @@ class HicRobotNode(ParameterizedNode, Node):
         self.faults = FaultLog(self.get_logger())
         self.ages = InputAges()  # wrench_source topic: the wrench's arrivals [s, monotonic]
         self._guard_acting = False
-        plant = build_robot(description_of(robot_values, urdf))  # the plant: its own model and data
-        q0 = np.array(v.initial_positions, dtype=float) if v.initial_positions else robot.default_q.copy()
-        if q0.shape != (robot.nv,):
-            raise ConfigError("initial_positions", f"expected {robot.nv} values, got {q0.size}")
-        self.interface = PinocchioInterface(
-            plant, q0, v.dt, self._wrench_source(v), v.integrator, v.substeps, v.duration,
-            frame_wrench=v.disturbance_apply_frame, point_frames=self.ctrl.law.point_frame_names,
-            point_source=v.point_force_source)
-        self.loop = RobotLoop(self.interface, self.cycle, v.pacing, on_cycle=self._in_loop,
+        self.simulator = None  # robot_ip sim: the simulated robot's process
+        self.interface = self._interface(v, robot_values, urdf)
+        pacing = "robot" if v.interface == "franka" else v.pacing  # a real arm paces the loop
+        self.loop = RobotLoop(self.interface, self.cycle, pacing, on_cycle=self._in_loop,
                               stale=self._wrench_stale if v.wrench_source == "topic" else None,
-                              priority=v.realtime_priority if v.pacing != "fast" else 0)
+                              priority=v.realtime_priority if pacing != "fast" else 0)
         self._status_every = v.status_every
         self._revision = 0  # the parameter changes the loop has applied
 
@@ -109,6 +108,79 @@ class HicRobotNode(ParameterizedNode, Node):
         self._started = False  # the loop starts at the first drain, once run_node has frozen what exists (gc)
 
     # ------------------------------------------------------------------ set-up
+    def _interface(self, v, robot_values, urdf):
+        """The robot behind the loop (``interface``): hic_sim's plant, or a Franka (connected now: a missing robot
+        ends the node with exit 2 before any loop starts)."""
+        robot = self.robot
+        if v.interface == "pinocchio":
+            if v.wrench_source == "robot":
+                raise ConfigError("wrench_source", "pinocchio: the simulated arm's own sensor is the disturbance "
+                                                   "itself: use config (in-process) or topic")
+            plant = build_robot(description_of(robot_values, urdf))  # the plant: its own model and data
+            q0 = np.array(v.initial_positions, dtype=float) if v.initial_positions else robot.default_q.copy()
+            if q0.shape != (robot.nv,):
+                raise ConfigError("initial_positions", f"expected {robot.nv} values, got {q0.size}")
+            return PinocchioInterface(
+                plant, q0, v.dt, self._wrench_source(v), v.integrator, v.substeps, v.duration,
+                frame_wrench=v.disturbance_apply_frame, point_frames=self.ctrl.law.point_frame_names,
+                point_source=v.point_force_source)
+        return self._franka(v)
+
+    def _franka(self, v) -> FrankaInterface:
+        robot, log = self.robot, self.get_logger()
+        if robot.nv != 7:
+            raise ConfigError("joints", f"interface franka: a Franka moves 7 joints, the controller has {robot.nv}")
+        if not v.gravity_by_robot:
+            raise ConfigError("gravity_by_robot", "interface franka: the robot adds the gravity torque itself; set "
+                                                  "gravity_by_robot: true (else the arm gets it twice)")
+        if v.wrench_source == "config":
+            raise ConfigError("wrench_source", "interface franka: a disturbance acts on the robot, not in this "
+                                               "process: use robot (libfranka's estimate) or topic")
+        if self.ctrl.law.points:
+            raise ConfigError("points", "interface franka: impedance points are not supported yet (their inputs "
+                                        "would come from the robot's joint torque estimate)")
+        try:
+            collision = collision_of(v.collision_torque_thresholds, v.collision_force_thresholds)
+        except ValueError as exc:
+            raise ConfigError("collision_torque_thresholds", str(exc)) from None
+        address = v.robot_ip
+        if v.robot_ip == "sim":
+            address = free_loopback()
+            q0 = v.initial_positions or FR3_HOME
+            offset = self._hand_offset(v.disturbance_apply_frame or robot.ee_frame, np.array(q0, dtype=float))
+            logfile = pathlib.Path(os.environ.get("ROS_LOG_DIR") or pathlib.Path.home() / ".ros" / "log") / (
+                f"hic_franka_sim_{os.getpid()}.log")
+            self.simulator = SimulatedRobot(address, q0, offset, self.get_namespace(), logfile, v.sim_joint_friction)
+            log.info(f"robot_ip sim: the simulated FR3 (franky-sim) at {address}, pid {self.simulator.pid}, log "
+                     f"{logfile}")
+            self.simulator.wait_ready()
+        realtime = v.realtime_config == "enforce" or (v.realtime_config == "auto" and v.robot_ip != "sim")
+        franka = FrankaInterface(address, realtime, collision, v.error_recovery,
+                                 self._wrench_source(v) if v.wrench_source == "topic" else None, v.duration)
+        try:
+            franka.connect()
+        except RobotUnavailable:
+            if self.simulator is not None:
+                self.simulator.stop()
+            raise
+        if franka.recovered:
+            log.warning(f"error_recovery: the robot was in Reflex with {franka.recovered}; libfranka's automatic "
+                        "error recovery cleared it")
+        log.info(f"franka: connected to {address} (realtime {'enforced' if realtime else 'ignored'}), torque "
+                 "control at 1 kHz paced by the robot")
+        return franka
+
+    def _hand_offset(self, frame: str, q: np.ndarray) -> np.ndarray:
+        """Where the simulated robot is pushed: ``frame``'s origin in the hand's frame [m] (the FR3's fr3_hand)."""
+        model = self.robot.model
+        if not model.existFrame(SIM_HAND_FRAME) or not model.existFrame(frame):
+            raise ConfigError("robot_ip", f"robot_ip sim simulates franky-sim's FR3: the robot must be its URDF "
+                                          f"(package://franky_sim/assets/fr3.urdf), with frames {SIM_HAND_FRAME} and "
+                                          f"{frame}")
+        p_hand, R_hand = self.robot.frame_pose(q, SIM_HAND_FRAME)
+        p, _ = self.robot.frame_pose(q, frame)
+        return R_hand.T @ (p - p_hand)
+
     def _wrench_source(self, v):
         if v.wrench_source == "topic":
             latest = [np.zeros(6)]
@@ -198,7 +270,7 @@ class HicRobotNode(ParameterizedNode, Node):
             from rcl_interfaces.msg import ParameterEvent
 
             changed = [p.to_parameter_msg() for p in self._changed(old, new)]
-            t = int(round(self.interface.k * self.interface.dt * 1e9))
+            t = int(round(self.loop.t * 1e9))
             self.bag.extra.append(("/parameter_events", ParameterEvent(node=self.get_fully_qualified_name(),
                                                                        changed_parameters=changed), t))
 
@@ -280,6 +352,11 @@ class HicRobotNode(ParameterizedNode, Node):
         log.info(f"loop ended ({loop.error or self.interface.stop_reason}): {st.cycles} cycles, {st.missed} "
                  f"deadlines missed, read->write p50 {st.latency_percentile(50):.0f} us, "
                  f"p99 {st.latency_percentile(99):.0f} us")
+        robot = self.interface
+        if isinstance(robot, FrankaInterface):
+            log.info(f"robot {robot.address}: {robot.elapsed} periods of 1 ms on its clock, {robot.missed} without a "
+                     f"command in time ({100.0 * robot.answered:.2f} % answered), longest gap "
+                     f"{robot.worst_gap * 1e3:.0f} ms")
         if loop.dropped:
             log.error(f"{loop.dropped} cycles' records were dropped before the ROS side published them (it fell "
                       "behind; the bag has every cycle)")
@@ -298,6 +375,8 @@ class HicRobotNode(ParameterizedNode, Node):
 
     def destroy_node(self) -> None:
         self.loop.stop()
+        if self.simulator is not None:
+            self.simulator.stop()
         if self.exit_code is None and self.bag is not None:
             self.bag.close()
         super().destroy_node()

@@ -180,12 +180,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     if config is None:
         return 2
     overrides = parse_overrides(args.param or [])
-    if args.duration is not None:
-        overrides.setdefault("hic_sim", []).append(f"duration:={args.duration}")
+    try:
+        robot_node = "hic_robot" in load_config(config)  # the config's controller is hic_robot's loop
+    except HicError as exc:
+        print(f"hic run: {exc}", file=sys.stderr)
+        return 2
+    robot_loop = args.one_process or robot_node
+    if args.duration is not None:  # the node whose end ends the run
+        overrides.setdefault("hic_robot" if robot_node else "hic_sim", []).append(f"duration:={args.duration}")
     extra: tuple[str, ...] = ()
     if args.bag and not args.one_process:
-        overrides.setdefault("hic_recorder", []).append(f"output:={pathlib.Path(args.bag).resolve()}")
-        extra = ("hic_recorder",)
+        bag = pathlib.Path(args.bag).resolve()
+        if robot_loop:  # the loop records every cycle itself, from inside its process
+            overrides.setdefault("hic_robot", []).append(f"bag:={bag}")
+        else:
+            overrides.setdefault("hic_recorder", []).append(f"output:={bag}")
+            extra = ("hic_recorder",)
     logdir = pathlib.Path(args.logdir or (pathlib.Path.cwd() / "log" / "run" / time.strftime("%Y%m%d-%H%M%S")))
     try:
         if args.one_process:
@@ -195,7 +205,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             os.environ["ROS_DOMAIN_ID"] = str(d)  # this process's DDS and every node it starts
             print(f"hic run: ROS_DOMAIN_ID={d} (from another terminal: scripts/hic param --domain {d} ..., "
                   f"or export ROS_DOMAIN_ID={d})", flush=True)
-        view = start_view(args, logdir) if args.view else None
+        view = start_view(args, logdir, "hic_robot" if robot_loop else "hic_controller") if args.view else None
         try:
             code, summary = run_system(config, overrides, logdir, extra, progress=not args.quiet)
         finally:
@@ -208,13 +218,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     return code
 
 
-def start_view(args: argparse.Namespace, logdir: pathlib.Path) -> Proc:
+def start_view(args: argparse.Namespace, logdir: pathlib.Path, controller: str) -> Proc:
     """``hic view`` beside the run (its own process: it waits for the controller, joins as a best-effort
     reader, and ends with the run)."""
     logdir.mkdir(parents=True, exist_ok=True)
     log = logdir / "hic_view.log"
     cmd = [sys.executable, "-m", "hic_tools.cli", "view", "--port", str(args.view_port), "--host", args.view_host,
-           "--timeout", "120", "--controller", "hic_robot" if getattr(args, "one_process", False) else "hic_controller"]
+           "--timeout", "120", "--controller", controller]
     popen = subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     print(f"hic run: the live view at http://{args.view_host}:{args.view_port} (once the controller is up; "
           f"log {log})", flush=True)
