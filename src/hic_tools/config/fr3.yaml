@@ -15,11 +15,11 @@ hic_robot:
     gravity_by_robot: true          # libfranka: the torque sent is on top of the robot's own gravity torque
     wrench_source: robot            # -O_F_ext_hat_K, the robot's estimate (the simulator's: the wrench it applies)
     initial_positions: [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785]   # the simulated robot's start
-    duration: 4.0                   # [s] of the robot's time; 0 = until stopped
+    duration: 5.0                   # [s] of the robot's time; 0 = until stopped
     compensation: full
     ee_inertia: [2.0, 2.0, 2.0, 0.2, 0.2, 0.2]
-    ee_damping: [80.0, 80.0, 80.0, 8.0, 8.0, 8.0]
-    ee_stiffness: [800.0, 800.0, 800.0, 80.0, 80.0, 80.0]
+    ee_damping: [90.0, 90.0, 90.0, 16.0, 16.0, 16.0]      # about critical for ee_inertia
+    ee_stiffness: [1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0]
     joint_inertia: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
     joint_damping: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
     joint_stiffness: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
@@ -30,6 +30,7 @@ hic_robot:
 hic_disturbance:
   ros__parameters:
     profile: step
-    force: [12.0, 0.0, -16.0]       # [N] world frame, at the hand (the controller's ee_frame), from 1 s
+    force: [20.0, 0.0, -25.0]       # [N] world frame, at the hand (the controller's ee_frame), from 1 s:
+                                    # F/K = 20 mm and -25 mm
     start_time: 1.0
     preview: 0.0

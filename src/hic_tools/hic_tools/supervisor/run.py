@@ -345,7 +345,7 @@ def watch(procs: list[Proc], summary: RunSummary, executor, timeout: float | Non
             if rc != 0:
                 print(f"\nhic run: node '{sim.name}' ended with exit code {rc}. Its log ({sim.log}):\n"
                       f"{_tail(sim.log)}", file=sys.stderr)
-                return 1
+                return 2 if rc == 2 else 1  # 2: it refused to start (a parameter, no robot): the log says why
             return 0
         if timeout is not None and time.monotonic() - started > timeout:
             print(f"\nhic run: timed out after {timeout} s", file=sys.stderr)
