@@ -75,6 +75,7 @@ class Outcome:
     code: int
     texts: dict[str, str] = field(default_factory=dict)
     bag: pathlib.Path | None = None
+    robot_ip: str = ""  # the address a franka run was given
 
 
 class Rig:
@@ -134,7 +135,7 @@ class Rig:
     def finish(self, timeout: float = 180) -> Outcome:
         out, err = self.run.communicate(timeout=timeout)
         texts = {"hic run": out + err}
-        for node in ("hic_sim", "hic_controller"):
+        for node in ("hic_sim", "hic_controller", "hic_robot"):
             log = self.logs / f"{node}.log"
             texts[node] = log.read_text() if log.exists() else ""
         return Outcome(self.run.returncode, texts, self.bag if self.bag.exists() else None)
@@ -257,6 +258,37 @@ def runaway(tmp, spawn) -> Outcome:
     return out
 
 
+FR3 = (ROOT / "config" / "fr3.yaml").read_text()
+
+
+def robot_unreachable(tmp, spawn) -> Outcome:
+    from hic_robot.franka import free_loopback
+
+    address = free_loopback()  # nothing answers there
+    out = Rig(tmp, spawn, cfg_text=FR3).start("-p", f"hic_robot.robot_ip:={address}").finish()
+    out.robot_ip = address
+    return out
+
+
+def robot_lost(tmp, spawn) -> Outcome:
+    """Beyond the row: the last status in the bag carries the robot's words."""
+    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
+    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
+             timeout=90, what="the loop connected to the simulated robot")
+    import re
+
+    pid = int(re.search(r"pid (\d+)", (rig.logs / "hic_robot.log").read_text()).group(1))
+    wait_for(lambda: rig.bag.exists() and sum(p.stat().st_size for p in rig.bag.glob("*")) > 100_000, timeout=60,
+             what="the bag filling")
+    os.kill(pid, signal.SIGKILL)
+    out = rig.finish()
+    from hic_common.bag import read_messages
+
+    last = [m for _t, _ty, _lt, m in read_messages(out.bag, ["/hic_robot/status"])][-1]
+    assert last.fault_message == "robot error: libfranka: UDP receive: Timeout" and "robot error" in last.faults_seen
+    return out
+
+
 def _sim(key: str, value):
     return lambda c: c["hic_sim"]["ros__parameters"].update({key: value})
 
@@ -280,6 +312,8 @@ PROVOKE = {
     "kill_recorder": kill("hic_recorder"),
     "second_system": second_system,
     "intruder": intruder,
+    "robot_unreachable": robot_unreachable,
+    "robot_lost": robot_lost,
     "runaway": runaway,
 }
 
@@ -304,7 +338,7 @@ def test_fault(fault: Fault, tmp_path, spawn, own_domain):
     from hic_common.bag import read_messages
 
     out = PROVOKE[fault.key](tmp_path, spawn)
-    message = fault.message.format(config=tmp_path / "config.yaml", domain=own_domain)
+    message = fault.message.format(config=tmp_path / "config.yaml", domain=own_domain, robot_ip=out.robot_ip)
     text = out.texts.get(fault.where, "")
     assert message in text, f"expected in {fault.where}: {message!r}\n--- got:\n" + "\n".join(
         f"[{k}]\n{v}" for k, v in out.texts.items())

@@ -76,9 +76,12 @@ class CycleBag:
         except Exception as exc:  # noqa: BLE001 - said by close(): the recording stopped, the loop goes on
             self.error = f"{type(exc).__name__}: {exc}"
 
-    def close(self, timeout: float = 60.0) -> None:
-        """Write what is left, then finish the bag (its summary and metadata.yaml)."""
+    def close(self, timeout: float = 60.0, last: tuple = ()) -> None:
+        """Write what is left, then ``last`` ((topic, message, stamp ns): after every cycle), then finish the bag
+        (its summary and metadata.yaml)."""
         self._closing.set()
         if self._thread.is_alive():
             self._thread.join(timeout)
+        for item in last:
+            self._write(*item)
         self.writer.close()

@@ -9,6 +9,8 @@ cycles) published from the loop's records; ``bag`` recording every cycle from in
 
 from __future__ import annotations
 
+import collections
+import copy
 import os
 import pathlib
 import time
@@ -50,6 +52,11 @@ DRAIN_PERIOD = 0.005  # [s] wall clock: how often the ROS side takes the loop's 
 GATE_WAIT = 0.002  # [s] the ROS side waits at most this long for the loop's quiet window
 GATE_POLL = 5e-5  # [s]
 SIM_HAND_FRAME = "fr3_hand"  # the simulated FR3's hand frame (franky-sim's hand body)
+
+
+def status_keep(values) -> int:
+    """How many of the newest records the ROS side keeps: enough to hold one with a status."""
+    return max(2, values.status_every + 1)
 
 
 class HicRobotNode(ParameterizedNode, Node):
@@ -105,6 +112,7 @@ class HicRobotNode(ParameterizedNode, Node):
         self.exit_code: int | None = None
         self.get_logger().info(f"robot {robot.name} ({robot.nv} joints), interface {v.interface}, pacing {v.pacing}, "
                                f"dt {v.dt} s, mode {v.mode}" + (f", recording {v.bag}" if v.bag else ""))
+        self._recent: collections.deque[CycleRecord] = collections.deque(maxlen=status_keep(self.values))
         self._started = False  # the loop starts at the first drain, once run_node has frozen what exists (gc)
 
     # ------------------------------------------------------------------ set-up
@@ -322,6 +330,7 @@ class HicRobotNode(ParameterizedNode, Node):
                                       "runs at normal scheduling")
         while records and (loop.quiet() or loop.done.is_set()):  # never while the loop needs the GIL
             rec = records.popleft()
+            self._recent.append(rec)
             if rec.k % every == 0:
                 stamp, js, eff, ft = self._messages(rec)
                 self._clock_msg.clock = stamp
@@ -340,8 +349,9 @@ class HicRobotNode(ParameterizedNode, Node):
 
     def _finish(self) -> None:
         loop, log = self.loop, self.get_logger()
+        last = self._say_robot_error(loop.error) if loop.error else ()
         if self.bag is not None:
-            self.bag.close()
+            self.bag.close(last=last)
             lost = loop.stats.cycles - self.bag.written
             if self.bag.error or lost:
                 log.error(f"bag {self.bag.path}: {self.bag.written} of {loop.stats.cycles} cycles written"
@@ -362,6 +372,20 @@ class HicRobotNode(ParameterizedNode, Node):
                       "behind; the bag has every cycle)")
         self.exit_code = 1 if loop.error or (self.bag is not None and (self.bag.error or
                                                                          self.bag.written != st.cycles)) else 0
+
+    def _say_robot_error(self, text: str) -> tuple:
+        """The loop stopped on the robot's error (a reflex, the connection lost; the robot has stopped itself and
+        no torque went out since): the robot's own words on the console and in one last ``~/status``, ``robot
+        error`` among its faults. Returns that status as the bag's last message."""
+        where = self.values.robot_ip if self.values.interface == "franka" else self.values.interface
+        self.faults.error(f"robot error ({where}): {text}; the loop stopped, no torque sent since")
+        last = next((r.extra for r in reversed(self._recent) if r.extra is not None), None)
+        st = copy.copy(last) if last is not None else self._status_template()
+        st.fault_message = f"robot error: {text}"
+        st.faults_seen = [*st.faults_seen, "robot error"] if "robot error" not in st.faults_seen else st.faults_seen
+        st.header.stamp = time_msg(int(round(self.loop.t * 1e9)))
+        self.status_pub.publish(st)
+        return ((self.status_topic, st, int(round(self.loop.t * 1e9))),)  # the bag's last message
 
     def executor_gate(self) -> None:
         """The ROS side's work (messages, parameter requests, the drain) waits for the loop's quiet window,

@@ -18,7 +18,7 @@ class Fault:
     """One row of the fault table.
 
     ``message`` is the exact text (``{config}`` stands for the config's path, ``{domain}`` for the
-    ROS_DOMAIN_ID); ``where`` is where it appears: ``hic run`` (its output), ``hic param`` (its
+    ROS_DOMAIN_ID, ``{robot_ip}`` for the address given); ``where`` is where it appears: ``hic run`` (its output), ``hic param`` (its
     output), or a node's log (``hic_sim``, ``hic_controller``: ``--logdir``, and the terminal).
     ``exit_code`` is the command's: ``hic run``'s, or ``hic param``'s for a live parameter."""
 
@@ -83,6 +83,13 @@ FAULTS: tuple[Fault, ...] = (
           "only on the command labelled with the stamp of the state it awaits (`joints@<ns>`): the run stays "
           "the offline loop step for step",
           "2 publishers on /effort_controller/commands (expected 1, its controller)", "hic_sim", 0),
+    Fault("robot_unreachable", "nothing answers at `robot_ip` (a Franka off, FCI not enabled, a wrong address)",
+          "the loop's node refuses to start: one line naming the address and libfranka's reason; nothing starts",
+          "hic_robot: no robot at {robot_ip}: libfranka: Connection to FCI refused", "hic run", 2),
+    Fault("robot_lost", "the robot stops answering mid-run (the simulated robot killed; a cable pulled)",
+          "libfranka gives up after 1 s without a state: the loop stops (the robot stops itself, no torque sent "
+          "since), the robot's words on the console and in a last `~/status`, the bag up to then",
+          "robot error (sim): libfranka: UDP receive: Timeout", "hic_robot", 1),
     Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
           "`max_task_error`)", "the controller latches zero efforts at once (`runaway_stopped`)",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
@@ -94,6 +101,7 @@ def fault_table() -> str:
     """The fault table (markdown, docs/faults.md)."""
     rows = ["| fault | what happens | message (where) | exit |", "| --- | --- | --- | --- |"]
     for f in FAULTS:
-        message = f.message.replace("{config}", "FILE").replace("{domain}", "N").replace("|", "\\|")
+        message = (f.message.replace("{config}", "FILE").replace("{domain}", "N").replace("{robot_ip}", "ADDRESS")
+                   .replace("|", "\\|"))
         rows.append(f"| {f.fault} | {f.happens} | `{message}` ({f.where}) | {f.exit_code} |")
     return "\n".join(rows) + "\n"
