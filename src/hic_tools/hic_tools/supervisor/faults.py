@@ -18,8 +18,9 @@ class Fault:
     """One row of the fault table.
 
     ``message`` is the exact text (``{config}`` stands for the config's path, ``{domain}`` for the
-    ROS_DOMAIN_ID, ``{robot_ip}`` for the address given); ``where`` is where it appears: ``hic run`` (its output), ``hic param`` (its
-    output), or a node's log (``hic_sim``, ``hic_controller``: ``--logdir``, and the terminal).
+    ROS_DOMAIN_ID, ``{robot_ip}`` for the address given); ``where`` is where it appears: ``hic run`` (its
+    output), ``hic param`` (its output), or a node's log (``hic_sim``, ``hic_controller``, ``hic_robot``:
+    ``--logdir``, and the terminal).
     ``exit_code`` is the command's: ``hic run``'s, or ``hic param``'s for a live parameter."""
 
     key: str
