@@ -172,13 +172,15 @@ def bench_sweep() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("sections", nargs="*", default=["law", "sweep", "latency", "dds", "recorder", "view", "loop"])
+    parser.add_argument("sections", nargs="*",
+                        default=["law", "sweep", "latency", "dds", "recorder", "view", "loop", "robot"])
     args = parser.parse_args()
     table = {"law": bench_law, "sweep": bench_sweep}
     try:
         sys.path.insert(0, str(pathlib.Path(__file__).parent))
-        from bench_ros import bench_dds, bench_latency, bench_loop, bench_recorder, bench_view
-        table.update(dds=bench_dds, latency=bench_latency, recorder=bench_recorder, view=bench_view, loop=bench_loop)
+        from bench_ros import bench_dds, bench_latency, bench_loop, bench_recorder, bench_robot, bench_view
+        table.update(dds=bench_dds, latency=bench_latency, recorder=bench_recorder, view=bench_view, loop=bench_loop,
+                     robot=bench_robot)
     except ImportError:
         pass
     for s in args.sections:

@@ -16,14 +16,13 @@ gives it back within that long (the default 5 ms would cost five cycles). Pacing
 each deadline t0 + k·dt (a cycle that starts more than one period late is a miss and the schedule restarts
 from then), ``fast`` runs the cycles back to back (a simulator's as-fast-as-it-goes run), ``robot`` lets the
 interface's ``read`` block until its next state (a real arm paces the loop; the quiet window is then the wait
-for that state: when it comes while a helper holds the GIL, the loop has it back within the switch interval).
+for that state, until shortly before it is due: dt after the last one).
 """
 
 from __future__ import annotations
 
 import collections
 import gc
-import math
 import sys
 import threading
 import time
@@ -92,6 +91,8 @@ class RobotLoop:
         self.stats = LoopStats()
         self.dropped = 0
         self.quiet_until = 0.0  # [s, monotonic] realtime: the loop needs no GIL before this (helpers work then)
+        self.windows = 0  # quiet windows opened so far (a helper waits for the next one: wait_window)
+        self._window_cv = threading.Condition()
         self.t = 0.0  # [s] the robot's time of the newest state
         self.error = ""  # why the loop ended, if not by stop() or the robot's own end
         self._stop = threading.Event()
@@ -136,7 +137,7 @@ class RobotLoop:
             self.priority_note = thread_fifo(self.priority)
         try:
             state = robot.start()
-            t0 = time.monotonic()
+            t0 = t_read = time.monotonic()
             k, j = 0, 0  # the cycle; the schedule's index since t0 (it restarts after a miss)
             while not self._stop.is_set():
                 while commands:
@@ -165,10 +166,11 @@ class RobotLoop:
                 j += 1
                 if self.pacing == "realtime":
                     t0, j = self._wait(t0, j, dt)
-                elif self.pacing == "robot":  # read blocks (the GIL released) until the robot's next state
-                    self.quiet_until = math.inf
+                elif self.pacing == "robot":  # read blocks (the GIL released) until the robot's next state, due
+                    self._open_window(t_read + dt - QUIET_GUARD)  # dt after the last: helpers stop before it
                 state = robot.read()
                 self.quiet_until = 0.0
+                t_read = time.monotonic()
         except InterfaceError as exc:
             self.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - the loop never dies silently: zero torque, the reason kept
@@ -182,6 +184,8 @@ class RobotLoop:
                 robot.stop()
             finally:
                 self.done.set()
+                with self._window_cv:  # a helper waiting for a window: there will be none
+                    self._window_cv.notify_all()
 
     def _wait(self, t0: float, k: int, dt: float) -> tuple[float, int]:
         """Sleep to the deadline t0 + k·dt; a start more than one period late is a miss and the schedule restarts
@@ -193,12 +197,29 @@ class RobotLoop:
             self.stats.worst_late = max(self.stats.worst_late, now - deadline)
             return now, 0
         if deadline - now > SLEEP_MARGIN:
-            self.quiet_until = deadline - SLEEP_MARGIN - QUIET_GUARD
+            self._open_window(deadline - SLEEP_MARGIN - QUIET_GUARD)
             time.sleep(deadline - now - SLEEP_MARGIN)
             self.quiet_until = 0.0
         while time.monotonic() < deadline:
             pass
         return t0, k
+
+    def _open_window(self, until: float) -> None:
+        self.quiet_until = until
+        with self._window_cv:
+            self.windows += 1
+            self._window_cv.notify_all()
+
+    def wait_window(self, after: int, timeout: float) -> int:
+        """Block (without asking for the GIL meanwhile: no polling thread makes the loop hand it over) until a
+        quiet window after the ``after``-th opens, or ``timeout`` [s]; returns the windows opened so far. A loop
+        running as fast as it goes has no windows: a short sleep."""
+        if self.pacing == "fast":
+            time.sleep(min(timeout, 1e-4))
+            return self.windows
+        with self._window_cv:
+            self._window_cv.wait_for(lambda: self.windows > after or self.done.is_set(), timeout)
+            return self.windows
 
     def collect(self) -> None:
         """A young-generation collection, in the loop's quiet window (a started loop keeps the collector off:

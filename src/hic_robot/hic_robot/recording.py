@@ -21,7 +21,8 @@ from hic_common.bag import DEFAULT_QOS, BagWriter
 
 __all__ = ["CycleBag"]
 
-POLL = 1e-4  # [s] the writer's sleep when there is nothing to do, or not now
+POLL = 1e-4  # [s] the writer's sleep when there is nothing to do and no loop to wait for
+IDLE = 0.005  # [s] the longest the writer waits for the loop's next quiet window (then it looks again)
 
 
 class CycleBag:
@@ -29,7 +30,7 @@ class CycleBag:
     into (topic, message, stamp [ns]) tuples. ``topics``: name → type (``pkg/msg/Type``)."""
 
     def __init__(self, path: pathlib.Path, records: collections.deque, topics: dict[str, str], messages,
-                 compression: str = "zstd", may_work=None) -> None:
+                 compression: str = "zstd", may_work=None, wait=None) -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -37,6 +38,8 @@ class CycleBag:
         self.records = records
         self.messages = messages
         self.may_work = may_work or (lambda: True)  # the loop's quiet window: the writer works only inside it
+        # wait(n, timeout): block until the loop's quiet window after the n-th opens (RobotLoop.wait_window)
+        self.wait = wait or (lambda _n, timeout: time.sleep(min(timeout, POLL)) or 0)
         self.extra: collections.deque = collections.deque()  # (topic, message, stamp ns): parameter events
         self.writer = BagWriter(self.path, compression=compression)
         for name, type_name in topics.items():
@@ -60,19 +63,23 @@ class CycleBag:
 
     def _run(self) -> None:
         records, extra = self.records, self.extra
+        window = 0
+        pending: collections.deque = collections.deque()  # the messages of the record being written
         try:
             while True:
                 while extra:
                     self._write(*extra.popleft())
-                if records and (self.may_work() or self._closing.is_set()):
-                    rec = records.popleft()
-                    for topic, msg, stamp in self.messages(rec):
-                        self._write(topic, msg, stamp)
-                    self.written += 1
+                if (pending or records) and (self.may_work() or self._closing.is_set()):
+                    if not pending:  # one message at a time: the window is looked at between any two
+                        pending.extend(self.messages(records.popleft()))
+                        continue
+                    self._write(*pending.popleft())
+                    if not pending:
+                        self.written += 1
                     continue
-                if self._closing.is_set() and not records:
+                if self._closing.is_set() and not records and not pending:
                     break
-                time.sleep(POLL)
+                window = self.wait(window, IDLE)
         except Exception as exc:  # noqa: BLE001 - said by close(): the recording stopped, the loop goes on
             self.error = f"{type(exc).__name__}: {exc}"
 

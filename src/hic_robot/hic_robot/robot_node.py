@@ -50,7 +50,6 @@ from .recording import CycleBag
 
 DRAIN_PERIOD = 0.005  # [s] wall clock: how often the ROS side takes the loop's records
 GATE_WAIT = 0.002  # [s] the ROS side waits at most this long for the loop's quiet window
-GATE_POLL = 5e-5  # [s]
 SIM_HAND_FRAME = "fr3_hand"  # the simulated FR3's hand frame (franky-sim's hand body)
 
 
@@ -222,7 +221,8 @@ class HicRobotNode(ParameterizedNode, Node):
                   self.status_topic: "hic_msgs/msg/HicStatus", "/clock": "rosgraph_msgs/msg/Clock",
                   "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                   ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"}
-        bag = CycleBag(path, self.loop.tap(), topics, self._bag_messages, may_work=self.loop.quiet)
+        bag = CycleBag(path, self.loop.tap(), topics, self._bag_messages, may_work=self.loop.quiet,
+                       wait=self.loop.wait_window)
         names = [n for n in self.list_parameters([], 0).names]
         bag.add_parameters(self.get_fully_qualified_name().strip("/"),
                            {p.name: p.value for p in self.get_parameters(names)})
@@ -393,9 +393,8 @@ class HicRobotNode(ParameterizedNode, Node):
         loop = self.loop
         if not self._started or loop.done.is_set():
             return
-        end = time.monotonic() + GATE_WAIT
-        while not loop.quiet() and time.monotonic() < end:
-            time.sleep(GATE_POLL)
+        if not loop.quiet():
+            loop.wait_window(loop.windows, GATE_WAIT)
 
     def destroy_node(self) -> None:
         self.loop.stop()
