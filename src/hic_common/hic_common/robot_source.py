@@ -16,6 +16,9 @@ and use it (see :mod:`hic_common.model`). Pure, except :func:`resolve_robot` (rc
 
 from __future__ import annotations
 
+import os
+import re
+
 from hic_common.model import (
     GRAVITY,
     ROBOTS,
@@ -86,6 +89,7 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
             except OSError as exc:
                 raise ModelError(f"robot_description_file '{values.robot_description_file}': cannot read {path} "
                                  f"({exc.strerror})") from None
+            urdf = absolute_resources(urdf, os.path.dirname(os.path.abspath(path)))
             name = ""
         else:
             if urdf_from_topic is None:
@@ -95,6 +99,15 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
         return RobotDescription(urdf=urdf, name=name or urdf_robot_name(urdf), ee_frame=values.ee_frame,
                                 task=values.task, **overrides)
     return describe_builtin(values.robot, values.ee_frame or None, values.task or None, **overrides)
+
+
+def absolute_resources(urdf: str, folder: str) -> str:
+    """``urdf`` with every relative ``filename`` (a mesh next to the file: ``meshes/link0.dae``) made a
+    ``file://`` URI in ``folder``: the text then stands on its own when published on /robot_description (the
+    view, rviz and Pinocchio find the meshes without knowing where the file was). package://, file:// and
+    absolute paths are left as they are."""
+    return re.sub(r'filename="(?![A-Za-z][A-Za-z0-9+.-]*://|/)([^"]+)"',
+                  lambda m: f'filename="file://{folder}/{m.group(1)}"', urdf)
 
 
 def resolve_uri(path: str) -> str:
