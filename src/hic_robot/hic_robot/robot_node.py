@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import collections
 import copy
+import math
 import os
 import pathlib
+import threading
 import time
 from typing import Any
 
@@ -44,7 +46,7 @@ from hic_sim.parameters import FR3_HOME
 
 from .franka import FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .interface import PinocchioInterface
-from .loop import CycleRecord, RobotLoop
+from .loop import CycleRecord, RobotLoop, WorkCost
 from .parameters import NODE, SCHEMA
 from .recording import CycleBag
 
@@ -84,13 +86,13 @@ class HicRobotNode(ParameterizedNode, Node):
         pacing = "robot" if v.interface == "franka" else v.pacing  # a real arm paces the loop
         self.loop = RobotLoop(self.interface, self.cycle, pacing, on_cycle=self._in_loop,
                               stale=self._wrench_stale if v.wrench_source == "topic" else None,
-                              priority=v.realtime_priority if pacing != "fast" else 0)
+                              priority=v.realtime_priority if pacing != "fast" else 0,
+                              idle=self._publish_some if pacing != "fast" else None)
         self._status_every = v.status_every
         self._revision = 0  # the parameter changes the loop has applied
 
         self._names = list(robot.joint_names)
         self._layout = MultiArrayLayout(dim=[MultiArrayDimension(label="joints", size=robot.nv, stride=robot.nv)])
-        self._clock_msg = ClockMsg()
         self._told_priority = False
         self.js_pub = self.create_publisher(JointState, "/joint_states", DEEP_RELIABLE)
         self.effort_pub = self.create_publisher(Float64MultiArray, "effort_controller/commands", DEEP_RELIABLE)
@@ -112,6 +114,9 @@ class HicRobotNode(ParameterizedNode, Node):
         self.get_logger().info(f"robot {robot.name} ({robot.nv} joints), interface {v.interface}, pacing {v.pacing}, "
                                f"dt {v.dt} s, mode {v.mode}" + (f", recording {v.bag}" if v.bag else ""))
         self._recent: collections.deque[CycleRecord] = collections.deque(maxlen=status_keep(self.values))
+        self._pending: collections.deque = collections.deque()  # (publisher, message) of the record going out
+        self._publish_cost = WorkCost()  # one publish [s]: begun only while the window has that long left
+        self._publisher = threading.Thread(target=self._publish_records, name="hic_robot_publish", daemon=True)
         self._started = False  # the loop starts at the first drain, once run_node has frozen what exists (gc)
 
     # ------------------------------------------------------------------ set-up
@@ -214,10 +219,11 @@ class HicRobotNode(ParameterizedNode, Node):
         self._bag_topics = {"effort": f"{ns}/effort_controller/commands",
                             "ft": f"{ns}/ft_sensor/wrench", "status": self.status_topic, "clock": "/clock",
                             "applied": f"{ns}/external_wrench"}
+        self._bag_applied = self.values.interface == "pinocchio"  # a robot's applied wrench is known to nobody
         topics = {"/joint_states": "sensor_msgs/msg/JointState",
                   self._bag_topics["effort"]: "std_msgs/msg/Float64MultiArray",
                   self._bag_topics["ft"]: "geometry_msgs/msg/WrenchStamped",
-                  self._bag_topics["applied"]: "geometry_msgs/msg/WrenchStamped",
+                  **({self._bag_topics["applied"]: "geometry_msgs/msg/WrenchStamped"} if self._bag_applied else {}),
                   self.status_topic: "hic_msgs/msg/HicStatus", "/clock": "rosgraph_msgs/msg/Clock",
                   "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                   ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"}
@@ -306,46 +312,79 @@ class HicRobotNode(ParameterizedNode, Node):
         stamp, js, eff, ft = self._messages(rec)
         ns = int(round(rec.state.t * 1e9))
         t = self._bag_topics
-        applied = WrenchStamped()  # what the disturbance applied, where (as the disturbance node publishes it)
-        applied.header.stamp, applied.header.frame_id = stamp, self.values.disturbance_apply_frame or "world"
-        fill_wrench(applied.wrench, rec.state.applied if rec.state.applied is not None else np.zeros(6))
-        out = [(t["clock"], ClockMsg(clock=stamp), ns), (t["applied"], applied, ns), (t["ft"], ft, ns),
-               ("/joint_states", js, ns), (t["effort"], eff, ns)]
+        out = [(t["clock"], ClockMsg(clock=stamp), ns), (t["ft"], ft, ns), ("/joint_states", js, ns),
+               (t["effort"], eff, ns)]
+        if self._bag_applied:
+            applied = WrenchStamped()  # what the disturbance applied, where (as the disturbance node publishes it)
+            applied.header.stamp, applied.header.frame_id = stamp, self.values.disturbance_apply_frame or "world"
+            fill_wrench(applied.wrench, rec.state.applied if rec.state.applied is not None else np.zeros(6))
+            out.append((t["applied"], applied, ns))
         if rec.extra is not None:
             out.append((t["status"], rec.extra, ns))
         return out
 
     def _drain(self) -> None:
-        """Publish what the loop did since the last call; end the node once the loop has ended."""
+        """Start the loop (first call); say a refused priority; end the node once the loop has ended and every
+        record is published. The records themselves go out from :meth:`_publish_records`' thread."""
+        loop = self.loop
         if not self._started:
             self._started = True
             if self.bag is not None:
                 self.bag.start()
-            self.loop.start()
+            if loop.pacing == "fast":
+                self._publisher.start()
+            loop.start()
             return
-        records, every, loop = self.loop.records, self.values.publish_every, self.loop
         if loop.priority_note and not self._told_priority:  # the loop's thread could not take SCHED_FIFO
             self._told_priority = True
             self.get_logger().warning(f"realtime_priority {loop.priority} refused ({loop.priority_note}); the loop "
                                       "runs at normal scheduling")
-        while records and (loop.quiet() or loop.done.is_set()):  # never while the loop needs the GIL
-            rec = records.popleft()
-            self._recent.append(rec)
-            if rec.k % every == 0:
-                stamp, js, eff, ft = self._messages(rec)
-                self._clock_msg.clock = stamp
-                self.clock_pub.publish(self._clock_msg)
-                self.ft_pub.publish(ft)
-                self.js_pub.publish(js)
-                self.effort_pub.publish(eff)
-                if rec.extra is not None:
-                    self.status_pub.publish(rec.extra)
-            view = self.values.view_every
-            if view and rec.extra is not None and rec.k % view == 0:
-                self.view_pub.publish(rec.extra)
         loop.collect()
-        if self.loop.done.is_set() and not records and self.exit_code is None:
+        if loop.done.is_set() and not self._publisher.is_alive() and self.exit_code is None:
+            self._publish_some(math.inf)  # what the loop's last windows left
             self._finish()
+
+    def _publish_records(self) -> None:
+        """pacing fast (no quiet windows): a thread of its own publishes what the loop did, until the loop has
+        ended and every record is out."""
+        loop = self.loop
+        window = 0
+        while True:
+            window = loop.wait_window(window, DRAIN_PERIOD)
+            self._publish_some(math.inf)
+            if loop.done.is_set() and not loop.records and not self._pending:
+                return
+
+    def _publish_some(self, until: float) -> None:
+        """Publish what the loop did (every ``publish_every``-th cycle's messages; the view's status every
+        ``view_every``), one message at a time while a publish still fits before ``until`` [s, monotonic]. A
+        realtime or robot-paced loop calls it in its own quiet window (``RobotLoop.idle``)."""
+        records, pending, cost = self.loop.records, self._pending, self._publish_cost
+        while pending or records:
+            if time.monotonic() + cost.margin >= until:
+                return
+            begin = time.perf_counter()
+            if pending:
+                pub, msg = pending.popleft()
+                pub.publish(msg)
+            else:
+                pending.extend(self._to_publish(records.popleft()))
+            cost.took(time.perf_counter() - begin)
+
+    def _to_publish(self, rec: CycleRecord) -> list:
+        """What of one record goes out over DDS: (publisher, message) pairs."""
+        self._recent.append(rec)
+        out = []
+        if rec.k % self.values.publish_every == 0:
+            stamp, js, eff, ft = self._messages(rec)
+            out += [(self.clock_pub, ClockMsg(clock=stamp)), (self.ft_pub, ft), (self.js_pub, js),
+                    (self.effort_pub, eff)]
+            if rec.extra is not None:
+                out.append((self.status_pub, rec.extra))
+        view = self.values.view_every
+        if view and rec.extra is not None and rec.k % view == 0:
+            out.append((self.view_pub, rec.extra))
+        return out
 
     def _finish(self) -> None:
         loop, log = self.loop, self.get_logger()

@@ -54,8 +54,10 @@ class Run:
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
     """One controller's run in a bag (``key``: its node, ``left_arm/hic_controller`` in a two-arm run)."""
     ns, status, wrench_topic = split_key(key)[0], status_topic(key), f"{prefix(key)}/external_wrench"
-    js, st, wr, urdf = [], [], {}, None
-    for topic, _type, _t, m in read_messages(bag, ["/joint_states", status, wrench_topic, ROBOT_DESCRIPTION_TOPIC]):
+    measured_topic = f"{prefix(key)}/ft_sensor/wrench"
+    js, st, wr, measured, urdf = [], [], {}, {}, None
+    for topic, _type, _t, m in read_messages(bag, ["/joint_states", status, wrench_topic, measured_topic,
+                                                   ROBOT_DESCRIPTION_TOPIC]):
         if topic == ROBOT_DESCRIPTION_TOPIC:
             urdf = m.data  # for a controller that took its robot from the topic
         elif topic == "/joint_states":
@@ -63,8 +65,12 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
         elif topic == status:
             if m.ee_error:
                 st.append(m)
-        else:
+        elif topic == wrench_topic:
             wr[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
+        else:
+            measured[nanoseconds(m.header.stamp)] = wrench_to_array(m.wrench)
+    if not wr:  # no applied wrench recorded (a robot's run: only the robot knows what pushed it): the measured one
+        wr = measured
     if not js:
         raise HicError(f"bag {bag} has no /joint_states")
     robot, controller, note = None, None, ""
@@ -144,6 +150,17 @@ def _point_labels(run: Run) -> list[str]:
     return out
 
 
+def posture_plane(points: np.ndarray, task) -> list[int]:
+    """The two world axes the posture is drawn in: x-y for a planar task, else the two along which the arm's
+    joints spread most (an FR3 standing in x-z is a line in x-y)."""
+    from hic_common.model import Task
+
+    if task is Task.PLANAR:
+        return [0, 1]
+    spread = np.ptp(points, axis=0)
+    return sorted(int(i) for i in np.argsort(spread)[-2:])
+
+
 def _column(axes, run: Run, plt) -> None:
     title = {"hic": "Hierarchical impedance control (Fig. 4)",
              "impedance": "Conventional impedance control (Fig. 3)"}.get(run.mode, run.name)
@@ -151,18 +168,20 @@ def _column(axes, run: Run, plt) -> None:
         title = {"hic": f"HIC, impedance points {', '.join(run.point_names)}",
                  "impedance": "Conventional impedance control (points watched)"}.get(run.mode, run.name)
     ax = axes[0]
+    plane = [0, 1]  # the world axes the posture is drawn in
     if run.robot is not None and all(n in run.joint_names for n in run.robot.joint_names):
         order = [run.joint_names.index(n) for n in run.robot.joint_names]
         snaps = np.linspace(0, len(run.t) - 1, 8).astype(int)
         frames = list(run.controller.law(run.robot).points) if run.point_names and run.controller else []
+        plane = posture_plane(run.robot.joint_positions(run.q[0][order]), run.robot.task)
         for i, k in enumerate(snaps):
             q = run.q[k][order]
-            pts = run.robot.joint_positions(q)
+            pts = run.robot.joint_positions(q)[:, plane]
             color = plt.cm.viridis(i / (len(snaps) - 1))
             ax.plot(pts[:, 0], pts[:, 1], "-o", ms=3, color=color,
                     label=f"t = {run.t[k]:.2f} s" if i in (0, len(snaps) - 1) else None)
             for j, p in enumerate(frames):
-                xy = run.robot.frame_pose(q, p.frame)[0]
+                xy = run.robot.frame_pose(q, p.frame)[0][plane]
                 ax.plot(xy[0], xy[1], "s", ms=7, mfc="none", color="tab:red",
                         label=f"point {p.name}" if i == 0 and j == 0 else None)
         ax.set_aspect("equal")
@@ -170,9 +189,10 @@ def _column(axes, run: Run, plt) -> None:
     else:
         ax.text(0.5, 0.5, "no robot model in the bag:\n" + run.note, ha="center", va="center", fontsize=7, wrap=True,
                 transform=ax.transAxes)
-    ax.set_title(f"{title}\n(a) posture (x-y)")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    names = "xyz"
+    ax.set_title(f"{title}\n(a) posture ({names[plane[0]]}-{names[plane[1]]})")
+    ax.set_xlabel(f"{names[plane[0]]} [m]")
+    ax.set_ylabel(f"{names[plane[1]]} [m]")
     ax = axes[1]
     target = analytic(run)
     labels = AXES[run.robot.task] if run.robot is not None else tuple(f"{i}" for i in range(run.dX.shape[1]))
