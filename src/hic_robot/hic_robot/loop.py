@@ -16,7 +16,8 @@ gives it back within that long (the default 5 ms would cost five cycles). Pacing
 each deadline t0 + k·dt (a cycle that starts more than one period late is a miss and the schedule restarts
 from then), ``fast`` runs the cycles back to back (a simulator's as-fast-as-it-goes run), ``robot`` lets the
 interface's ``read`` block until its next state (a real arm paces the loop; the quiet window is then the wait
-for that state, until shortly before it is due: dt after the last one).
+for that state, until shortly before it is due: one period after the last, the period measured on the wall
+clock, as a simulated robot may run slower than its own clock says).
 """
 
 from __future__ import annotations
@@ -35,12 +36,14 @@ from hic_controller.cycle import ControlCycle, CycleOutcome
 
 from .interface import InterfaceError, RobotInterface, RobotState
 
-__all__ = ["RobotLoop", "CycleRecord", "LoopStats", "PACINGS", "SWITCH_INTERVAL"]
+__all__ = ["RobotLoop", "CycleRecord", "LoopStats", "WorkCost", "PACINGS", "SWITCH_INTERVAL"]
 
 PACINGS = ("realtime", "fast", "robot")
 SWITCH_INTERVAL = 1e-4  # [s] the GIL changes hands at least this often while another thread wants it
 SLEEP_MARGIN = 2e-4  # [s] realtime: sleep until this long before a deadline, then spin to it
 QUIET_GUARD = 3e-4  # [s] the quiet window ends this long before the loop wakes (a helper's last piece of work)
+ROBOT_GUARD = 1.5e-4  # [s] the same before a robot's next state is due (the helpers write one message at a time)
+PERIOD_SMOOTHING = 0.01  # the weight of each new read-to-read interval in the robot's measured period
 
 
 @dataclass
@@ -72,16 +75,21 @@ class RobotLoop:
     """The loop around a robot interface and a :class:`~hic_controller.cycle.ControlCycle` (see the module).
 
     ``on_cycle(record)`` runs in the loop after the torque is written (keep it short: it is the next cycle's
-    time); its result is kept in the record (``extra``). ``keep`` bounds the records waiting for the ROS side
-    (the oldest dropped first, counted in :attr:`dropped`); the bag takes its own copy of each."""
+    time); its result is kept in the record (``extra``). ``idle(until)`` runs in the loop's thread at the start
+    of each quiet window and must return by ``until`` [s, monotonic]: the owner's own work (publishing) done
+    in the loop's spare time, where no thread has to wake and no GIL has to change hands. ``keep`` bounds the
+    records waiting for the ROS side (the oldest dropped first, counted in :attr:`dropped`); the bag takes its
+    own copy of each."""
 
     def __init__(self, robot: RobotInterface, cycle: ControlCycle, pacing: str = "realtime",
                  on_cycle: Callable[[CycleRecord], object] | None = None, keep: int = 100_000,
-                 stale: Callable[[float], bool] | None = None, priority: int = 0) -> None:
+                 stale: Callable[[float], bool] | None = None, priority: int = 0,
+                 idle: Callable[[float], None] | None = None) -> None:
         if pacing not in PACINGS:
             raise ValueError(f"pacing '{pacing}' is not one of {list(PACINGS)}")
         self.robot, self.cycle, self.pacing = robot, cycle, pacing
         self.on_cycle = on_cycle
+        self.idle = idle  # idle(until): the owner's work in the loop's own quiet window, done by `until` [monotonic]
         self.stale = stale  # stale(t): whether an input the robot does not give (a topic's) is stale at t
         self.priority = priority  # SCHED_FIFO of the loop's thread (0: normal scheduling)
         self.priority_note = ""  # why it was refused, if it was
@@ -138,6 +146,7 @@ class RobotLoop:
         try:
             state = robot.start()
             t0 = t_read = time.monotonic()
+            period = dt  # [s] the robot's period as the wall clock sees it (a simulator may run slower)
             k, j = 0, 0  # the cycle; the schedule's index since t0 (it restarts after a miss)
             while not self._stop.is_set():
                 while commands:
@@ -167,10 +176,13 @@ class RobotLoop:
                 if self.pacing == "realtime":
                     t0, j = self._wait(t0, j, dt)
                 elif self.pacing == "robot":  # read blocks (the GIL released) until the robot's next state, due
-                    self._open_window(t_read + dt - QUIET_GUARD)  # dt after the last: helpers stop before it
+                    self._open_window(t_read + min(period, 2.0 * dt) - ROBOT_GUARD)  # helpers stop before it
                 state = robot.read()
                 self.quiet_until = 0.0
-                t_read = time.monotonic()
+                now = time.monotonic()
+                if self.pacing == "robot":
+                    period += PERIOD_SMOOTHING * (min(now - t_read, 2.0 * dt) - period)
+                t_read = now
         except InterfaceError as exc:
             self.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - the loop never dies silently: zero torque, the reason kept
@@ -198,7 +210,9 @@ class RobotLoop:
             return now, 0
         if deadline - now > SLEEP_MARGIN:
             self._open_window(deadline - SLEEP_MARGIN - QUIET_GUARD)
-            time.sleep(deadline - now - SLEEP_MARGIN)
+            rest = deadline - time.monotonic() - SLEEP_MARGIN  # (after the owner's idle work)
+            if rest > 0.0:
+                time.sleep(rest)
             self.quiet_until = 0.0
         while time.monotonic() < deadline:
             pass
@@ -209,6 +223,8 @@ class RobotLoop:
         with self._window_cv:
             self.windows += 1
             self._window_cv.notify_all()
+        if self.idle is not None:  # in this thread: no other thread's wake-up to wait for, no GIL to share
+            self.idle(until)
 
     def wait_window(self, after: int, timeout: float) -> int:
         """Block (without asking for the GIL meanwhile: no polling thread makes the loop hand it over) until a
@@ -227,11 +243,30 @@ class RobotLoop:
         if self.quiet():
             gc.collect(0)
 
-    def quiet(self) -> bool:
+    def quiet(self, margin: float = 0.0) -> bool:
         """Whether a helper thread (the bag's writer) may use the GIL now without delaying the loop: always when
         the loop runs as fast as it goes, else only inside its quiet window before the next deadline (realtime)
-        or the robot's next state (robot)."""
-        return self.pacing == "fast" or time.monotonic() < self.quiet_until
+        or the robot's next state (robot), with ``margin`` [s] still left in it (a piece of work that long, a
+        publish or a serialisation, cannot be interrupted once begun)."""
+        return self.pacing == "fast" or time.monotonic() + margin < self.quiet_until
+
+
+class WorkCost:
+    """A helper's running estimate [s] of one piece of its work (a publish, a message written): it starts a piece
+    only while the loop's quiet window has :attr:`margin` left (``loop.quiet(cost.margin)``): three times the
+    mean, at most ``cap`` (a rare slow piece must not shut the helper out of every window)."""
+
+    def __init__(self, initial: float = 5e-5, weight: float = 0.05, cap: float = 2.5e-4) -> None:
+        self.mean = initial
+        self.weight = weight
+        self.cap = cap
+
+    @property
+    def margin(self) -> float:
+        return min(3.0 * self.mean, self.cap)
+
+    def took(self, seconds: float) -> None:
+        self.mean += self.weight * (seconds - self.mean)
 
 
 def thread_fifo(priority: int) -> str:

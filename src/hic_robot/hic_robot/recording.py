@@ -19,6 +19,8 @@ import time
 
 from hic_common.bag import DEFAULT_QOS, BagWriter
 
+from .loop import WorkCost
+
 __all__ = ["CycleBag"]
 
 POLL = 1e-4  # [s] the writer's sleep when there is nothing to do and no loop to wait for
@@ -37,7 +39,7 @@ class CycleBag:
         self.path = pathlib.Path(path)
         self.records = records
         self.messages = messages
-        self.may_work = may_work or (lambda: True)  # the loop's quiet window: the writer works only inside it
+        self.may_work = may_work or (lambda _margin=0.0: True)  # the loop's quiet window (with this long left)
         # wait(n, timeout): block until the loop's quiet window after the n-th opens (RobotLoop.wait_window)
         self.wait = wait or (lambda _n, timeout: time.sleep(min(timeout, POLL)) or 0)
         self.extra: collections.deque = collections.deque()  # (topic, message, stamp ns): parameter events
@@ -64,18 +66,21 @@ class CycleBag:
     def _run(self) -> None:
         records, extra = self.records, self.extra
         window = 0
+        cost = WorkCost()  # one piece of the writer's work [s]: begun only while the window has that long left
         pending: collections.deque = collections.deque()  # the messages of the record being written
         try:
             while True:
                 while extra:
                     self._write(*extra.popleft())
-                if (pending or records) and (self.may_work() or self._closing.is_set()):
+                if (pending or records) and (self.may_work(cost.margin) or self._closing.is_set()):
+                    begin = time.perf_counter()
                     if not pending:  # one message at a time: the window is looked at between any two
                         pending.extend(self.messages(records.popleft()))
-                        continue
-                    self._write(*pending.popleft())
-                    if not pending:
-                        self.written += 1
+                    else:
+                        self._write(*pending.popleft())
+                        if not pending:
+                            self.written += 1
+                    cost.took(time.perf_counter() - begin)
                     continue
                 if self._closing.is_set() and not records and not pending:
                     break

@@ -80,6 +80,10 @@ def test_the_fr3_connects_and_holds_its_hand_within_2_mm_and_10_mrad(tmp_path):
 def test_a_step_at_the_hand_moves_it_by_f_over_k_within_5_percent_per_axis(step_runs):
     t, err, _ = statuses(step_runs["hic"] / "bag")
     before = err[np.searchsorted(t, STEP_AT) - 1, :3]
+    # the push reached the simulated arm in time (the ROS side kept up with the loop: /clock to the disturbance,
+    # its wrench to the simulator): at F/Me = 10 m/s² the hand is 1 mm off within ~15 ms of the step
+    started = t[np.argmax(np.abs(err[:, :3] - before).max(axis=1) > 1e-3)]
+    assert STEP_AT < started < STEP_AT + 0.1, f"the hand moved 1 mm at {started:.3f} s, the step came at {STEP_AT} s"
     moved = err[-1, :3] - before  # the displacement the step made, at the end of the run (4 s after it)
     expected = F / K
     tol = 0.05 * np.abs(expected).max()

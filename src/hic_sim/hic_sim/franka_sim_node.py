@@ -9,7 +9,6 @@ prints one line ``hic_franka_sim: ready at ADDRESS`` once a client can connect.
 from __future__ import annotations
 
 import os
-import sys
 from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
@@ -25,7 +24,6 @@ from .franka_sim import FrankaSim
 from .parameters import FRANKA_SIM_SCHEMA
 
 NODE = "hic_franka_sim"
-SWITCH_INTERVAL = 1e-4  # [s]
 READY = "hic_franka_sim: ready at "  # what the node prints once a client can connect (hic_robot waits for it)
 
 
@@ -34,15 +32,14 @@ class HicFrankaSimNode(ParameterizedNode, Node):
         super().__init__(NODE, **kwargs)
         self.params = NodeParameters(self, FRANKA_SIM_SCHEMA)
         v = self.values
-        # the simulator's 1 kHz thread rarely sleeps (a step costs most of its millisecond): without a short switch
-        # interval this node's executor would wait 5 ms for the GIL at every turn and take the wrenches seconds late
-        sys.setswitchinterval(SWITCH_INTERVAL)
         self.sim = FrankaSim(v.address, v.initial_positions, v.apply_offset, v.realtime, v.joint_friction)
         try:
             self.sim.start()
         except OSError as exc:
-            raise ConfigError("address", f"{v.address}: cannot serve libfranka's protocol there ({exc.strerror}): "
-                                         "another robot or simulator has it; choose another loopback address") from None
+            raise ConfigError("address", f"{v.address}: cannot serve libfranka's protocol there ({exc}): another "
+                                         "robot or simulator has it; choose another loopback address") from None
+        except RuntimeError as exc:
+            raise ConfigError("address", str(exc)) from None
         self.create_subscription(WrenchStamped, "external_wrench", self._on_wrench, DEEP_RELIABLE)
         self.rejected = 0
         self.received = 0
