@@ -195,3 +195,81 @@ def test_a_wrench_topic_that_stops_is_a_stale_input_on_the_loop(tmp_path, spawn,
     assert not any(status[-1].tau)  # zero efforts while stale
     log = (tmp_path / "logs" / "hic_robot.log").read_text()
     assert log.count("input stale: wrench older than input_timeout 0.2 s") == 1, log  # named, said once
+
+
+def test_two_arms_run_one_loop_each_equal_to_the_dds_lockstep_run(tmp_path):
+    """config/baxter_dual.yaml: one loop per arm, each stepping its own 7 joints (the other arm held where the
+    simulator starts it): Baxter's arms hang on a fixed torso, their dynamics do not couple, so each arm's run
+    equals the 14-joint DDS lockstep run of both, command for command."""
+    import yaml
+
+    cfg = ROOT / "config" / "baxter_dual.yaml"
+    dds = hic("run", str(cfg), "--duration", "0.3", "--quiet", "--bag", str(tmp_path / "dds"),
+              "--logdir", str(tmp_path / "dds_logs"))
+    assert dds.returncode == 0, dds.stdout + dds.stderr
+    one = hic("run", str(cfg), "--duration", "0.3", "--quiet", "--one-process", "--bag", str(tmp_path / "one"),
+              "--logdir", str(tmp_path / "one_logs"))
+    assert one.returncode == 0 and "result                ok" in one.stdout, one.stdout + one.stderr
+    derived = yaml.safe_load((tmp_path / "one_logs" / "one_process.yaml").read_text())
+    assert sorted(derived) == ["left_arm/hic_robot", "right_arm/hic_robot"]
+    from hic_common.bag import read_messages
+
+    full = [(m.name, m.position) for t, _ty, _lt, m in read_messages(tmp_path / "dds", ["/joint_states"])]
+    spec = yaml.safe_load(cfg.read_text())
+    for ns in ("left_arm", "right_arm"):
+        joints = spec[f"{ns}/hic_controller"]["ros__parameters"]["joints"]
+        idx = [list(full[0][0]).index(j) for j in joints]
+        q_dds = np.array([np.asarray(p)[idx] for _n, p in full])
+        tau_dds = bag_series(tmp_path / "dds", f"/{ns}/effort_controller/commands")[1]
+        q_one, tau_one = bag_series(tmp_path / "one" / ns, f"/{ns}/effort_controller/commands")
+        assert len(q_one) == len(tau_one) == 301 and len(q_dds) == 301, (ns, len(q_one), len(q_dds))
+        np.testing.assert_allclose(q_one, q_dds, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tau_one, tau_dds, rtol=0, atol=1e-9)
+        assert np.abs(q_one[-1] - q_one[0]).max() > 1e-4, ns  # each arm's push moved it
+
+
+def test_a_stall_on_the_ros_side_does_not_delay_the_loop(tmp_path, spawn, rclpy_context):
+    """Realtime, 4 s: from another node, a flood on ~/target_twist (zero twists) and a parameter request every
+    10 ms while the loop runs. The loop still starts at least 98 % of its cycles on time (its own count of late
+    starts), and the ROS side answered the requests meanwhile: stressed, not shut out."""
+    import re
+
+    from geometry_msgs.msg import TwistStamped
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    logs = tmp_path / "logs"
+    run = spawn([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "4", "--quiet",
+                 "--one-process", "--logdir", str(logs), "-p", "hic_sim.clock_mode:=realtime"])
+    node = Node("test_flood", context=rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    pub = node.create_publisher(TwistStamped, "/hic_robot/target_twist", 10)
+    client = node.create_client(GetParameters, "/hic_robot/get_parameters")
+    answered, flooded, last = [0], 0, 0.0
+    try:
+        wait_for(lambda: client.service_is_ready() or run.poll() is not None, timeout=60,
+                 spin=lambda: ex.spin_once(timeout_sec=0.05), what="the loop's node")
+        import time
+
+        while run.poll() is None:
+            pub.publish(TwistStamped())
+            flooded += 1
+            now = time.monotonic()
+            if now - last > 0.01:
+                client.call_async(GetParameters.Request(names=["ee_stiffness"])).add_done_callback(
+                    lambda _f: answered.__setitem__(0, answered[0] + 1))
+                last = now
+            ex.spin_once(timeout_sec=0.0)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+    assert run.wait(timeout=60) == 0
+    log = (logs / "hic_robot.log").read_text()
+    m = re.search(r"loop ended \(.*\): (\d+) cycles, (\d+) deadlines missed", log)
+    cycles, missed = int(m.group(1)), int(m.group(2))
+    assert cycles == 4001 and missed <= 0.02 * cycles, (cycles, missed)
+    assert answered[0] >= 50 and flooded > 1000, (answered[0], flooded)  # the ROS side did its work meanwhile
+    print(f"loop: {missed} of {cycles} cycles late; the ROS side answered {answered[0]} requests under "
+          f"{flooded} flooded twists")

@@ -36,6 +36,9 @@ LOOP_PARAMS = (
     Param("robot_ip", PType.STRING, "sim", "", "franka: the robot's address (its FCI); sim = start the simulated "
           "FR3 (hic_franka_sim: franky-sim, a MuJoCo FR3 speaking libfranka's protocol) in a process of its own on "
           "a free loopback address, pushed by the disturbance's external_wrench", read_only=True),
+    Param("sim_wrench_publishers", PType.INT, 0, "", "robot_ip sim: the loop starts once the simulated robot has "
+          "matched this many external_wrench publishers (hic run sets it from the config's disturbances)", min=0,
+          max=100, read_only=True),
     Param("sim_joint_friction", PType.BOOL, True, "", "robot_ip sim: the simulated FR3's joint friction (MuJoCo "
           "frictionloss, up to 1.1 N·m per joint, as a real arm has); false = none", read_only=True),
     Param("realtime_config", PType.STRING, "auto", "", "franka: libfranka's RealtimeConfig. enforce = refuse to "
@@ -59,6 +62,8 @@ LOOP_PARAMS = (
           choices=("config", "topic", "robot"), read_only=True),
     Param("bag", PType.STRING, "", "", "Record every cycle into this bag folder from inside the process (a writer "
           "thread; the same rosbag2/MCAP format as hic_recorder); '' = off", read_only=True),
+    Param("publish_clock", PType.BOOL, True, "", "Publish /clock (the loop's time) with the joint states; one loop "
+          "per arm: only the first arm's does", read_only=True),
     Param("publish_every", PType.INT, 10, "cycles", "Publish /joint_states, the efforts, /clock and ~/status over "
           "DDS every N cycles (for tools and views; every publish costs the loop's process time the loop shares "
           "with it); the bag records every cycle regardless", min=1, max=10000),

@@ -162,7 +162,8 @@ class HicRobotNode(ParameterizedNode, Node):
             offset = self._hand_offset(v.disturbance_apply_frame or robot.ee_frame, np.array(q0, dtype=float))
             logfile = pathlib.Path(os.environ.get("ROS_LOG_DIR") or pathlib.Path.home() / ".ros" / "log") / (
                 f"hic_franka_sim_{os.getpid()}.log")
-            self.simulator = SimulatedRobot(address, q0, offset, self.get_namespace(), logfile, v.sim_joint_friction)
+            self.simulator = SimulatedRobot(address, q0, offset, self.get_namespace(), logfile, v.sim_joint_friction,
+                                            v.sim_wrench_publishers)
             log.info(f"robot_ip sim: the simulated FR3 (franky-sim) at {address}, pid {self.simulator.pid}, log "
                      f"{logfile}")
             self.simulator.wait_ready()
@@ -377,8 +378,9 @@ class HicRobotNode(ParameterizedNode, Node):
         out = []
         if rec.k % self.values.publish_every == 0:
             stamp, js, eff, ft = self._messages(rec)
-            out += [(self.clock_pub, ClockMsg(clock=stamp)), (self.ft_pub, ft), (self.js_pub, js),
-                    (self.effort_pub, eff)]
+            if self.values.publish_clock:
+                out.append((self.clock_pub, ClockMsg(clock=stamp)))
+            out += [(self.ft_pub, ft), (self.js_pub, js), (self.effort_pub, eff)]
             if rec.extra is not None:
                 out.append((self.status_pub, rec.extra))
         view = self.values.view_every

@@ -296,6 +296,20 @@ def start_order(cfg: dict, keys: list[str], overrides: dict[str, list[str]]) -> 
     return out
 
 
+def robot_start_order(keys: list[str], overrides: dict[str, list[str]]) -> dict[str, list[str]]:
+    """A run of hic_robot loops: each loop's simulated robot (robot_ip sim) waits for its namespace's disturbance
+    publishers before the loop starts, so no push is lost to discovery (a copy of ``overrides``)."""
+    out = {k: list(v) for k, v in overrides.items()}
+    for key in keys:
+        if split_key(key)[1] != "hic_robot":
+            continue
+        ns = split_key(key)[0]
+        n = sum(1 for k in keys if split_key(k) == (ns, "hic_disturbance"))
+        if n:
+            out.setdefault(key, []).insert(0, f"sim_wrench_publishers:={n}")
+    return out
+
+
 def join_domain(check_domain: bool):
     """This process's monitor node on the domain (rclpy initialised without its signal handlers); DomainBusy when
     another hic system already runs there (the check first asks whether a local process holds the domain's DDS
@@ -326,21 +340,23 @@ def leave_domain(node) -> None:
 
 
 def watch(procs: list[Proc], summary: RunSummary, executor, timeout: float | None, progress: bool) -> int:
-    """Watch the nodes until the simulator ends (0, or 1 when it failed), another node dies (1, named with its
-    log) or ``timeout`` [s] passes (1); the newest statuses taken meanwhile, progress printed. KeyboardInterrupt
-    passes through (a signal)."""
-    sim = next(p for p in procs if split_key(p.name)[1] in ENDS_THE_RUN)
+    """Watch the nodes until the simulator (or every arm's loop) ends (0, or 1 when one failed), another node
+    dies (1, named with its log) or ``timeout`` [s] passes (1); the newest statuses taken meanwhile, progress
+    printed. KeyboardInterrupt passes through (a signal)."""
+    ends = [p for p in procs if split_key(p.name)[1] in ENDS_THE_RUN]  # the simulator, or every arm's loop
     started, last_print, tty = time.monotonic(), 0.0, sys.stdout.isatty()
     while True:
         time.sleep(MONITOR_PERIOD)
         executor.spin_once(timeout_sec=0.0)
-        dead = [p for p in procs if p is not sim and p.popen.poll() is not None]
+        dead = [p for p in procs if p not in ends and p.popen.poll() is not None]
+        failed = [p for p in ends if p.popen.poll() not in (None, 0)]
+        sim = failed[0] if failed else ends[0]  # the one to report: a loop that failed, else the first
         if dead:
             p = dead[0]
             print(f"\nhic run: node '{p.name}' died (exit code {p.popen.returncode}); stopping the others. "
                   f"Its log ({p.log}):\n{_tail(p.log)}", file=sys.stderr)
             return 1
-        if sim.popen.poll() is not None:
+        if failed or all(p.popen.poll() is not None for p in ends):
             rc = sim.popen.returncode
             if rc != 0:
                 print(f"\nhic run: node '{sim.name}' ended with exit code {rc}. Its log ({sim.log}):\n"
@@ -387,6 +403,8 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     ctrls = controllers(keys)
     if "hic_sim" in keys:
         overrides = start_order(cfg, keys, overrides)
+    else:
+        overrides = robot_start_order(keys, overrides)
 
     # Ctrl-C, kill (SIGTERM) and a closed terminal (SIGHUP) all end every node: the nodes run in
     # sessions of their own, so nothing but this process would stop them. (Set before the nodes
@@ -441,23 +459,32 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
 
 def one_process(config: pathlib.Path, overrides: dict[str, list[str]], bag: str | None,
                 logdir: pathlib.Path) -> tuple[pathlib.Path, dict[str, list[str]]]:
-    """The config as one ``hic_robot`` node (the controller inside its robot's loop, hic_robot.parameters'
+    """The config as ``hic_robot`` nodes (the controller inside its robot's loop, hic_robot.parameters'
     ``from_sections``): the controller's section and its ``-p`` as they are, the simulator's plant and duration,
     the disturbance's profile in-process; lockstep becomes pacing ``fast`` (every cycle, as fast as it goes:
-    the same run), realtime stays realtime; ``bag`` records from inside the process. Returns the derived config
-    (in ``logdir``) and no further overrides. ConfigError for what one loop does not run yet (several arms, a
-    second disturbance)."""
+    the same run), realtime stays realtime; ``bag`` records from inside the process. Several arms (controllers in
+    namespaces, the simulator's ``effort_groups``): one loop per arm, ``NS/hic_robot``, each stepping its own
+    joints of the plant with the other joints held where the simulator starts them (exact for arms whose
+    dynamics do not couple, as on a fixed torso: Baxter's), each with its own disturbance, its bag in
+    ``bag/NS``; only the first publishes /clock. Returns the derived config (in ``logdir``) and no further
+    overrides. ConfigError for what the loops do not run (a second disturbance for one arm, an arm of no
+    group)."""
     from hic_robot.parameters import from_sections
 
     _file, cfg = checked_config(config, overrides, logdir)  # checked as the DDS nodes would check it
     keys = configured_nodes(cfg, overrides)
+    ctrls = [k for k in keys if split_key(k)[1] == "hic_controller"]
     disturbances = [k for k in keys if split_key(k)[1] == "hic_disturbance"]
-    others = [k for k in keys if k not in disturbances and (split_key(k)[0] or split_key(k)[1] not in (
-        "hic_sim", "hic_controller", "hic_recorder", "hic_robot"))]
-    if others or len(disturbances) > 1:
-        raise ConfigError("--one-process", f"{config}: {', '.join(others or disturbances)} cannot run in the "
-                                           "one-process loop yet (one arm, one disturbance at the hand or at its "
-                                           "apply_frame)")
+    others = [k for k in keys if split_key(k)[1] not in ("hic_sim", "hic_controller", "hic_disturbance",
+                                                         "hic_recorder", "hic_robot")]
+    by_ns = {}
+    for d in disturbances:
+        by_ns.setdefault(split_key(d)[0], []).append(d)
+    doubled = [ds for ds in by_ns.values() if len(ds) > 1]
+    if others or doubled or (len(ctrls) <= 1 and len(disturbances) > 1):
+        raise ConfigError("--one-process", f"{config}: {', '.join(others or doubled[0] if doubled else disturbances)}"
+                                           " cannot run in the one-process loop (one disturbance per arm, at its "
+                                           "hand or at its apply_frame)")
 
     def section(key: str) -> dict:
         values = dict(((cfg.get(key) or {}).get("ros__parameters")) or {})
@@ -467,17 +494,56 @@ def one_process(config: pathlib.Path, overrides: dict[str, list[str]], bag: str 
         return values
 
     sim = section("hic_sim")
-    params = from_sections(section("hic_controller"), sim, section(disturbances[0]) if disturbances else None)
-    params["pacing"] = "realtime" if sim.get("clock_mode") == "realtime" else "fast"
-    params.update(section("hic_robot"))  # the loop's own parameters, given as -p hic_robot.NAME:=VALUE
-    if bag:
-        params["bag"] = str(pathlib.Path(bag).resolve())
+    pacing = "realtime" if sim.get("clock_mode") == "realtime" else "fast"
+    out = {}
+    if len(ctrls) <= 1:
+        params = from_sections(section(ctrls[0]) if ctrls else {}, sim, section(disturbances[0]) if disturbances
+                               else None)
+        params["pacing"] = pacing
+        params.update(section("hic_robot"))  # the loop's own parameters, given as -p hic_robot.NAME:=VALUE
+        if bag:
+            params["bag"] = str(pathlib.Path(bag).resolve())
+        out["hic_robot"] = {"ros__parameters": normalised_values(params)}
+    else:
+        for i, key in enumerate(ctrls):
+            ns = split_key(key)[0]
+            ctrl = section(key)
+            arm_sim = arm_plant(sim, ctrl, ns, config)
+            dist = section(by_ns[ns][0]) if ns in by_ns else None
+            params = from_sections(ctrl, arm_sim, dist)
+            params["pacing"] = pacing
+            params["publish_clock"] = i == 0  # one clock for the run
+            params["locked_positions"] = {**arm_sim["_locked"], **(ctrl.get("locked_positions") or {})}
+            pushed_at = arm_sim["_ee_frame"]  # where the simulator pushed this arm, if not at its controller's hand
+            if dist is not None and pushed_at and pushed_at != ctrl.get("ee_frame") and not dist.get("apply_frame"):
+                params["disturbance_apply_frame"] = pushed_at
+            params.update(section(f"{ns}/hic_robot"))
+            if bag:
+                params["bag"] = str(pathlib.Path(bag).resolve() / ns)
+            out[f"{ns}/hic_robot"] = {"ros__parameters": normalised_values(params)}
     logdir.mkdir(parents=True, exist_ok=True)
     derived = logdir / "one_process.yaml"
-    derived.write_text(f"# {config} as one process (hic run --one-process)\n"
-                       + yaml.safe_dump({"hic_robot": {"ros__parameters": normalised_values(params)}},
-                                        sort_keys=False))
+    derived.write_text(f"# {config} as one process per arm (hic run --one-process)\n"
+                       + yaml.safe_dump(out, sort_keys=False))
     return derived, {}
+
+
+def arm_plant(sim: dict, ctrl: dict, ns: str, config: pathlib.Path) -> dict:
+    """The simulator's plant for one arm's loop: its joints' start positions, the other joints locked where the
+    simulator starts them (``locked_positions``), dt, integrator, duration; ``_ee_frame`` where the simulator
+    applies this arm's disturbance (its group's end-effector)."""
+    joints, q0 = list(sim.get("joints") or []), list(sim.get("initial_positions") or [])
+    mine = list(ctrl.get("joints") or [])
+    groups = sim.get("group_joints") or {}
+    if not mine or ns not in groups or set(mine) != set(groups[ns]) or len(q0) != len(joints):
+        raise ConfigError("--one-process", f"{config}: arm '{ns}' needs its joints in the controller's joints, the "
+                                           "simulator's group_joints and joints, and initial_positions for each")
+    start = dict(zip(joints, q0, strict=True))
+    out = {k: sim[k] for k in ("dt", "integrator", "substeps", "duration", "realtime_priority") if k in sim}
+    out["initial_positions"] = [float(start[j]) for j in mine]
+    out["_locked"] = {j: float(v) for j, v in start.items() if j not in mine}
+    out["_ee_frame"] = (sim.get("group_ee_frames") or {}).get(ns, "")
+    return out
 
 
 def normalised_values(values: dict) -> dict:
