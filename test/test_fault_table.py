@@ -278,8 +278,8 @@ def robot_lost(tmp, spawn) -> Outcome:
     import re
 
     pid = int(re.search(r"pid (\d+)", (rig.logs / "hic_robot.log").read_text()).group(1))
-    wait_for(lambda: rig.bag.exists() and sum(p.stat().st_size for p in rig.bag.glob("*")) > 100_000, timeout=60,
-             what="the bag filling")
+    mcap = rig.bag / "bag_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
     os.kill(pid, signal.SIGKILL)
     out = rig.finish()
     from hic_common.bag import read_messages

@@ -80,7 +80,7 @@ class SimulatedRobot:
     """The simulated FR3 (``hic_franka_sim``) in a process of its own: started, waited for, stopped."""
 
     def __init__(self, address: str, initial_q: Sequence[float], apply_offset: Sequence[float],
-                 namespace: str, log: pathlib.Path, joint_friction: bool = True) -> None:
+                 namespace: str, log: pathlib.Path, joint_friction: bool = True, wrench_publishers: int = 0) -> None:
         self.address = address
         self.log = log
         log.parent.mkdir(parents=True, exist_ok=True)
@@ -88,7 +88,8 @@ class SimulatedRobot:
         cmd = [sys.executable, "-m", "hic_sim.franka_sim_node", "--ros-args", "-r", f"__ns:={namespace or '/'}",
                "-p", f"address:={address}", "-p", f"initial_positions:={values(initial_q)}",
                "-p", f"apply_offset:={values(apply_offset)}",
-               "-p", f"joint_friction:={'true' if joint_friction else 'false'}"]
+               "-p", f"joint_friction:={'true' if joint_friction else 'false'}",
+               "-p", f"start_wrench_publishers:={int(wrench_publishers)}"]
         self.proc = subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT)
 
     def wait_ready(self, timeout: float = SIM_START_TIMEOUT) -> None:

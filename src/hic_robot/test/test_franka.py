@@ -38,6 +38,17 @@ def statuses(bag: pathlib.Path) -> tuple[np.ndarray, np.ndarray, list]:
     return t, np.array([m.ee_error for m in msgs]), msgs
 
 
+def mcap_bytes(bag: pathlib.Path) -> int:
+    """What the bag's MCAP files hold so far [bytes] (0 before the first; the writer's temporary files ignored)."""
+    total = 0
+    for p in bag.glob("*.mcap"):
+        try:
+            total += p.stat().st_size
+        except FileNotFoundError:
+            pass
+    return total
+
+
 def joint_positions(bag: pathlib.Path) -> np.ndarray:
     from hic_common.bag import read_messages
 
@@ -173,8 +184,7 @@ def test_the_simulated_robot_killed_mid_run_is_said_exits_non_zero_and_the_bag_r
     wait_for(lambda: (log.exists() and "torque control at 1 kHz" in log.read_text()) or run.poll() is not None,
              timeout=90, what="the loop's node connected to the simulated robot")
     pid = int(re.search(r"pid (\d+)", log.read_text()).group(1))
-    wait_for(lambda: bag.exists() and any(bag.glob("*.mcap")) and sum(p.stat().st_size for p in bag.glob("*"))
-             > 200_000, timeout=60, what="the bag filling")
+    wait_for(lambda: mcap_bytes(bag) > 200_000, timeout=60, what="the bag filling")
     os.kill(pid, signal.SIGKILL)
     assert run.wait(timeout=60) != 0
     text = log.read_text()

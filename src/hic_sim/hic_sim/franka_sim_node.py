@@ -9,6 +9,7 @@ prints one line ``hic_franka_sim: ready at ADDRESS`` once a client can connect.
 from __future__ import annotations
 
 import os
+import time
 from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
@@ -24,6 +25,7 @@ from .franka_sim import FrankaSim
 from .parameters import FRANKA_SIM_SCHEMA
 
 NODE = "hic_franka_sim"
+READY_TIMEOUT = 30.0  # [s] the longest the simulated robot waits for its disturbance's publishers
 READY = "hic_franka_sim: ready at "  # what the node prints once a client can connect (hic_robot waits for it)
 
 
@@ -40,13 +42,30 @@ class HicFrankaSimNode(ParameterizedNode, Node):
                                          "robot or simulator has it; choose another loopback address") from None
         except RuntimeError as exc:
             raise ConfigError("address", str(exc)) from None
-        self.create_subscription(WrenchStamped, "external_wrench", self._on_wrench, DEEP_RELIABLE)
+        self.sub = self.create_subscription(WrenchStamped, "external_wrench", self._on_wrench, DEEP_RELIABLE)
         self.rejected = 0
         self.received = 0
         self.exit_code: int | None = None
         self._parent = os.getppid()  # the process that started this robot: it ends with it (never orphaned)
         self.create_timer(0.5, self._check_parent)
-        print(READY + v.address, flush=True)
+        self._ready_by = time.monotonic() + READY_TIMEOUT
+        self._ready = False
+        self._ready_timer = self.create_timer(0.02, self._say_ready)
+        self._say_ready()
+
+    def _say_ready(self) -> None:
+        """READY once start_wrench_publishers are matched (or after READY_TIMEOUT, said)."""
+        if self._ready:
+            return
+        want, have = self.values.start_wrench_publishers, self.sub.get_publisher_count()
+        if have < want and time.monotonic() < self._ready_by:
+            return
+        if have < want:
+            self.get_logger().warning(f"{have} of {want} external_wrench publishers matched after {READY_TIMEOUT:g} s: "
+                                      "ready anyway (a push published before they match is lost)")
+        self._ready = True
+        self._ready_timer.cancel()
+        print(READY + self.values.address, flush=True)
 
     def _check_parent(self) -> None:
         if os.getppid() != self._parent:

@@ -112,6 +112,9 @@ FRANKA_SIM_SCHEMA = Schema("hic_franka_sim", (
           "taken about it", size="3", read_only=True),
     Param("realtime", PType.BOOL, True, "", "Step the simulation at 1 kHz on the wall clock, as a robot does "
           "(false: as fast as it goes, for a client that paces itself)", read_only=True),
+    Param("start_wrench_publishers", PType.INT, 0, "", "Say it is ready (so a client connects and its loop starts) "
+          "only once this many external_wrench publishers are matched: a disturbance's first push is not lost to "
+          "discovery (hic run sets it); waits at most 30 s, then says so", min=0, max=100, read_only=True),
     Param("joint_friction", PType.BOOL, True, "", "The FR3 model's joint friction (MuJoCo frictionloss, up to "
           "1.1 N·m per joint, as a real arm has); false = none, to see the controller apart from it",
           read_only=True),
