@@ -42,6 +42,7 @@ PACINGS = ("realtime", "fast", "robot")
 SWITCH_INTERVAL = 1e-4  # [s] the GIL changes hands at least this often while another thread wants it
 SLEEP_MARGIN = 2e-4  # [s] realtime: sleep until this long before a deadline, then spin to it
 QUIET_GUARD = 3e-4  # [s] the quiet window ends this long before the loop wakes (a helper's last piece of work)
+IDLE_GUARD = 1e-4  # [s] realtime: the owner's idle work ends this long before the deadline
 ROBOT_GUARD = 1.5e-4  # [s] the same before a robot's next state is due (the helpers write one message at a time)
 PERIOD_SMOOTHING = 0.01  # the weight of each new read-to-read interval in the robot's measured period
 
@@ -209,7 +210,8 @@ class RobotLoop:
             self.stats.worst_late = max(self.stats.worst_late, now - deadline)
             return now, 0
         if deadline - now > SLEEP_MARGIN:
-            self._open_window(deadline - SLEEP_MARGIN - QUIET_GUARD)
+            # the owner's own work (idle) may run nearly to the deadline: it is this thread's, no GIL to hand over
+            self._open_window(deadline - SLEEP_MARGIN - QUIET_GUARD, deadline - IDLE_GUARD)
             rest = deadline - time.monotonic() - SLEEP_MARGIN  # (after the owner's idle work)
             if rest > 0.0:
                 time.sleep(rest)
@@ -218,13 +220,13 @@ class RobotLoop:
             pass
         return t0, k
 
-    def _open_window(self, until: float) -> None:
+    def _open_window(self, until: float, idle_until: float | None = None) -> None:
         self.quiet_until = until
         with self._window_cv:
             self.windows += 1
             self._window_cv.notify_all()
         if self.idle is not None:  # in this thread: no other thread's wake-up to wait for, no GIL to share
-            self.idle(until)
+            self.idle(until if idle_until is None else idle_until)
 
     def wait_window(self, after: int, timeout: float) -> int:
         """Block (without asking for the GIL meanwhile: no polling thread makes the loop hand it over) until a

@@ -369,14 +369,15 @@ class HicRobotNode(ParameterizedNode, Node):
                 pub, msg = pending.popleft()
                 pub.publish(msg)
             else:
-                pending.extend(self._to_publish(records.popleft()))
+                rec = records.popleft()  # the loop's very last record goes out whole: tools see where it ended
+                pending.extend(self._to_publish(rec, final=self.loop.done.is_set() and not records))
             cost.took(time.perf_counter() - begin)
 
-    def _to_publish(self, rec: CycleRecord) -> list:
-        """What of one record goes out over DDS: (publisher, message) pairs."""
+    def _to_publish(self, rec: CycleRecord, final: bool = False) -> list:
+        """What of one record goes out over DDS: (publisher, message) pairs (``final``: all of it)."""
         self._recent.append(rec)
         out = []
-        if rec.k % self.values.publish_every == 0:
+        if rec.k % self.values.publish_every == 0 or final:
             stamp, js, eff, ft = self._messages(rec)
             if self.values.publish_clock:
                 out.append((self.clock_pub, ClockMsg(clock=stamp)))
