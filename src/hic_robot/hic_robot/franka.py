@@ -17,6 +17,13 @@ the loop stops (the robot has stopped already). Error recovery runs only when as
 
 ``robot_ip: sim`` starts the simulated FR3 (:mod:`hic_sim.franka_sim_node`, franky-sim) in a process of its
 own on a free loopback address and connects to it exactly as to an arm.
+
+libfranka puts whichever thread constructs a ``Robot`` or starts its control on SCHED_FIFO 99 (whatever the
+``RealtimeConfig``; checked with pylibfranka 0.21.3). Here ``connect`` runs in the node's thread (the ROS
+executor) and ``start`` in the loop's: both calls keep the calling thread's own scheduling
+(:func:`kept_scheduling`). An executor at FIFO 99 starves DDS's own threads, and the loop's next publish waits
+for them (a ~0.3 s stall of the loop was measured so, under load); the loop's priority is the node's
+``realtime_priority``, one setting.
 """
 
 from __future__ import annotations
@@ -28,7 +35,8 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +52,7 @@ PERIOD = 0.001  # [s] libfranka's control period
 FRANKA_PORT = 1337  # libfranka's TCP port on the robot
 SIM_START_TIMEOUT = 60.0  # [s] the simulated robot's start (MuJoCo's compile, the first import)
 JOINTS = 7
+LATE_KEPT = 10  # late reads kept for the end-of-run summary
 
 
 class RobotUnavailable(HicError):
@@ -58,6 +67,21 @@ class CollisionThresholds:
 
     torque: tuple[float, ...]
     force: tuple[float, ...]
+
+
+@contextmanager
+def kept_scheduling() -> Iterator[None]:
+    """The calling thread's scheduling policy and priority as they were before the block (libfranka's Robot and
+    its control start raise the calling thread to SCHED_FIFO 99: see the module)."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        yield
+    finally:
+        if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != (policy, param.sched_priority):
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except OSError:  # lowering one's own priority is always allowed; nothing else to do
+                pass
 
 
 def free_loopback(start: int = 2) -> str:
@@ -147,6 +171,10 @@ class FrankaInterface:
         self.elapsed = 0  # robot periods since the first state
         self.missed = 0  # periods the robot's clock passed with no command of ours (duration > 1 ms)
         self.worst_gap = 0.0  # [s] the longest duration between two reads
+        # the first LATE_KEPT late reads: (robot t [s], robot gap [s], wall time the read waited [s],
+        # wall time from the previous write to this read's call [s]) - where a burst of missed periods came from
+        self.late: list[tuple[float, float, float, float]] = []
+        self._wrote_at = 0.0
         self.finished = False
         self.stop_reason = ""
         self.recovered = ""  # what error_recovery cleared at start, if anything
@@ -160,7 +188,8 @@ class FrankaInterface:
 
         cfg = plf.RealtimeConfig.kEnforce if self.realtime else plf.RealtimeConfig.kIgnore
         try:
-            self.robot = plf.Robot(self.address, cfg)
+            with kept_scheduling():
+                self.robot = plf.Robot(self.address, cfg)
         except Exception as exc:  # noqa: BLE001 - libfranka's Network/Realtime/Incompatible exceptions alike
             raise RobotUnavailable(f"no robot at {self.address}: {exc}") from None
         try:
@@ -186,17 +215,20 @@ class FrankaInterface:
         if self.robot is None:
             self.connect()
         try:
-            self._control = self.robot.start_torque_control()
+            with kept_scheduling():
+                self._control = self.robot.start_torque_control()
         except Exception as exc:  # noqa: BLE001
             raise InterfaceError(f"torque control refused: {exc}") from None
         return self.read()
 
     def read(self) -> RobotState:
         """Blocks until the robot's next state (libfranka's readOnce): t [s] on the robot's clock from the first."""
+        called = time.perf_counter()
         try:
             s, duration = self._control.readOnce()
         except Exception as exc:  # noqa: BLE001 - a reflex, a lost connection: libfranka's words
             raise InterfaceError(str(exc)) from None
+        returned = time.perf_counter()
         self.last_state = s
         t_robot = s.time.to_sec()
         if self._t0 is None:
@@ -207,6 +239,8 @@ class FrankaInterface:
             self.elapsed += max(periods, 1)
             if periods > 1:
                 self.missed += periods - 1
+                if len(self.late) < LATE_KEPT:
+                    self.late.append((t_robot - self._t0, gap, returned - called, called - self._wrote_at))
             self.worst_gap = max(self.worst_gap, gap)
         t = t_robot - self._t0
         if self.wrench is not None:
@@ -231,6 +265,7 @@ class FrankaInterface:
             self._control.writeOnce(cmd)
         except Exception as exc:  # noqa: BLE001
             raise InterfaceError(str(exc)) from None
+        self._wrote_at = time.perf_counter()
         if done:
             self.finished, self.stop_reason = True, "duration reached"
 

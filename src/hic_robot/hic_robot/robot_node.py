@@ -409,6 +409,10 @@ class HicRobotNode(ParameterizedNode, Node):
             log.info(f"robot {robot.address}: {robot.elapsed} periods of 1 ms on its clock, {robot.missed} without a "
                      f"command in time ({100.0 * robot.answered:.2f} % answered), longest gap "
                      f"{robot.worst_gap * 1e3:.0f} ms")
+            for t, gap, waited, since in robot.late:
+                log.warning(f"robot {robot.address}: late read at t = {t:.3f} s: {gap * 1e3:.0f} ms on its clock "
+                            f"since the last; the read waited {waited * 1e3:.1f} ms, called {since * 1e3:.1f} ms "
+                            "after the last write")
         if loop.dropped:
             log.error(f"{loop.dropped} cycles' records were dropped before the ROS side published them (it fell "
                       "behind; the bag has every cycle)")

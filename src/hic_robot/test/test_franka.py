@@ -194,3 +194,43 @@ def test_the_simulated_robot_killed_mid_run_is_said_exits_non_zero_and_the_bag_r
     assert len(q) > 200  # what came before the loss, readable
     chk = hic("check", str(bag))
     assert chk.returncode == 0, chk.stdout + chk.stderr
+
+
+def test_libfranka_leaves_the_executor_and_the_loop_thread_scheduled_as_they_were(tmp_path):
+    """pylibfranka's Robot() and start_torque_control() raise the calling thread to SCHED_FIFO 99 (as root): the
+    node's executor would then outrank the loop it serves. FrankaInterface keeps each caller's own scheduling."""
+    import threading
+
+    from hic_robot.franka import FrankaInterface, SimulatedRobot, free_loopback
+    from hic_sim.parameters import FR3_HOME
+
+    def scheduling() -> tuple[int, int]:
+        return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+
+    address = free_loopback()
+    sim = SimulatedRobot(address, FR3_HOME, (0.0, 0.0, 0.1034), "/", tmp_path / "sim.log")
+    try:
+        sim.wait_ready()
+        robot = FrankaInterface(address)
+        before = scheduling()
+        robot.connect()
+        assert scheduling() == before, "connect() changed the executor thread's scheduling"
+        seen: dict[str, object] = {}
+
+        def loop_thread() -> None:
+            seen["before"] = scheduling()
+            try:
+                state = robot.start()
+                seen["after"] = scheduling()
+                robot.write(np.zeros(7))
+                seen["t"] = robot.read().t - state.t
+            finally:
+                robot.stop()
+
+        t = threading.Thread(target=loop_thread)
+        t.start()
+        t.join(30)
+        assert seen.get("after") == seen["before"], f"start() changed the loop thread's scheduling: {seen}"
+        assert seen["t"] == pytest.approx(0.001, abs=1e-6)  # one period of the robot's clock: the loop ran
+    finally:
+        sim.stop()
