@@ -56,7 +56,7 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
         raise GainError(name, "contains NaN or inf")
     if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
         raise GainError(name, "not symmetric")
-    a = 0.5 * (a + a.T)
+    a = 0.5 * a + 0.5 * a.T  # (not 0.5 (a + aᵀ): a finite 1e308 would overflow to inf there)
     w = np.linalg.eigvalsh(a)
     if definite and w.min() <= 0.0:
         raise GainError(name, f"not positive definite (smallest eigenvalue {w.min():.3g})")
