@@ -126,3 +126,17 @@ def test_external_joint_torques_feed_the_elbow_point_and_malformed_ones_are_refu
     torques()
     st = controller.send(NAMES, q, v)
     assert not st.input_rejected and np.allclose(np.diag(controller.ctl.law.points[0].Kp), 800.0)
+
+
+def test_an_impedance_the_loop_cannot_render_is_refused_live_and_the_old_one_kept(controller):
+    """ee_stiffness [1e308, 100] at 1 ms: no sampled loop renders it (K dt/2 < B needs K < 40,000 N/m with the
+    paper's Be 20 N·s/m): the set is refused with the largest accepted value, the gains in use stay."""
+    from rclpy.parameter import Parameter
+
+    before = np.diag(controller.ctl.law.gains.Ke).tolist()
+    res = controller.ctl.set_parameters([Parameter("ee_stiffness", value=[1e308, 100.0])])[0]
+    assert not res.successful
+    assert "cannot render" in res.reason and "ee_stiffness <= [4e+04, 100]" in res.reason, res.reason
+    assert np.diag(controller.ctl.law.gains.Ke).tolist() == before
+    res = controller.ctl.set_parameters([Parameter("ee_stiffness", value=[30_000.0, 100.0])])[0]
+    assert res.successful, res.reason  # below the limit: taken

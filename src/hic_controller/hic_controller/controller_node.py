@@ -34,7 +34,7 @@ from .controller import HicController, SafetyOptions
 from .cycle import ControlCycle, InputAges
 from .fault_log import FaultLog, report_cycle
 from .law import HicLaw, Reference
-from .parameters import SCHEMA, build_law, build_safety, default_gains, sizes_of, warm_up
+from .parameters import SCHEMA, build_safety, checked_law, default_gains, sizes_of, warm_up
 from .status import fill_status
 from .target_inputs import TargetInputs
 
@@ -54,8 +54,9 @@ class HicControllerNode(ParameterizedNode, Node):
         # declared and validated at start (HicError: exit 2) and on every set (refused: the old values stay)
         self.params: NodeParameters[tuple[HicLaw, SafetyOptions]] = NodeParameters(
             self, SCHEMA, defaults=default_gains(robot_name, self.robot.dim, self.robot.nv),
-            sizes=sizes_of(self.robot), check=lambda values: (build_law(self.robot, values),
-                                                              build_safety(self.robot, values)),
+            sizes=sizes_of(self.robot),
+            check=lambda values: (checked_law(self.robot, values, values.control_period),
+                                  build_safety(self.robot, values)),
             on_change=self._on_parameters)
         self.ctrl = HicController(self.robot, *self.params.built)
         if self.values.joint_targets:

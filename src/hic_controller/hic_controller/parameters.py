@@ -22,9 +22,10 @@ from .gain_matrix import GAINS
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions, Reference
 from .points import ImpedancePoint, point_task
 from .safety import JointLimitGuard, WrenchConditioner
+from .sampling import check_law
 
 __all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of",
-           "build_law", "build_safety", "build_controller", "warm_up"]
+           "build_law", "checked_law", "build_safety", "build_controller", "warm_up"]
 
 GAIN_PARAMS = {g.param: g.field for g in GAINS}  # parameter name -> HicGains field (gain_matrix.GAINS)
 """Parameter name → :class:`~hic_controller.law.HicGains` field."""
@@ -157,6 +158,11 @@ SCHEMA = Schema("hic_controller", (
           choices=("hic", "impedance")),
     *(Param(name, PType.DOUBLE_ARRAY, (), unit, text, size=f"{n}|{n}^2", default_doc=_ROBOT_GAINS)
       for name, unit, text, n in _GAINS),
+    Param("control_period", PType.DOUBLE, 0.001, "s", "The period of the loop the controller runs in (the "
+          "simulator's dt, a robot's 1 ms): at start and on every set, an impedance (end-effector, joint with "
+          "joint_inertia > 0, each point) that a loop sampled at this period cannot render is refused, with the "
+          "largest gain accepted (per axis K*dt/2 < B < 2*M/dt: docs/sampling.md); 0 = no check. hic_robot "
+          "checks at its own loop's period instead", min=0.0, max=1.0),
     Param("compensation", PType.STRING, "task", "", "task: tau_comp = J^T Jbar^T h (paper); full: h",
           choices=("task", "full")),
     Param("nullspace_weights_mode", PType.STRING, "fixed", "", "W of the sub-task's projection: fixed = "
@@ -247,6 +253,14 @@ def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> Hic
                       nullspace_weights_mode=values.nullspace_weights_mode,
                       point_singular_threshold=values.point_singular_threshold)
     return HicLaw(robot, gains, opts, points=build_points(robot, values))
+
+
+def checked_law(robot: RobotModel, values: ParamValues | Mapping[str, Any], period: float) -> HicLaw:
+    """:func:`build_law`, then every impedance level renderable by a loop sampled every ``period`` [s] (0: not
+    checked): GainError naming the gain and the largest value accepted (:mod:`~hic_controller.sampling`)."""
+    law = build_law(robot, values)
+    check_law(law, period)
+    return law
 
 
 def build_points(robot: RobotModel, v: ParamValues) -> tuple[ImpedancePoint, ...]:

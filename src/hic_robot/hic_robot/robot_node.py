@@ -37,13 +37,14 @@ from hic_controller.controller import HicController, SafetyOptions
 from hic_controller.cycle import ControlCycle, InputAges
 from hic_controller.fault_log import FaultLog, report_cycle
 from hic_controller.law import HicLaw
-from hic_controller.parameters import build_law, build_safety, default_gains, sizes_of, warm_up
+from hic_controller.parameters import build_safety, checked_law, default_gains, sizes_of, warm_up
 from hic_controller.status import fill_status
 from hic_controller.target_inputs import TargetInputs
 from hic_msgs.msg import HicStatus
 from hic_sim.disturbance import Disturbance
 from hic_sim.parameters import FR3_HOME
 
+from .franka import PERIOD as FRANKA_PERIOD
 from .franka import FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .interface import PinocchioInterface
 from .loop import CycleRecord, RobotLoop, WorkCost
@@ -60,6 +61,12 @@ def status_keep(values) -> int:
     return max(2, values.status_every + 1)
 
 
+def loop_period(values) -> float:
+    """The period [s] the loop samples at: the robot's 1 ms (franka), else ``dt`` (the impedances are checked
+    renderable at it; the controller's own control_period is for a controller on its own)."""
+    return FRANKA_PERIOD if values.interface == "franka" else values.dt
+
+
 class HicRobotNode(ParameterizedNode, Node):
     """The one-process loop's ROS side (see the module)."""
 
@@ -70,7 +77,7 @@ class HicRobotNode(ParameterizedNode, Node):
         robot = self.robot
         self.params: NodeParameters[tuple[HicLaw, SafetyOptions]] = NodeParameters(
             self, SCHEMA, defaults=default_gains(robot.name, robot.dim, robot.nv), sizes=sizes_of(robot),
-            check=lambda values: (build_law(robot, values), build_safety(robot, values)),
+            check=lambda values: (checked_law(robot, values, loop_period(values)), build_safety(robot, values)),
             on_change=self._on_parameters)
         v = self.values
         self.ctrl = HicController(robot, *self.params.built)
