@@ -67,7 +67,16 @@ def test_stale_input_ramps_efforts_to_zero_at_the_rate_limit(controller):
 
 def test_runaway_latches_safe_stop(controller):
     st = controller.send(NAMES, PAPER_Q0, np.full(4, 80.0))
-    assert st.runaway_stopped
+    assert st.runaway_stopped and st.safe_stop == "braking" and np.isfinite(st.safe_stop_since)
+    assert np.all(np.array(controller.got["effort"][-1].data) < 0.0)  # the brake opposes the joints' motion
+    st = controller.send(NAMES, PAPER_Q0, np.zeros(4))  # stays stopped; at rest where it stopped: held, no torque
+    assert st.runaway_stopped and st.safe_stop == "holding" and not np.any(controller.got["effort"][-1].data)
+
+
+@pytest.mark.parametrize("controller", [{"safe_stop": "zero"}], indirect=True)
+def test_runaway_with_safe_stop_zero_latches_zero_efforts(controller):
+    st = controller.send(NAMES, PAPER_Q0, np.full(4, 80.0))
+    assert st.runaway_stopped and st.safe_stop == "zero"
     assert not np.any(controller.got["effort"][-1].data)
     st = controller.send(NAMES, PAPER_Q0, np.zeros(4))  # stays stopped
     assert st.runaway_stopped and not np.any(controller.got["effort"][-1].data)

@@ -65,8 +65,10 @@ def test_node_offline_loop_and_check_agree_through_a_stale_input_and_a_runaway(t
     assert off.runaway and abs(off.runaway_time - stop_at[0]) < 1e-9, (off.runaway_time, stop_at[0])
     np.testing.assert_allclose(off.tau, tau_node, rtol=0, atol=1e-9)  # every command, the zeros included
     np.testing.assert_allclose(off.q, q_node, rtol=0, atol=1e-9)
-    assert not off.tau[int(round(stale_at[0] * 1000)):].any()  # stale: zero (no rate limit here), then stopped
-    assert np.abs(off.v[-1]).max() > 2.5  # the arm spins free under the push: what a zero-torque stop does
+    stop = int(round(stop_at[0] * 1000))
+    assert not off.tau[int(round(stale_at[0] * 1000)):stop].any()  # stale: zero (no rate limit here) until the stop
+    assert off.tau[stop + 1:].any()  # then the brake (safe_stop brake), in the node and the offline loop alike
+    assert np.abs(off.v[-1]).max() < np.abs(off.v[stop]).max() / 10.0  # it brakes the arm the push spun up
 
     res = check_bag(bag)
     assert res.cycles == 801 and res.skipped == 0, res  # the stale and the stopped cycles replayed too

@@ -58,6 +58,9 @@ class SafetyOptions:
     target_twist_timeout: float = 0.1  # [s] a target twist holds this long
     joint_limits: JointLimitGuard | None = None
     gravity_by_robot: bool = False  # the robot adds g(θ) to every command itself: commands exclude it
+    safe_stop: str = "zero"  # a latched stop's torque: zero, or brake (hic_controller.brake)
+    safe_stop_time: float = 0.02  # [s] brake: each joint's velocity time constant
+    safe_stop_rest_velocity: float = 0.01  # [rad/s] brake: at rest below this, then held
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
 
 

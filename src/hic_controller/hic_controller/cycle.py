@@ -4,11 +4,12 @@ The controller node, the offline loop (:mod:`hic_sim.offline`), ``hic check`` an
 each cycle its inputs and send what comes back; what happens in between is decided here, once::
 
     θ̈_meas = (θ̇_k − θ̇_{k−1}) / (t_k − t_{k−1})          [rad/s²]  (None on the first cycle)
-    stopped → τ = 0                                      (a runaway or a law failure latches until restart)
+    stopped → τ = 0, or the brake (``safe_stop``)          (a runaway or a law failure latches until restart)
     c       = HicController.cycle(...)                    (limiters, ramps, conditioning, the law, joint limits)
               HicError (an input the law refuses)         → no command this cycle (``CycleOutcome.rejected``)
-              any other exception                         → stopped (a law failure): τ = 0 at once
-    runaway → stopped: τ = 0 at once (never ramped)
+              any other exception                         → stopped (a law failure)
+    runaway → stopped: safe_stop zero: τ = 0 at once (never ramped); brake: damped to rest, then held
+              (:mod:`hic_controller.brake`), through the rate limit
     stale   → τ = 0 (``stale_action`` zero) or τ_{k−1} (hold)
     τ       = HicController.command(τ, t_k − t_{k−1 commanded})   (max_effort_rate, after every other term)
     ── the loop sends τ ──
@@ -27,6 +28,7 @@ import numpy as np
 
 from hic_common.errors import HicError
 
+from .brake import SafeStopBrake
 from .controller import HicController
 from .law import AccelSource, HicResult
 
@@ -61,8 +63,10 @@ class ControlCycle:
         self.ctrl = ctrl
         self.stale_action = stale_action
         self.statistics = statistics  # keep the running maxima (a status reports them; commands never read them)
-        self.stopped = False  # a runaway or a law failure: zero efforts until restart
+        self.stopped = False  # a runaway or a law failure: zero efforts (or the brake) until restart
         self.stop_reason = ""
+        self.stop_time: float | None = None  # [s] when it stopped
+        self.brake: SafeStopBrake | None = None  # safe_stop brake: acting since the stop
         self.cycles = 0  # cycles commanded (finish() counts them)
         self.max_nullspace_leak = 0.0  # ‖J̄ᵀ τ_add‖ [N, N·m], largest since the first cycle
         self.max_ee_error = 0.0  # ‖dX‖ [m, rad], largest
@@ -96,14 +100,15 @@ class ControlCycle:
                 out.rejected = str(exc)
                 return out
             except Exception as exc:  # noqa: BLE001 - never die in the loop: stop safely instead
-                self._stop(f"control law failed ({type(exc).__name__}: {exc})")
+                self._stop(f"control law failed ({type(exc).__name__}: {exc})", t, q)
                 out.failure = self.stop_reason
-                out.tau = ctrl.command(np.zeros(ctrl.robot.nv), immediate=True)
+                out.tau = self._stopped_command(t, q, v)
+                self._t_command = t
                 return out
             out.result, out.joint_limit_active, out.joint_limit_clamped = (c.result, c.joint_limit_active,
                                                                            c.joint_limit_clamped)
             if c.result.runaway:
-                self._stop(c.result.runaway_reason)
+                self._stop(c.result.runaway_reason, t, q)
                 out.runaway = c.result.runaway_reason
             else:
                 tau = c.tau
@@ -115,7 +120,10 @@ class ControlCycle:
                 tau = None if self.stale_action == "zero" else ctrl.tau_prev
         dt = None if self._t_command is None else t - self._t_command
         self._t_command = t
-        out.tau = ctrl.command(np.zeros(ctrl.robot.nv) if tau is None else tau, dt, immediate=self.stopped)
+        if self.stopped:
+            out.tau = self._stopped_command(t, q, v, dt)
+        else:
+            out.tau = ctrl.command(np.zeros(ctrl.robot.nv) if tau is None else tau, dt)
         out.rate_limited = ctrl.rate_limited
         self._pending = (q, out.result)
         return out
@@ -157,9 +165,28 @@ class ControlCycle:
             return self.ctrl.command(zero, immediate=True)
         return self.ctrl.command(zero, period)
 
-    def _stop(self, reason: str) -> None:
+    def _stop(self, reason: str, t: float, q: np.ndarray) -> None:
         self.stopped = True
         self.stop_reason = reason
+        self.stop_time = t
+        o = self.ctrl.options
+        if o.safe_stop == "brake":
+            self.brake = SafeStopBrake(self.ctrl.robot, o.safe_stop_time, o.safe_stop_rest_velocity,
+                                       o.gravity_by_robot, self.ctrl.law.torque_limits)
+            self.brake.start(t, q)
+
+    def _stopped_command(self, t: float, q: np.ndarray, v: np.ndarray, dt: float | None = None) -> np.ndarray:
+        """After a stop: zero at once (safe_stop zero), or the brake's torque through the rate limit."""
+        if self.brake is None:
+            return self.ctrl.command(np.zeros(self.ctrl.robot.nv), immediate=True)
+        return self.ctrl.command(self.brake.torque(t, q, v), dt)
+
+    @property
+    def stop_phase(self) -> str:
+        """'' (running), 'zero', or the brake's 'braking' / 'holding'."""
+        if not self.stopped:
+            return ""
+        return "zero" if self.brake is None else self.brake.phase
 
 
 class InputAges:

@@ -174,6 +174,14 @@ SCHEMA = Schema("hic_controller", (
           choices=("model", "measured", "none")),
     Param("singular_threshold", PType.DOUBLE, 1e-6, "", "Eigenvalue ratio of Lambda^-1 below which J is singular",
           min=1e-12, max=0.5),
+    Param("safe_stop", PType.STRING, "brake", "", "What a latched stop (a runaway, a law failure) commands: brake = "
+          "every joint damped to rest (plus the gravity torque, so an arm under gravity does not fall), then "
+          "held where it came to rest, through max_effort_rate (docs/safety.md); zero = zero efforts at once "
+          "(before: the only stop)", choices=("brake", "zero")),
+    Param("safe_stop_time", PType.DOUBLE, 0.02, "s", "brake: each joint's velocity decays with this time constant "
+          "(damping M_ii/T at the stop's inertia; the hold critically damped on it)", min=1e-3, max=10.0),
+    Param("safe_stop_rest_velocity", PType.DOUBLE, 0.01, "rad/s", "brake: the arm is at rest (and held there) "
+          "once every joint is slower than this", min=1e-6, max=10.0),
     Param("gravity_by_robot", PType.BOOL, False, "", "The robot adds the gravity torque g(theta) to every command "
           "itself (a Franka through libfranka or franka_ros2's effort interface): the efforts sent exclude it, the "
           "law's limits act on the total, and zero efforts (a stop, stale input) leave the robot holding the arm "
@@ -336,6 +344,7 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         max_joint_target_acceleration=v.max_joint_target_acceleration or None,
         gain_ramp_time=v.gain_ramp_time,
         gravity_by_robot=v.gravity_by_robot,
+        safe_stop=v.safe_stop, safe_stop_time=v.safe_stop_time, safe_stop_rest_velocity=v.safe_stop_rest_velocity,
         target_twist_timeout=v.target_twist_timeout,
         stability_guard=v.stability_guard,
         stability_guard_rate=v.stability_guard_rate,

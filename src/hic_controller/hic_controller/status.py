@@ -74,6 +74,8 @@ def fill_status(s: HicStatus, stamp, r: HicResult | None, tau: np.ndarray | None
     s.input_stale = stale
     s.input_rejected = rejected
     s.runaway_stopped = cycle.stopped
+    s.safe_stop = cycle.stop_phase
+    s.safe_stop_since = math.nan if cycle.stop_time is None else cycle.stop_time
     s.fault_message = faults.reason()
     s.cycles = cycle.cycles
     s.max_nullspace_leak = cycle.max_nullspace_leak

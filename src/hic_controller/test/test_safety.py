@@ -68,11 +68,21 @@ def test_rate_limit_below_the_slew_the_paper_hic_gains_need_is_a_reported_runawa
 
 
 def test_runaway_stop_is_immediate_despite_the_rate_limit():
-    ctrl = build_controller(load_robot("planar4"), {**PAPER, "max_effort_rate": [1.0], "max_joint_velocity": 1.0})
+    ctrl = build_controller(load_robot("planar4"), {**PAPER, "max_effort_rate": [1.0], "max_joint_velocity": 1.0,
+                                                    "safe_stop": "zero"})
     cycle = ControlCycle(ctrl)
     cycle.step(0.0, Q0, np.zeros(4), np.zeros(6))
     out = cycle.step(0.001, Q0, np.full(4, 2.0), np.zeros(6), tau_prev=np.full(4, 50.0))  # 2 rad/s > 1: runaway
     assert out.result.runaway and out.runaway.startswith("joint speed") and not out.tau.any()
+
+
+def test_the_brake_after_a_runaway_goes_through_the_rate_limit_and_opposes_the_motion():
+    ctrl = build_controller(load_robot("planar4"), {**PAPER, "max_effort_rate": [1000.0], "max_joint_velocity": 1.0})
+    cycle = ControlCycle(ctrl)
+    cycle.step(0.0, Q0, np.zeros(4), np.zeros(6))
+    out = cycle.step(0.001, Q0, np.full(4, 2.0), np.zeros(6), tau_prev=np.zeros(4))  # 2 rad/s > 1: runaway
+    assert out.runaway and cycle.stop_phase == "braking" and cycle.stop_time == 0.001
+    assert np.all(out.tau < 0.0) and np.abs(out.tau).max() <= 1000.0 * 0.001 + 1e-12  # one step of the rate
 
 
 def test_limit_rate_clips_each_joint_and_says_so():

@@ -31,6 +31,8 @@ bool input_rejected             # last input message malformed (NaN, missing nam
 bool singular                   # J near singular: regularised inverse used
 bool torque_saturated           # at least one joint clipped to effort_limits
 bool runaway_stopped            # runaway detected: controller in safe stop
+string safe_stop                # the stop acting: "" (none), "zero", or the brake's "braking" / "holding" (safe_stop)
+float64 safe_stop_since         # [s] the stopped cycle's time (the header's clock); NaN while running
 string fault_message            # human-readable reason of the most recently raised active fault, "" if none
 
 # Protections acting this cycle (not faults: the controller works as configured; see the README's safety section)

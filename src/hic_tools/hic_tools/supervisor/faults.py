@@ -92,7 +92,9 @@ FAULTS: tuple[Fault, ...] = (
           "since), the robot's words on the console and in a last `~/status`, the bag up to then",
           "robot error (sim): libfranka: UDP receive: Timeout", "hic_robot", 1),
     Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
-          "`max_task_error`)", "the controller latches zero efforts at once (`runaway_stopped`)",
+          "`max_task_error`)", "the controller latches its safe stop (`runaway_stopped`, `safe_stop`): `brake` "
+          "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
+          "`zero`: zero efforts at once",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
 )
 """Every fault of the table, in the table's order."""
