@@ -1,13 +1,15 @@
 """One cycle policy (hic_controller.cycle): the controller node, the offline loop and ``hic check`` agree cycle by
 cycle on a run that goes wrong twice — an input goes stale (efforts zeroed), then the free arm runs away (the
-stop latches zero efforts until the end)."""
+stop latches the brake until the end); the run's summary tells what the arm did and when it stopped."""
 
 from __future__ import annotations
 
 import pathlib
+import re
 import subprocess
 
 import numpy as np
+import pytest
 import yaml
 
 from hic_common.testing import PYTHON
@@ -69,6 +71,13 @@ def test_node_offline_loop_and_check_agree_through_a_stale_input_and_a_runaway(t
     assert not off.tau[int(round(stale_at[0] * 1000)):stop].any()  # stale: zero (no rate limit here) until the stop
     assert off.tau[stop + 1:].any()  # then the brake (safe_stop brake), in the node and the offline loop alike
     assert np.abs(off.v[-1]).max() < np.abs(off.v[stop]).max() / 10.0  # it brakes the arm the push spun up
+    # the run's summary tells what the arm did, to the end (not the last good cycle's numbers), and the stop
+    motion = np.abs(q_node - q_node[0]).max(axis=0)  # the joint states it saw (the status's first cycle's θ)
+    said = re.search(r"largest joint motion +\[([^\]]*)\] rad", r.stdout)
+    assert said and np.allclose([float(x) for x in said.group(1).split(",")], motion, atol=1e-4), r.stdout
+    assert re.search(rf"safe stop +at t = {stop_at[0]:.3f} s \(joint speed", r.stdout), r.stdout
+    assert status[-1].safe_stop == "holding" or status[-1].safe_stop == "braking"
+    assert status[-1].safe_stop_max_speed == pytest.approx(np.abs(off.v[stop:]).max(), abs=1e-9)
 
     res = check_bag(bag)
     assert res.cycles == 801 and res.skipped == 0, res  # the stale and the stopped cycles replayed too

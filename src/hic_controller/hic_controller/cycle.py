@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hic_common.errors import HicError
+from hic_common.model import Task
 
 from .brake import SafeStopBrake
 from .controller import HicController
@@ -67,6 +68,8 @@ class ControlCycle:
         self.stop_reason = ""
         self.stop_time: float | None = None  # [s] when it stopped
         self.brake: SafeStopBrake | None = None  # safe_stop brake: acting since the stop
+        self.stopped_error: np.ndarray | None = None  # after the stop: the arm's dX from the model [m, rad]
+        self.max_speed_after_stop = 0.0  # [rad/s] the largest |θ̇_i| since the stop
         self.cycles = 0  # cycles commanded (finish() counts them)
         self.max_nullspace_leak = 0.0  # ‖J̄ᵀ τ_add‖ [N, N·m], largest since the first cycle
         self.max_ee_error = 0.0  # ‖dX‖ [m, rad], largest
@@ -126,6 +129,8 @@ class ControlCycle:
             out.tau = ctrl.command(np.zeros(ctrl.robot.nv) if tau is None else tau, dt)
         out.rate_limited = ctrl.rate_limited
         self._pending = (q, out.result)
+        if self.stopped:
+            self.max_speed_after_stop = max(self.max_speed_after_stop, float(np.max(np.abs(v))))
         return out
 
     def finish(self) -> None:
@@ -136,6 +141,11 @@ class ControlCycle:
         q, r = self._pending
         self._pending = None
         self.ctrl.watch()
+        if r is None and self.stopped and self.statistics:  # no law result: what the arm did, from the model
+            self.stopped_error = self._arm_error(q)
+            self.max_ee_error = max(self.max_ee_error, float(np.linalg.norm(self.stopped_error)))
+            if self._q_first is not None:
+                np.maximum(self.max_joint_motion, np.abs(q - self._q_first), out=self.max_joint_motion)
         if r is not None and self.statistics:
             if self._q_first is None:
                 self._q_first = np.array(q, dtype=float)
@@ -164,6 +174,18 @@ class ControlCycle:
         if self.stopped or self.ctrl.options.max_effort_rate is None:
             return self.ctrl.command(zero, immediate=True)
         return self.ctrl.command(zero, period)
+
+    def _arm_error(self, q: np.ndarray) -> np.ndarray:
+        """dX = X(θ) − X_d [m, rad] by the model's kinematics (a stopped cycle computes no law)."""
+        import pinocchio as pin
+
+        robot, ref = self.ctrl.robot, self.ctrl.ref
+        if ref is None:  # stopped before any reference (a law failing on the first cycle)
+            return np.zeros(robot.dim)
+        p, R = robot.frame_pose(q)
+        if robot.task is Task.POSE:
+            return np.concatenate([p - ref.x_d[:3], pin.log3(R @ ref.R_d.T)])
+        return p[:robot.dim] - ref.x_d[:robot.dim]
 
     def _stop(self, reason: str, t: float, q: np.ndarray) -> None:
         self.stopped = True

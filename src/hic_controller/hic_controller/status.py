@@ -76,6 +76,9 @@ def fill_status(s: HicStatus, stamp, r: HicResult | None, tau: np.ndarray | None
     s.runaway_stopped = cycle.stopped
     s.safe_stop = cycle.stop_phase
     s.safe_stop_since = math.nan if cycle.stop_time is None else cycle.stop_time
+    s.safe_stop_max_speed = cycle.max_speed_after_stop
+    if r is None and cycle.stopped_error is not None:
+        s.ee_error = f64(cycle.stopped_error)  # what the arm does after the stop, not the last good cycle's
     s.fault_message = faults.reason()
     s.cycles = cycle.cycles
     s.max_nullspace_leak = cycle.max_nullspace_leak

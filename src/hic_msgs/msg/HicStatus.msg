@@ -15,7 +15,7 @@ float64[] tau_comp              # compensation part, eq. (5) or full h [N·m]
 float64[] tau_add_star          # joint impedance demand tau*_add, eq. (13) [N·m]
 float64[] tau_add               # projected sub-task torque Gamma tau*_add, eq. (11) [N·m]
 
-float64[] ee_error              # dX = X - X_d [m, rad]
+float64[] ee_error              # dX = X - X_d [m, rad] (after a stop: the arm's, from the model's kinematics)
 float64[] ee_error_rate         # dX_dot [m/s, rad/s]
 float64[] f_ext                 # external wrench used by the law, task space [N, N·m]
 
@@ -33,6 +33,7 @@ bool torque_saturated           # at least one joint clipped to effort_limits
 bool runaway_stopped            # runaway detected: controller in safe stop
 string safe_stop                # the stop acting: "" (none), "zero", or the brake's "braking" / "holding" (safe_stop)
 float64 safe_stop_since         # [s] the stopped cycle's time (the header's clock); NaN while running
+float64 safe_stop_max_speed     # [rad/s] the largest |joint velocity| since the stop (0 while running)
 string fault_message            # human-readable reason of the most recently raised active fault, "" if none
 
 # Protections acting this cycle (not faults: the controller works as configured; see the README's safety section)

@@ -8,6 +8,7 @@ comes from the newest ``HicStatus``, which carries the controller's running stat
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import pathlib
 import signal
@@ -86,6 +87,10 @@ class RunSummary:
     final_error: list = field(default_factory=list)
     faults: set = field(default_factory=set)
     max_motion: list | None = None
+    stop: str = ""  # the safe stop acting at the end ('' none; zero, braking, holding)
+    stop_time: float = math.nan  # [s] when it stopped
+    stop_cause: str = ""  # the fault message of the first stopped status
+    stop_max_speed: float = 0.0  # [rad/s] the largest |θ̇| after the stop
     controllers: dict = field(default_factory=dict)
 
     def take(self, m) -> None:
@@ -99,6 +104,11 @@ class RunSummary:
         if m.max_joint_motion:
             self.max_motion = list(m.max_joint_motion)
         self.faults = set(m.faults_seen)
+        if m.runaway_stopped:
+            if not self.stop:
+                self.stop_cause = m.fault_message
+            self.stop, self.stop_time, self.stop_max_speed = m.safe_stop or "zero", m.safe_stop_since, \
+                m.safe_stop_max_speed
 
 
 def parse_overrides(items: list[str]) -> dict[str, list[str]]:
@@ -610,6 +620,10 @@ def print_summary(s: RunSummary, code: int) -> None:
                   f"largest |dX| {c.max_error * 1e3:.3f} mm")
         if c.max_motion:
             print(f"{pre}  largest joint motion  {[round(x, 4) for x in c.max_motion]} rad")
+        if c.stop:
+            print(f"{pre}  safe stop             at t = {c.stop_time:.3f} s ({c.stop_cause or 'stopped'}); "
+                  f"{c.stop} at the end; after it: largest |joint velocity| {c.stop_max_speed:.3g} rad/s "
+                  "(errors and motions above: the arm's, to the end)")
         print(f"{pre}  largest |Jbar^T tau_add| {c.max_leak:.3g} N·m")
         print(f"{pre}  faults seen           {', '.join(sorted(c.faults)) or 'none'}")
     print(f"  result                {'ok' if code == 0 else f'FAILED (exit {code})'}")
