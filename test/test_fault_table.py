@@ -95,9 +95,9 @@ class Rig:
         self.bag = tmp / "bag"
         self.run: subprocess.Popen | None = None
 
-    def start(self, *args: str) -> Rig:
+    def start(self, *args: str, **popen) -> Rig:
         self.run = self.spawn([*HIC, "run", str(self.cfg), "--quiet", "--bag", str(self.bag), "--logdir",
-                               str(self.logs), *args], stderr=subprocess.PIPE)  # (ended at teardown if need be)
+                               str(self.logs), *args], stderr=subprocess.PIPE, **popen)  # (ended at teardown)
         return self
 
     def stepping(self) -> Rig:
@@ -261,6 +261,22 @@ def runaway(tmp, spawn) -> Outcome:
 FR3 = (ROOT / "config" / "fr3.yaml").read_text()
 
 
+def disk_full(tmp, spawn) -> Outcome:
+    def small_files() -> None:  # every process of the run: files of at most 1.5 MB; past it write() fails (EFBIG)
+        import resource
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1_500_000, 1_500_000))
+
+    out = Rig(tmp, spawn).start("--duration", "20", preexec_fn=small_files).finish()
+    assert sorted(p.name for p in out.bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"], list(out.bag.iterdir())
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out.bag]) as reader:  # an outside reader opens the cut bag
+        assert reader.message_count > 0
+    return out
+
+
 def robot_unreachable(tmp, spawn) -> Outcome:
     from hic_robot.franka import free_loopback
 
@@ -315,6 +331,7 @@ PROVOKE = {
     "robot_unreachable": robot_unreachable,
     "robot_lost": robot_lost,
     "runaway": runaway,
+    "disk_full": disk_full,
 }
 
 

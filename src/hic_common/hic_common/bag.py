@@ -6,25 +6,88 @@ type, by a line of 80 ``=``, ``MSG: pkg/Type`` and its text — what rosbag2 wri
 messages, channel metadata ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01, from
 ``share/<pkg>/msg/<Type>.json``). Chunked and zstd-compressed.
 
-Crash safety: the writer flushes the file each time a chunk completes, so every completed chunk
-is on disk (an unbuffered file does not work with ``mcap``'s writer: it wrote nothing);
-``metadata.yaml`` is rewritten at the same moments. After a SIGKILL the
-messages of every completed chunk read back with a non-seeking reader (``read_messages``
+Crash safety: the writer holds the bytes of the chunk being built and writes them to the file each time a
+chunk completes, so every completed chunk is on disk; ``metadata.yaml`` is rewritten at the same moments.
+After a SIGKILL the messages of every completed chunk read back with a non-seeking reader (``read_messages``
 here does that), and ``mcap recover`` rebuilds the summary.
+
+A full disk (ENOSPC, or EFBIG past a file-size limit) while writing: the bytes of the chunk that did not fit
+are dropped, the file is cut back to its last complete chunk and sealed there (a DataEnd record and a footer
+without a summary: 50 bytes, which the cut made room for; rosbags and ``mcap`` read such a file by scanning),
+``metadata.yaml`` says what the sealed file holds, and :class:`BagFull` says where it stopped. Nothing is
+written after that. No ``metadata.yaml.tmp`` is left behind.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import re
+import shutil
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import yaml
 
-__all__ = ["message_definition", "type_hash", "starts_with_stamp", "get_message", "BagWriter", "read_messages",
-           "read_metadata", "DEFAULT_QOS"]
+__all__ = ["message_definition", "type_hash", "starts_with_stamp", "get_message", "BagWriter", "BagFull",
+           "read_messages", "read_metadata", "DEFAULT_QOS"]
+
+MAGIC = b"\x89MCAP0\r\n"
+# a DataEnd record (opcode 0x0F, no CRC) and a Footer (opcode 0x02) with no summary, then the closing magic
+SEAL = (struct.pack("<BQI", 0x0F, 4, 0) + struct.pack("<BQQQI", 0x02, 20, 0, 0, 0) + MAGIC)
+
+
+class BagFull(OSError):
+    """The disk (or a file-size limit) stopped the recording; the bag was sealed at its last complete chunk."""
+
+
+class _ChunkFile:
+    """The stream ``mcap``'s writer writes to: bytes held until :meth:`flush` writes them to the file (the
+    writer flushes at each completed chunk); a failed flush leaves the file as far as it got, and
+    :meth:`seal_at` cuts it back and closes it valid."""
+
+    def __init__(self, path: pathlib.Path) -> None:
+        self.path = path
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.pending = bytearray()
+        self.on_disk = 0  # bytes of the file known written
+
+    def write(self, data) -> int:
+        self.pending += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self.on_disk + len(self.pending)
+
+    def flush(self) -> None:
+        view = memoryview(self.pending)
+        done = 0
+        try:
+            while done < len(view):
+                done += os.write(self.fd, view[done:])
+        finally:
+            self.on_disk += done
+            del view
+            del self.pending[:done]
+
+    def seal_at(self, size: int) -> None:
+        """The file cut to ``size`` bytes (a complete chunk's end) and closed with :data:`SEAL` (OSError if even
+        that does not fit)."""
+        self.pending.clear()
+        os.ftruncate(self.fd, size)
+        self.on_disk = size
+        os.lseek(self.fd, size, os.SEEK_SET)
+        if os.write(self.fd, SEAL) != len(SEAL):
+            os.ftruncate(self.fd, size)
+            raise OSError(28, "no room for the seal")
+        self.on_disk += len(SEAL)
+
+    def close(self) -> None:
+        if self.fd >= 0:
+            os.close(self.fd)
+            self.fd = -1
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
@@ -136,7 +199,7 @@ class BagWriter:
             raise FileExistsError(f"bag folder {self.folder} exists and is not empty")
         self.folder.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{self.folder.name}_0.mcap"
-        self._stream = open(self.folder / self.file_name, "wb")
+        self._stream = _ChunkFile(self.folder / self.file_name)
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}[self.compression]
         self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=comp)
@@ -146,6 +209,10 @@ class BagWriter:
         self._last: int = 0
         self._written_bytes = 0
         self._closed = False
+        self.full: BagFull | None = None  # the disk stopped it: the bag is sealed, nothing more is written
+        self._stream.flush()  # the magic and the header: a file that can always be sealed
+        self._newest = 0  # [ns] the log time of the newest message handed in
+        self._sealable = [(self._stream.on_disk, {}, None, 0, 0)]  # (file size, counts, first, last, newest)
         self.write_metadata()
 
     def add_topic(self, name: str, type_name: str, qos: list | None = None) -> None:
@@ -162,6 +229,9 @@ class BagWriter:
         self.topics[name] = _Topic(name, type_name, cid, qos)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Add one message; BagFull once the disk stopped the recording (then and after: nothing written)."""
+        if self.full is not None:
+            raise self.full
         t = self.topics[topic]
         self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns, data=data,
                                  publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
@@ -170,11 +240,46 @@ class BagWriter:
         if self._first is None:
             self._first = log_time_ns
         self._last = max(self._last, log_time_ns)
+        self._newest = log_time_ns
         pos = self._stream.tell()
         if pos != self._written_bytes:  # a chunk was completed: put it on disk, keep metadata current
             self._written_bytes = pos
+            self._commit()
+
+    def _commit(self) -> None:
+        """The completed chunk to the file (a full disk: :meth:`_seal`, BagFull)."""
+        try:
             self._stream.flush()
-            self.write_metadata()
+        except OSError as exc:
+            self._seal(exc)
+            raise self.full from None
+        self._sealable.append((self._stream.on_disk, {n: t.count for n, t in self.topics.items()},
+                               self._first, self._last, self._newest))
+        del self._sealable[1:-2]  # the header's end and the last two chunk ends are enough to fall back to
+        self.write_metadata()
+
+    def _seal(self, exc: OSError) -> None:
+        """Cut the file back to its last complete chunk that leaves room for the seal; say so in metadata.yaml."""
+        counts, first, last, newest = {}, None, 0, 0
+        for point in reversed(self._sealable):
+            try:
+                self._stream.seal_at(point[0])
+            except OSError:
+                continue
+            _size, counts, first, last, newest = point
+            break
+        self._stream.close()
+        self._closed = True
+        for name, t in self.topics.items():
+            t.count = counts.get(name, 0)
+        self._first, self._last = first, last
+        self.write_metadata()
+        free = shutil.disk_usage(self.folder).free
+        n = sum(counts.values())
+        until = f"the message logged at {newest * 1e-9:.3f} s" if n else "its start"
+        self.full = BagFull(exc.errno, f"recording stopped: {self.folder}: {exc.strerror or exc} "
+                                       f"({free / 1e6:.1f} MB free there): {n} messages written, up to {until}; "
+                                       f"the bag is sealed there and reads")
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """An MCAP metadata record (e.g. a node's parameters)."""
@@ -203,14 +308,22 @@ class BagWriter:
             "ros_distro": "jazzy",
         }}
         tmp = self.folder / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump(info, sort_keys=False))
-        tmp.replace(self.folder / "metadata.yaml")
+        try:
+            tmp.write_text(yaml.safe_dump(info, sort_keys=False))
+            tmp.replace(self.folder / "metadata.yaml")
+        except OSError:  # a full disk: the last metadata.yaml that fitted stays; no .tmp left behind
+            tmp.unlink(missing_ok=True)
 
     def close(self) -> None:
         if self._closed:
             return
-        self._closed = True
         self._writer.finish()
+        try:
+            self._stream.flush()
+        except OSError as exc:  # the summary did not fit: sealed at the last chunk (which reads by scanning)
+            self._seal(exc)
+            return
+        self._closed = True
         self._stream.close()
         self.write_metadata()
 

@@ -94,6 +94,9 @@ class CycleBag:
         self._closing.set()
         if self._thread.is_alive():
             self._thread.join(timeout)
-        for item in last:
-            self._write(*item)
+        try:
+            for item in last if not self.error else ():
+                self._write(*item)
+        except OSError as exc:  # BagFull: the disk stopped it at the very end (sealed at its last chunk)
+            self.error = f"{type(exc).__name__}: {exc}"
         self.writer.close()

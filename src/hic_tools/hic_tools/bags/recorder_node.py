@@ -20,7 +20,7 @@ import rclpy.executors
 import rclpy.signals
 from rclpy.node import Node
 
-from hic_common.bag import BagWriter, get_message, starts_with_stamp
+from hic_common.bag import BagFull, BagWriter, get_message, starts_with_stamp
 from hic_common.errors import ConfigError, HicError
 from hic_common.qos import RECORDER, RECORDER_LATCHED
 from hic_common.ros_params import NodeParameters
@@ -49,6 +49,7 @@ class HicRecorderNode(Node):
         if not v.output:
             raise ConfigError("output", "a bag folder is required (-p output:=DIR)")
         self.bag = BagWriter(v.output, chunk_size=v.chunk_size, compression=v.compression)
+        self.full = ""  # the disk stopped the recording (BagFull's words): the node ends with exit 1
         self.wanted = list(v.topics or HIC_TOPICS)
         self.qos = RECORDER
         self.subscribed: set[str] = set()
@@ -157,7 +158,13 @@ class HicRecorderNode(Node):
                 log_time = sec * 1_000_000_000 + nsec
             else:
                 log_time = self.latest_stamp
-        self.bag.write(topic, data, log_time, publish_time_ns=now)
+        if self.full:
+            return
+        try:
+            self.bag.write(topic, data, log_time, publish_time_ns=now)
+        except BagFull as exc:  # sealed at its last complete chunk: say so once, and stop recording
+            self.full = str(exc)
+            self.get_logger().error(self.full)
 
     def message_count(self) -> int:
         return sum(t.count for t in self.bag.topics.values())
@@ -191,7 +198,7 @@ def main(args: list[str] | None = None) -> None:
     executor = rclpy.executors.SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop["now"] and rclpy.ok():
+        while not stop["now"] and rclpy.ok() and not node.full:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         # drain what is already queued: until nothing new came for DRAIN_QUIET (at most DRAIN_MAX)
         quiet_since, deadline = time.monotonic(), time.monotonic() + DRAIN_MAX
@@ -204,3 +211,5 @@ def main(args: list[str] | None = None) -> None:
         node.close()
         node.destroy_node()
         rclpy.try_shutdown()
+    if node.full:
+        raise SystemExit(1)

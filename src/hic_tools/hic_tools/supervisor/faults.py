@@ -96,6 +96,11 @@ FAULTS: tuple[Fault, ...] = (
           "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
           "`zero`: zero efforts at once",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
+    Fault("disk_full", "the disk fills while recording (provoked with a file-size limit, `ulimit -f`)",
+          "the recorder stops recording with one line (the path, the space left, how many messages until which "
+          "one), the bag sealed at its last complete chunk (rosbags, mcap and hic read it), no `.tmp` left; the "
+          "recorder exits 1 and hic run stops the others, naming it",
+          "recording stopped: ", "hic run", 1),
 )
 """Every fault of the table, in the table's order."""
 
