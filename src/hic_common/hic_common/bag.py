@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import yaml
 
 __all__ = ["message_definition", "type_hash", "starts_with_stamp", "get_message", "BagWriter", "BagFull",
-           "read_messages", "read_metadata", "DEFAULT_QOS"]
+           "read_messages", "read_metadata", "repair", "DEFAULT_QOS"]
 
 MAGIC = b"\x89MCAP0\r\n"
 # a DataEnd record (opcode 0x0F, no CRC) and a Footer (opcode 0x02) with no summary, then the closing magic
@@ -48,9 +48,9 @@ class _ChunkFile:
     writer flushes at each completed chunk); a failed flush leaves the file as far as it got, and
     :meth:`seal_at` cuts it back and closes it valid."""
 
-    def __init__(self, path: pathlib.Path) -> None:
+    def __init__(self, path: pathlib.Path, new: bool = True) -> None:
         self.path = path
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644) if new else os.open(path, os.O_WRONLY)
         self.pending = bytearray()
         self.on_disk = 0  # bytes of the file known written
 
@@ -326,6 +326,66 @@ class BagWriter:
         self._closed = True
         self._stream.close()
         self.write_metadata()
+
+
+FOOTER_OPCODE, DATA_END_OPCODE = 0x02, 0x0F
+
+
+def _complete_prefix(path: pathlib.Path) -> tuple[int, bool]:
+    """(the end of the last complete record before any footer, whether the file already ends with a footer and
+    its magic). MCAP framing: the magic, then records of opcode (1 byte), length (uint64) and that many bytes."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise ValueError(f"{path} is not an MCAP file (no magic at its start)")
+        end = len(MAGIC)
+        while True:
+            head = f.read(9)
+            if len(head) < 9:
+                return end, False
+            opcode, length = struct.unpack("<BQ", head)
+            if opcode in (FOOTER_OPCODE, DATA_END_OPCODE):
+                f.seek(size - len(MAGIC))
+                return end, opcode == DATA_END_OPCODE and f.read(len(MAGIC)) == MAGIC
+            if end + 9 + length > size:
+                return end, False
+            f.seek(length, 1)
+            end += 9 + length
+
+
+def repair(bag: pathlib.Path) -> tuple[int, int | None]:
+    """A bag cut by a crash (the recorder killed, the machine down) made readable by every reader: the file cut
+    to its last complete record and sealed (as :class:`BagWriter` does on a full disk), metadata.yaml rewritten
+    from what it holds. Returns (messages, bytes cut off its end); a bag that ends properly is left as it is
+    (None cut)."""
+    bag = pathlib.Path(bag)
+    path = _mcap_path(bag)
+    end, sealed = _complete_prefix(path)
+    cut = None
+    if not sealed:
+        cut = path.stat().st_size - end
+        sf = _ChunkFile(path, new=False)
+        try:
+            sf.seal_at(end)
+        finally:
+            sf.close()
+    counts: dict[str, int] = {}
+    times: list[int] = []
+    for topic, _ty, log_time, _m in read_messages(bag, decode=False):
+        counts[topic] = counts.get(topic, 0) + 1
+        times.append(log_time)
+    if bag.is_dir() and not sealed:
+        meta = bag / "metadata.yaml"
+        info = yaml.safe_load(meta.read_text()) if meta.exists() else None
+        if info:
+            b = info["rosbag2_bagfile_information"]
+            for entry in b.get("topics_with_message_count", []):
+                entry["message_count"] = counts.get(entry["topic_metadata"]["name"], 0)
+            b["message_count"] = sum(counts.values())
+            for f in b.get("files", []):
+                f["message_count"] = b["message_count"]
+            meta.write_text(yaml.safe_dump(info, sort_keys=False))
+    return sum(counts.values()), cut
 
 
 def read_metadata(bag: pathlib.Path) -> dict[str, dict[str, str]]:

@@ -10,12 +10,12 @@ import argparse
 import sys
 
 from hic_tools.analysis import stability_cmd, sweep
-from hic_tools.bags import check, plot, replay
+from hic_tools.bags import check, plot, repair, replay
 from hic_tools.cli import demo, docs, param
 from hic_tools.supervisor import run
 from hic_tools.view import command as view
 
-COMMANDS = (run, param, docs, plot, demo, check, replay, stability_cmd, sweep, view)
+COMMANDS = (run, param, docs, plot, demo, check, replay, repair, stability_cmd, sweep, view)
 """The command modules, in ``hic --help`` order."""
 
 
