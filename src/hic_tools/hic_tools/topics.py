@@ -23,6 +23,8 @@ HIC_TOPICS = {
 }
 """Every topic of a hic system and its type: what a recorder takes by default."""
 
+RECORDER_LOST_EXIT = 4  # hic_recorder's exit code when a recorded topic lost samples (hic run then fails the run)
+
 RECORDER_SCHEMA = Schema("hic_recorder", (
     Param("output", PType.STRING, "", "", "Bag folder to create (must not exist or be empty)", read_only=True,
           default_doc="(required)"),

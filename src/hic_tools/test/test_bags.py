@@ -272,3 +272,57 @@ def test_max_effort_rate_bounds_every_recorded_command_step(tmp_path):
     assert any(s.effort_rate_limited for s in status)
     assert not any(s.runaway_stopped for s in status)
     np.testing.assert_allclose(status[-1].ee_error, [-0.15, 0.15], atol=5e-3)  # F / K, 1.4 s after the step
+
+
+def test_samples_that_never_reach_the_recorder_are_counted_named_and_fail_its_exit(tmp_path, spawn, rclpy_context):
+    """A publisher whose history (10 deep) is overwritten before the recorder takes it: the gaps in its own
+    sequence numbers are what the bag lacks, said in one line, stored in the bag, and the exit code is 4."""
+    import json
+
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from hic_common.bag import read_messages
+    from hic_tools.topics import RECORDER_LOST_EXIT
+
+    bag = tmp_path / "lossy"
+    rec = spawn([executable("hic_tools", "hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+                 "-p", "chunk_size:=4096", "-p", "topics:=['/joint_states']"])
+    node = Node("lossy_pub", context=rclpy_context)
+    pub = node.create_publisher(JointState, "/joint_states",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    wait_for(lambda: pub.get_subscription_count() > 0, timeout=30, what="the recorder")
+    mcap = bag / "lossy_0.mcap"
+    k = 0
+
+    def publish(n: int) -> None:
+        nonlocal k
+        for _ in range(n):
+            msg = JointState(name=["a"], position=[float(k)])
+            msg.header.stamp.nanosec = k  # distinct stamps: no sample is a lockstep re-send
+            pub.publish(msg)
+            k += 1
+
+    def recording() -> bool:  # the reader has matched this writer (discovery is not symmetric)
+        publish(20)
+        time.sleep(0.05)  # slowly: the recorder takes every one of these
+        return rec.poll() is not None or (mcap.exists() and any(True for _ in read_messages(bag, decode=False)))
+
+    wait_for(recording, timeout=60, what="the recorder to write what it receives")
+    publish(20_000)  # a burst far faster than the recorder takes it: the 10-deep history is overwritten
+    time.sleep(1.0)
+    publish(1)
+    rec.send_signal(signal.SIGINT)
+    out, _ = rec.communicate(timeout=60)
+    assert rec.returncode == RECORDER_LOST_EXIT, out
+    line = [ln for ln in out.splitlines() if "DATA LOST" in ln]
+    assert len(line) == 1 and "/joint_states" in line[0], out
+    lost, sent = (int(x) for x in line[0].split("/joint_states ")[1].split(" samples")[0].split(" of "))
+    got = [m.position[0] for _t, _ty, _lt, m in read_messages(bag)]
+    assert lost > 0 and sent - lost == len(got), (lost, sent, len(got))
+    assert got[-1] == float(k - 1) and sent == k - got[0]  # from the first received to the last, as published
+    from hic_common.bag import read_metadata
+
+    assert json.loads(read_metadata(bag)["hic_recording"]["lost"]) == {"/joint_states": lost}
+    node.destroy_node()

@@ -10,6 +10,7 @@ on arrival. The publish time is always the receipt time. SIGINT/SIGTERM finalise
 
 from __future__ import annotations
 
+import json
 import signal
 import struct
 import time
@@ -24,11 +25,12 @@ from hic_common.bag import BagFull, BagWriter, get_message, starts_with_stamp
 from hic_common.errors import ConfigError, HicError
 from hic_common.qos import RECORDER, RECORDER_LATCHED
 from hic_common.ros_params import NodeParameters
-from hic_tools.topics import HIC_TOPICS, RECORDER_SCHEMA, optional, topic_type
+from hic_tools.topics import HIC_TOPICS, RECORDER_LOST_EXIT, RECORDER_SCHEMA, optional, topic_type
 
 # A lockstep hic_sim starts once /joint_states has its subscribers; the recorder subscribes to it
 # last, when every other recorded topic has a matched publisher, so step 0 of every topic is kept.
 GATE_TOPIC = "/joint_states"
+MANY_PUBLISHERS = ("/parameter_events", "/rosout")  # every node publishes these: no one sequence to count gaps in
 DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots are looked for
 SNAPSHOT_RETRY = 1.0  # [s] a parameter request unanswered this long is sent again (a lost response)
 GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
@@ -50,6 +52,8 @@ class HicRecorderNode(Node):
             raise ConfigError("output", "a bag folder is required (-p output:=DIR)")
         self.bag = BagWriter(v.output, chunk_size=v.chunk_size, compression=v.compression)
         self.full = ""  # the disk stopped the recording (BagFull's words): the node ends with exit 1
+        self.sequences: dict[str, list[int]] = {}  # topic -> [first, last publication sequence number, received]
+        self.mixed: set[str] = set()  # topics whose samples come from several publishers: gaps not counted
         self.wanted = list(v.topics or HIC_TOPICS)
         self.qos = RECORDER
         self.subscribed: set[str] = set()
@@ -68,6 +72,9 @@ class HicRecorderNode(Node):
         self.get_logger().info(f"recording {len(self.wanted)} topics into {v.output}")
 
     def _subscribe_known(self) -> None:
+        for topic, sub in self.subs.items():  # several publishers: their sequence numbers interleave, not counted
+            if topic not in self.mixed and sub.get_publisher_count() > 1:
+                self.mixed.add(topic)
         discovered = dict((n, t[0]) for n, t in self.get_topic_names_and_types() if t)
         self._snapshot()
         others_matched = all(sub.get_publisher_count() > 0 for t, sub in self.subs.items()
@@ -85,8 +92,10 @@ class HicRecorderNode(Node):
                 continue
             self.bag.add_topic(topic, type_name)
             self.stamped[topic] = starts_with_stamp(type_name)
+            if topic in MANY_PUBLISHERS:
+                self.mixed.add(topic)
             self.subs[topic] = self.create_subscription(
-                get_message(type_name), topic, lambda data, t=topic: self._on_message(t, data),
+                get_message(type_name), topic, lambda data, info, t=topic: self._on_message(t, data, info),
                 RECORDER_LATCHED if topic in LATCHED_TOPICS else self.qos, raw=True)
             self.subscribed.add(topic)
 
@@ -138,7 +147,16 @@ class HicRecorderNode(Node):
                 self.snapshots[name] = True
                 self.get_logger().info(f"stored the parameters of /{name} ({len(values)})")
 
-    def _on_message(self, topic: str, data: bytes) -> None:
+    def _on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+        seq = info.get("publication_sequence_number") if info else None
+        if seq:  # the publisher's own count: a gap is a sample this recorder never got
+            st = self.sequences.get(topic)
+            if st is None:
+                self.sequences[topic] = [seq, seq, 1]
+            elif seq > st[1]:
+                st[1], st[2] = seq, st[2] + 1
+            else:  # not increasing: more than one publisher (or one restarted): its gaps are not this one's count
+                self.mixed.add(topic)
         if self.stamped[topic]:
             recent = self._recent.setdefault(topic, {})
             if data in recent:
@@ -166,6 +184,16 @@ class HicRecorderNode(Node):
             self.full = str(exc)
             self.get_logger().error(self.full)
 
+    def lost(self) -> dict[str, tuple[int, int]]:
+        """Per topic with a gap: (samples never received, samples the publisher sent from the first received
+        to the last), by the publisher's sequence numbers (one publisher per topic)."""
+        out = {}
+        for topic, (first, last, received) in self.sequences.items():
+            sent = last - first + 1
+            if topic not in self.mixed and received < sent:
+                out[topic] = (sent - received, sent)
+        return out
+
     def message_count(self) -> int:
         return sum(t.count for t in self.bag.topics.values())
 
@@ -174,6 +202,16 @@ class HicRecorderNode(Node):
             if state is not True:
                 self.get_logger().warning(f"the bag holds no parameter snapshot of /{name}: it never answered "
                                           "(hic plot and hic check need one; is the node running, on this domain?)")
+        lost = self.lost()
+        if not self.full:
+            self.bag.add_metadata("hic_recording", {
+                "lost": json.dumps({t: n for t, (n, _sent) in lost.items()}),
+                "counted": json.dumps(sorted(set(self.sequences) - self.mixed))})
+        if lost:
+            self.get_logger().error("DATA LOST: " + ", ".join(f"{t} {n} of {sent} samples" for t, (n, sent)
+                                                               in sorted(lost.items()))
+                                    + " never reached the recorder (the publishers' own sequence numbers); the "
+                                    "bag lacks them")
         self.bag.close()
         counts = {t.name: t.count for t in self.bag.topics.values()}
         self.get_logger().info(f"bag closed: {counts}" + (f"; {self.duplicates} exact re-sends of a stamped sample "
@@ -213,3 +251,5 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
     if node.full:
         raise SystemExit(1)
+    if node.lost():
+        raise SystemExit(RECORDER_LOST_EXIT)

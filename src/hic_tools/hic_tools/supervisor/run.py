@@ -23,7 +23,7 @@ from hic_common.domain import domain_in_use, free_domain
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 from hic_tools.supervisor.config_check import check_config, check_overrides, config_file, load_config, normalised
-from hic_tools.topics import point_input_topics, prefix, split_key, status_topic
+from hic_tools.topics import RECORDER_LOST_EXIT, point_input_topics, prefix, split_key, status_topic
 
 __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_nodes", "stop_all", "run_system",
            "print_summary", "register"]
@@ -92,6 +92,7 @@ class RunSummary:
     stop_cause: str = ""  # the fault message of the first stopped status
     stop_max_speed: float = 0.0  # [rad/s] the largest |θ̇| after the stop
     controllers: dict = field(default_factory=dict)
+    data_lost: str = ""  # the recorder's DATA LOST line, if it lost samples
 
     def take(self, m) -> None:
         """Fold in a newer status of this controller."""
@@ -460,6 +461,12 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
         if progress:
             print()
     summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
+    for p in procs:  # the recording: a topic that lost samples fails the run, named
+        if split_key(p.name)[1] == "hic_recorder" and p.popen.returncode == RECORDER_LOST_EXIT:
+            lines = [ln for ln in p.log.read_text(errors="replace").splitlines() if "DATA LOST" in ln]
+            summary.data_lost = lines[-1].split("DATA LOST: ", 1)[-1] if lines else "see its log"
+            print(f"hic run: the recording lost data ({p.log}): {summary.data_lost}", file=sys.stderr)
+            code = code or 1
     for key, c in summary.controllers.items():
         if code == 0 and "runaway stopped" in c.faults:
             print(f"hic run: controller '{key}' detected a runaway and stopped safely (see its log)", file=sys.stderr)
@@ -626,6 +633,8 @@ def print_summary(s: RunSummary, code: int) -> None:
                   "(errors and motions above: the arm's, to the end)")
         print(f"{pre}  largest |Jbar^T tau_add| {c.max_leak:.3g} N·m")
         print(f"{pre}  faults seen           {', '.join(sorted(c.faults)) or 'none'}")
+    if s.data_lost:
+        print(f"  recording             DATA LOST: {s.data_lost}")
     print(f"  result                {'ok' if code == 0 else f'FAILED (exit {code})'}")
 
 
