@@ -32,7 +32,7 @@ class CycleBag:
     into (topic, message, stamp [ns]) tuples. ``topics``: name → type (``pkg/msg/Type``)."""
 
     def __init__(self, path: pathlib.Path, records: collections.deque, topics: dict[str, str], messages,
-                 compression: str = "zstd", may_work=None, wait=None) -> None:
+                 compression: str = "zstd", may_work=None, wait=None, priority: int = 0) -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -44,6 +44,9 @@ class CycleBag:
         self.wait = wait or (lambda _n, timeout: time.sleep(min(timeout, POLL)) or 0)
         self.extra: collections.deque = collections.deque()  # (topic, message, stamp ns): parameter events
         self.writer = BagWriter(self.path, compression=compression)
+        # SCHED_FIFO of the writer's thread (0: normal): just below the loop's, so that a loaded machine does not
+        # starve it; it works only in the loop's quiet windows, so it never delays a cycle
+        self.priority = priority
         for name, type_name in topics.items():
             self.writer.add_topic(name, type_name, DEFAULT_QOS)
         self.written = 0  # cycles written
@@ -64,6 +67,10 @@ class CycleBag:
         self.writer.write(topic, self._serialize(msg), stamp_ns)
 
     def _run(self) -> None:
+        if self.priority > 0:
+            from .loop import thread_fifo
+
+            thread_fifo(self.priority)  # refused without CAP_SYS_NICE: the writer then runs as it is
         records, extra = self.records, self.extra
         window = 0
         cost = WorkCost()  # one piece of the writer's work [s]: begun only while the window has that long left

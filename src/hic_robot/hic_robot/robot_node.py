@@ -236,7 +236,7 @@ class HicRobotNode(ParameterizedNode, Node):
                   "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                   ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"}
         bag = CycleBag(path, self.loop.tap(), topics, self._bag_messages, may_work=self.loop.quiet,
-                       wait=self.loop.wait_window)
+                       wait=self.loop.wait_window, priority=max(self.loop.priority - 1, 0))
         names = [n for n in self.list_parameters([], 0).names]
         bag.add_parameters(self.get_fully_qualified_name().strip("/"),
                            {p.name: p.value for p in self.get_parameters(names)})
