@@ -287,7 +287,8 @@ def test_a_bag_with_impedance_points_shows_each_point_as_it_was(tmp_path):
 
 @pytest.mark.xfail(reason="KNOWN REGRESSION (session 11, #26): on the one-process loop the page's 'apply changes' "
                           "never becomes clickable within 30 s (reproduced alone, quiet machine); the DDS twin passes. "
-                          "Cause not found yet: see issue #26's note", strict=False)
+                          "Bisected to 5ab27ea (the bag writer that holds each chunk): see issue #26's note",
+                   strict=False)
 def test_live_page_follows_and_tunes_the_one_process_loop(browser, tmp_path):
     """hic view live on the one-process loop (hic_robot, realtime): the page draws the arm moving under the
     paper's push from the loop's ~/status_view, and its tuning panel sets the loop's own parameter."""
