@@ -370,10 +370,8 @@ def repair(bag: pathlib.Path) -> tuple[int, int | None]:
         finally:
             sf.close()
     counts: dict[str, int] = {}
-    times: list[int] = []
-    for topic, _ty, log_time, _m in read_messages(bag, decode=False):
+    for topic, _ty, _log_time, _m in read_messages(bag, decode=False):
         counts[topic] = counts.get(topic, 0) + 1
-        times.append(log_time)
     if bag.is_dir() and not sealed:
         meta = bag / "metadata.yaml"
         info = yaml.safe_load(meta.read_text()) if meta.exists() else None

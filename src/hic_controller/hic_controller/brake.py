@@ -13,7 +13,7 @@ drive the arm at F/D forever, never at rest. T = ``time_constant`` [s] sets how 
 few T on its own inertia; under a push it rests deflected by the push over K), M_ii the
 diagonal of the joint-space inertia at the stop, g(θ) the gravity torque of the model (left out with
 ``gravity_by_robot``: the robot adds it). The loop sends it through the torque-rate limit like any command,
-and within the effort limits. Pure: no ROS, no state but the phase and the rest posture.
+and within the effort limits. Pure: no ROS, no state but the phase, the stop's time and posture and the gains.
 """
 
 from __future__ import annotations
@@ -42,8 +42,6 @@ class SafeStopBrake:
         self.torque_limits = torque_limits
         self.phase = ""
         self.since: float | None = None
-        self.rested_at: float | None = None  # [s] when every joint came below rest_velocity
-        self.q_rest: np.ndarray | None = None  # θ when it came to rest [rad]
         self.q_stop = np.zeros(robot.nv)  # θ at the stop [rad]: the spring's anchor
         self.D = self.K = np.zeros(robot.nv)
 
@@ -57,7 +55,7 @@ class SafeStopBrake:
         m = np.maximum(m, 1e-6)  # [kg·m²] (a massless joint still gets a finite gain)
         self.D = m / self.time_constant
         self.K = self.D**2 / (4.0 * m)
-        self.phase, self.since, self.rested_at, self.q_rest = "braking", t, None, None
+        self.phase, self.since = "braking", t
         self.q_stop = np.array(q, dtype=float)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -65,7 +63,7 @@ class SafeStopBrake:
         if self.since is None:
             self.start(t, q)
         if self.phase == "braking" and float(np.max(np.abs(v))) < self.rest_velocity:
-            self.phase, self.rested_at, self.q_rest = "holding", t, np.array(q, dtype=float)
+            self.phase = "holding"
         tau = self.K * (self.q_stop - q) - self.D * v
         if not self.gravity_by_robot:
             tau = tau + self.robot.gravity_torque(q)

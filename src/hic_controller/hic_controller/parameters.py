@@ -17,6 +17,7 @@ from hic_common.model import RobotModel, Task
 from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, ParamValues, PType, Schema
 
+from .brake import SAFE_STOPS
 from .controller import HicController, SafetyOptions
 from .gain_matrix import GAINS
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions, Reference
@@ -177,7 +178,7 @@ SCHEMA = Schema("hic_controller", (
     Param("safe_stop", PType.STRING, "brake", "", "What a latched stop (a runaway, a law failure) commands: brake = "
           "every joint damped to rest (plus the gravity torque, so an arm under gravity does not fall), then "
           "held where it came to rest, through max_effort_rate (docs/safety.md); zero = zero efforts at once "
-          "(before: the only stop)", choices=("brake", "zero")),
+          "(before: the only stop)", choices=SAFE_STOPS),
     Param("safe_stop_time", PType.DOUBLE, 0.02, "s", "brake: each joint's velocity decays with this time constant "
           "(damping M_ii/T at the stop's inertia; the hold critically damped on it)", min=1e-3, max=10.0),
     Param("safe_stop_rest_velocity", PType.DOUBLE, 0.01, "rad/s", "brake: the arm is at rest (and held there) "
