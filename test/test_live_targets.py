@@ -58,14 +58,19 @@ def test_target_twist_stream_moves_the_target_and_stops_with_the_stream(controll
     pub = controller.publisher(TwistStamped, "/hic_controller/target_twist")
     tw = TwistStamped()
     tw.twist.linear.y = 0.1
-    t_first = time.monotonic()
+    hold = controller.ctl.ctrl.options.target_twist_timeout
+    t_first, stamps = time.monotonic(), []
     while time.monotonic() - t_first < 0.3:
         pub.publish(tw)
-        controller.send(NAMES, PAPER_Q0, np.zeros(4))
+        stamps.append(stamp(controller.send(NAMES, PAPER_Q0, np.zeros(4))))
     span = time.monotonic() - t_first
     out = drive_until_settled(controller, NAMES, PAPER_Q0, "target twist")
     moved = controller.ctl.ref.x_d - x0
-    assert abs(moved[0]) < 1e-12 and 0.1 * (span - 0.05) <= moved[1] <= 0.1 * (span + 0.1 + 0.05), (moved, span)
+    # each twist holds for `hold` on the states' clock: a gap between two states longer than that (a stall of
+    # a loaded machine) moves the goal by `hold` only; the first twist may land one cycle late
+    held = np.minimum(np.diff(stamps)[1:], hold).sum()
+    assert abs(moved[0]) < 1e-12 and 0.1 * (held - 0.05) <= moved[1] <= 0.1 * (span + hold + 0.05), (
+        moved, held, span)
     err = np.array([s.ee_error for s in out])
     t = np.array([stamp(s) for s in out])
     # X_d follows the moving goal through the limiter: it may catch up on a lag faster than the twist, never
