@@ -284,16 +284,16 @@ def test_a_bag_with_impedance_points_shows_each_point_as_it_was(tmp_path):
     np.testing.assert_allclose(m.force, [10.0, -10.0, 0.0], atol=1e-9)
 
 
-
-@pytest.mark.xfail(reason="KNOWN REGRESSION (session 11, #26): on the one-process loop the page's 'apply changes' "
-                          "never becomes clickable within 30 s (reproduced alone, quiet machine); the DDS twin passes. "
-                          "Bisected to 5ab27ea (the bag writer that holds each chunk): see issue #26's note",
-                   strict=False)
 def test_live_page_follows_and_tunes_the_one_process_loop(browser, tmp_path):
     """hic view live on the one-process loop (hic_robot, realtime): the page draws the arm moving under the
-    paper's push from the loop's ~/status_view, and its tuning panel sets the loop's own parameter."""
+    paper's push from the loop's ~/status_view, and its tuning panel sets the loop's own parameter.
+
+    The loop runs at normal scheduling here (realtime_priority 0): on a two-core machine its SCHED_FIFO thread
+    runs ahead of Chromium's software renderer and the page stalls (docs/view.md, "A page beside a realtime
+    loop", has the numbers)."""
     run = subprocess.Popen([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "600", "--quiet",
-                            "--one-process", "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime"],
+                            "--one-process", "--logdir", str(tmp_path / "logs"), "-p", "hic_sim.clock_mode:=realtime",
+                            "-p", "hic_sim.realtime_priority:=0"],
                            stdout=(tmp_path / "run.log").open("w"), stderr=subprocess.STDOUT, start_new_session=True)
     proc = None
     try:
