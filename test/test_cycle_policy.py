@@ -21,13 +21,14 @@ PUSH = np.array([-4.0, 4.0, 0.0, 0.0, 0.0, 0.0])  # [N] at the hand from 0.1 s
 
 def config(tmp: pathlib.Path) -> pathlib.Path:
     """The elbow-point arm pushed at the hand; the point's sensor topic has no publisher, so its input is stale
-    input_timeout (0.2 s) after the first state; under zero efforts the push spins the arm past 2.5 rad/s."""
+    input_timeout (0.2 s) after the first state; under zero efforts (stale_action zero: the default brake would
+    hold the arm) the push spins the arm past 2.5 rad/s."""
     cfg = yaml.safe_load((ROOT / "config" / "paper_elbow.yaml").read_text())
     del cfg["elbow/hic_disturbance"]
     cfg["hic_disturbance"] = {"ros__parameters": {"profile": "step", "force": PUSH[:3].tolist(), "start_time": 0.1}}
     cfg["hic_sim"]["ros__parameters"]["duration"] = 0.8
     cfg["hic_controller"]["ros__parameters"].update(point_wrench_topics=["/nobody/wrench"], input_timeout=0.2,
-                                                   max_joint_velocity=2.5)
+                                                   max_joint_velocity=2.5, stale_action="zero")
     path = tmp / "stale_then_runaway.yaml"
     path.write_text(yaml.safe_dump(cfg))
     return path

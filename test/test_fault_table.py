@@ -247,8 +247,17 @@ def point_input_missing(tmp, spawn) -> Outcome:
     cfg = yaml.safe_load((ROOT / "config" / "paper_elbow.yaml").read_text())
     cfg["hic_controller"]["ros__parameters"]["point_wrench_topics"] = ["/nobody/wrench"]
     out = Rig(tmp, spawn, cfg_text=yaml.safe_dump(cfg, sort_keys=False)).start(
-        "--duration", "0.8", "-p", "hic_controller.input_timeout:=0.2").finish()
+        "--duration", "1.2", "-p", "hic_controller.input_timeout:=0.2").finish()
     assert "input stale" in out.texts["hic run"], out.texts["hic run"]  # the run's summary says it too
+    from hic_common.bag import read_messages
+
+    def stamp(m) -> float:
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+    stale_at = next(stamp(m) for *_, m in read_messages(out.bag, ["/hic_controller/status"]) if m.input_stale)
+    after = np.array([m.velocity for *_, m in read_messages(out.bag, ["/joint_states"])
+                      if stamp(m) >= stale_at + 0.5])  # [s] 25 time constants of the brake
+    assert len(after) and np.abs(after).max() < 0.01, np.abs(after).max()  # at rest under the elbow's push, held
     return out
 
 

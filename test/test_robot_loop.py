@@ -158,7 +158,8 @@ def test_hic_view_plays_the_loops_bag_as_it_plays_a_dds_runs(tmp_path):
 
 def test_a_wrench_topic_that_stops_is_a_stale_input_on_the_loop(tmp_path, spawn, rclpy_context):
     """wrench_source topic: one /external_wrench, then none: after input_timeout (0.2 s) the loop's cycles are
-    stale (input_stale in the bag's statuses, said once) and their efforts zero (stale_action zero)."""
+    stale (input_stale in the bag's statuses, said once) and their efforts zero (stale_action zero; the default
+    brake is test_brake's)."""
     from geometry_msgs.msg import WrenchStamped
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -170,7 +171,7 @@ def test_a_wrench_topic_that_stops_is_a_stale_input_on_the_loop(tmp_path, spawn,
     run = spawn([*HIC, "run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "3", "--quiet",
                  "--one-process", "--bag", str(bag), "--logdir", str(tmp_path / "logs"),
                  "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_robot.wrench_source:=topic",
-                 "-p", "hic_controller.input_timeout:=0.2"])
+                 "-p", "hic_controller.input_timeout:=0.2", "-p", "hic_controller.stale_action:=zero"])
     node = Node("test_wrench", context=rclpy_context)
     ex = SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)

@@ -326,7 +326,7 @@ class HicControllerNode(ParameterizedNode, Node):
             if not self.stale:
                 self.stale = True
                 self.faults.set("input stale", True, f"no joint state for more than input_timeout {timeout} s")
-                if self.values.stale_action == "zero" and not self.cycle.stopped:
+                if self.values.stale_action != "hold" and not self.cycle.stopped:  # (brake: no state to brake with)
                     self._start_ramp_down()
                 self._publish_status_now()
         elif self.ages.state is not None and self.stale:  # states flow again: stale only if another input is

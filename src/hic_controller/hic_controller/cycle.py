@@ -10,7 +10,8 @@ each cycle its inputs and send what comes back; what happens in between is decid
               any other exception                         → stopped (a law failure)
     runaway → stopped: safe_stop zero: τ = 0 at once (never ramped); brake: damped to rest, then held
               (:mod:`hic_controller.brake`), through the rate limit
-    stale   → τ = 0 (``stale_action`` zero) or τ_{k−1} (hold)
+    stale   → τ = 0 (``stale_action`` zero), τ_{k−1} (hold), or the brake (brake: the joints brought to rest
+              and held where they came to rest while the input is stale; the law again once it is fresh)
     τ       = HicController.command(τ, t_k − t_{k−1 commanded})   (max_effort_rate, after every other term)
     ── the loop sends τ ──
     finish  : the stability guard's probe (its fade acts from the next cycle); the running statistics
@@ -35,7 +36,7 @@ from .law import AccelSource, HicResult
 
 __all__ = ["STALE_ACTIONS", "ControlCycle", "CycleOutcome", "InputAges"]
 
-STALE_ACTIONS = ("zero", "hold")
+STALE_ACTIONS = ("zero", "hold", "brake")
 
 
 @dataclass(slots=True)
@@ -68,6 +69,7 @@ class ControlCycle:
         self.stop_reason = ""
         self.stop_time: float | None = None  # [s] when it stopped
         self.brake: SafeStopBrake | None = None  # safe_stop brake: acting since the stop
+        self.stale_brake: SafeStopBrake | None = None  # stale_action brake: acting while an input is stale
         self.stopped_error: np.ndarray | None = None  # after the stop: the arm's dX from the model [m, rad]
         self.max_speed_after_stop = 0.0  # [rad/s] the largest |θ̇_i| since the stop
         self.cycles = 0  # cycles commanded (finish() counts them)
@@ -120,7 +122,9 @@ class ControlCycle:
         if stale:
             out.stale = True
             if not self.stopped:
-                tau = None if self.stale_action == "zero" else ctrl.tau_prev
+                tau = self._stale_command(t, q, v)
+        else:
+            self.stale_brake = None
         dt = None if self._t_command is None else t - self._t_command
         self._t_command = t
         if self.stopped:
@@ -168,7 +172,7 @@ class ControlCycle:
         return out
 
     def ramp_down(self, period: float) -> np.ndarray:
-        """The effort between cycles when no state comes (a stale robot, stale_action zero): one step of
+        """The effort between cycles when no state comes (a stale robot, stale_action zero or brake): one step of
         max_effort_rate·period [N·m] towards zero; at once without a rate limit or after a stop."""
         zero = np.zeros(self.ctrl.robot.nv)
         if self.stopped or self.ctrl.options.max_effort_rate is None:
@@ -202,6 +206,19 @@ class ControlCycle:
         if self.brake is None:
             return self.ctrl.command(np.zeros(self.ctrl.robot.nv), immediate=True)
         return self.ctrl.command(self.brake.torque(t, q, v), dt)
+
+    def _stale_command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        """The torque [N·m] while an input is stale, before the rate limit (None: zero)."""
+        if self.stale_action == "zero":
+            return None
+        if self.stale_action == "hold":
+            return self.ctrl.tau_prev
+        if self.stale_brake is None:  # from the posture where the input went stale
+            o = self.ctrl.options
+            self.stale_brake = SafeStopBrake(self.ctrl.robot, o.safe_stop_time, o.safe_stop_rest_velocity,
+                                             o.gravity_by_robot, self.ctrl.law.torque_limits)
+            self.stale_brake.start(t, q)
+        return self.stale_brake.torque(t, q, v)
 
     @property
     def stop_phase(self) -> str:

@@ -19,6 +19,7 @@ from hic_common.schema import Param, ParamValues, PType, Schema
 
 from .brake import SAFE_STOPS
 from .controller import HicController, SafetyOptions
+from .cycle import STALE_ACTIONS
 from .gain_matrix import GAINS
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions, Reference
 from .points import ImpedancePoint, point_task
@@ -202,8 +203,10 @@ SCHEMA = Schema("hic_controller", (
           default_doc="[] = hold the first received posture"),
     Param("input_timeout", PType.DOUBLE, 0.5, "s", "Inputs older than this are stale (node clock: sim time under "
           "use_sim_time, so a paused lockstep sim is not stale)", min=0.001, max=60.0),
-    Param("stale_action", PType.STRING, "zero", "", "On stale input: zero the efforts or hold the last",
-          choices=("zero", "hold")),
+    Param("stale_action", PType.STRING, "brake", "", "On stale input: zero the efforts, hold the last, or brake "
+          "(the joints damped to rest and held there, gravity compensated as the law does, while the input is "
+          "stale; the law again once it is fresh). Without joint states there is nothing to brake with: brake "
+          "then zeroes like zero", choices=STALE_ACTIONS),
     Param("wrench_sync_timeout", PType.DOUBLE, 0.05, "s",
           "How long a cycle waits for the wrench stamped like its JointState (sim time)", min=0.0, max=5.0),
     *SAFETY_PARAMS,

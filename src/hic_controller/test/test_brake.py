@@ -1,5 +1,6 @@
 """The safe stop's brake in closed loop (the offline loop, the Pinocchio plant): after a runaway the joints come to
-rest within a second and are held there; an arm under gravity does not sag; safe_stop zero is as before."""
+rest within a second and are held there; an arm under gravity does not sag; safe_stop zero is as before; a stale
+input brakes the same way until it is fresh again (stale_action brake)."""
 
 from __future__ import annotations
 
@@ -58,3 +59,27 @@ def test_safe_stop_zero_sends_zero_efforts_from_the_stop_on():
     r, _ = stopped_run("paper_4link.yaml", "planar4", q0, push, {"max_joint_velocity": 0.3, "safe_stop": "zero"},
                        duration=1.0)
     assert not r.tau[r.t > r.runaway_time].any()
+
+
+def stale_run(action: str):
+    """The Panda under gravity set moving by a 50 ms push, its force input stale from 0.2 s to 1.5 s, for 3 s."""
+    """The Panda under gravity, moving (a 50 ms push), its force input stale from 0.2 s to 1.5 s; 3 s."""
+    q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    push = lambda t: np.array([0.0, 0.0, -20.0, 0, 0, 0]) if 0.1 <= t < 0.15 else np.zeros(6)  # noqa: E731
+    ctrl = build_controller(load_robot("panda"), {**params("panda.yaml"), "stale_action": action})
+    return run_closed_loop(ctrl, load_robot("panda"), np.array(q0, dtype=float), 3.0, DT, push,
+                           stale=lambda t: 0.2 <= t < 1.5, stale_action=action, stop_on_runaway=False)
+
+
+def test_a_stale_input_brakes_the_panda_to_rest_without_sag_and_the_law_takes_it_back():
+    r = stale_run("brake")
+    held = (r.t >= 0.7) & (r.t < 1.5)  # 0.5 s into the stale input: at rest, held where it came to rest
+    assert np.abs(r.v[held]).max() < REST, np.abs(r.v[held]).max()
+    z = r.x[held][:, 2]
+    assert z[0] - z.min() < 1e-3, f"the hand sank {(z[0] - z.min()) * 1e3:.2f} mm while braked"
+    before = np.linalg.norm(r.dX[np.searchsorted(r.t, 0.1)])
+    end = np.linalg.norm(r.dX[-1])
+    assert end < before + 1e-3, (before, end)  # the law again once the input is fresh: back on its target
+    zero = stale_run("zero")
+    fell = zero.x[(zero.t >= 0.2) & (zero.t < 1.5)][:, 2]
+    assert fell[0] - fell.min() > 0.01, "zero torque under gravity lets the hand fall (the test's contrast)"

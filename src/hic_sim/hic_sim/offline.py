@@ -76,7 +76,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     Each cycle follows the controller node's rules (:class:`~hic_controller.cycle.ControlCycle`: θ̈ measured by
     finite differences, the stop latch, the stale action, the rate limit, the guard's probe after the command).
     ``stale(t)``: whether an input is stale at t (the node measures it on its clock; here it is given), acted on
-    by ``stale_action`` (zero | hold). ``stop_on_runaway`` False: the run goes on after a runaway stop with
+    by ``stale_action`` (zero | hold | brake). ``stop_on_runaway`` False: the run goes on after a runaway stop with
     the latched zero efforts, as the node does (rows without a law result carry NaN in dX, tau_add, leak).
     """
     ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)

@@ -55,12 +55,13 @@ FAULTS: tuple[Fault, ...] = (
           "input rejected: wrench contains NaN or inf", "hic_controller", 0),
     Fault("stale_input", "no joint state for longer than `input_timeout` (a driver that stopped sending: the "
           "lockstep sim paused: `hic param set hic_sim paused true`, the controller on the wall clock)",
-          "efforts zeroed (a ramp at `max_effort_rate` when it is on; or held: `stale_action`), `input_stale`; "
-          "cleared when states flow again",
+          "efforts zeroed (a ramp at `max_effort_rate` when it is on; held with `stale_action` hold; with no "
+          "state there is nothing to brake with), `input_stale`; cleared when states flow again",
           "input stale: no joint state for more than input_timeout 0.2 s", "hic_controller", 0),
     Fault("point_input_missing", "an impedance point's force input that never comes (a misspelt "
-          "`point_wrench_topics`, a sensor nobody publishes)", "efforts zeroed as for a stale input, `input_stale`,"
-          " the topic named: the law would otherwise take F_p = 0 and the hand would not hold under a push",
+          "`point_wrench_topics`, a sensor nobody publishes)", "the joints braked to rest and held there "
+          "(`stale_action` brake, the default; zero or hold as asked), `input_stale`, the topic named: the law "
+          "would otherwise take F_p = 0 and the hand would not hold under a push",
           "input stale: nothing on /nobody/wrench (a point's force input", "hic_controller", 0),
     Fault("non_spd_gain", "a live gain that is not positive semi-definite (`ee_stiffness [-100, 100]`)",
           "refused: the old gains stay in force, the reason goes back to the caller",
