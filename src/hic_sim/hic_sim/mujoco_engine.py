@@ -1,0 +1,214 @@
+"""MuJoCo as the simulator's second engine: the same robot, the same step contract as :func:`hic_sim.dynamics.step`.
+
+The robot comes from the same :class:`~hic_common.model.RobotDescription` the Pinocchio plant is built from; MuJoCo
+compiles the URDF itself after :func:`mujoco_urdf` has prepared it:
+
+- every ``filename`` resolved (``package://``, ``file://``, relative to the description's folder);
+- ``<visual>`` elements dropped (MuJoCo reads no COLLADA, and contact uses ``<collision>``);
+- the joints the description does not move (``joints``, ``locked_positions``) made fixed at their locked
+  position, as Pinocchio's reduced model does;
+- static bodies kept (``fusestatic`` off), so a frame on a fixed joint (the hand, a sensor) is a body;
+- the URDF's ``<dynamics>`` damping and friction and its joint limits left out of the dynamics, as the Pinocchio
+  plant does (θ one coordinate per joint, integrated as such).
+
+The dynamics are then the same equation (a test compares the mass matrices)::
+
+    M(θ) θ̈ + h(θ, θ̇) = τ + Σ J_f(θ)ᵀ F_f          [N·m]
+
+with τ and the wrenches held over the step (zero-order hold). A wrench F_f = [f; n] [N, N·m], world frame at the
+origin of frame f, goes to MuJoCo as ``xfrc_applied`` on the frame's body: the force at the body's centre of
+mass and the moment n + (p_f − p_com) × f, both taken at the start of the step. Integrators: ``rk4`` (MuJoCo's
+classical Runge–Kutta), ``euler`` (MuJoCo's semi-implicit Euler), ``implicitfast`` (for stiff contact).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+
+import numpy as np
+
+from hic_common.errors import InputError, ModelError
+from hic_common.model import RobotDescription, RobotModel
+
+from .dynamics import SimState
+
+__all__ = ["MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
+
+MUJOCO_INTEGRATORS = ("rk4", "euler", "implicitfast")
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    r, p, y = rpy
+    rx = _rotation(np.array([1.0, 0, 0]), r)
+    ry = _rotation(np.array([0, 1.0, 0]), p)
+    rz = _rotation(np.array([0, 0, 1.0]), y)
+    return rz @ ry @ rx
+
+
+def _matrix_rpy(R: np.ndarray) -> np.ndarray:
+    """URDF's roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)) of a rotation matrix."""
+    p = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if abs(math.cos(p)) < 1e-12:  # gimbal lock: yaw taken as 0
+        return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
+    return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
+
+
+def _floats(text: str | None, default: tuple[float, float, float]) -> np.ndarray:
+    return np.array([float(x) for x in text.split()]) if text else np.array(default, dtype=float)
+
+
+def mujoco_urdf(desc: RobotDescription, moving: Sequence[str]) -> str:
+    """The description's URDF as MuJoCo compiles it into the same robot (see the module). ``moving``: the joints
+    that stay movable (the model's, in order); every other movable joint becomes fixed at its locked position
+    (``desc.locked``, else 0)."""
+    from hic_common.robot_source import resolve_uri
+
+    try:
+        root = ET.fromstring(desc.urdf)
+    except ET.ParseError as exc:
+        raise ModelError(f"robot '{desc.name}': the robot description does not parse as XML ({exc})") from None
+    for link in root.iter("link"):
+        for visual in list(link.findall("visual")):
+            link.remove(visual)
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name:
+            mesh.set("filename", resolve_uri(name))
+    for joint in root.iter("joint"):
+        kind = joint.get("type", "")
+        name = joint.get("name", "")
+        for tag in ("dynamics", "limit", "safety_controller", "mimic"):
+            for el in list(joint.findall(tag)):
+                joint.remove(el)
+        if kind in ("fixed", "floating", "planar") or name in moving:
+            continue
+        value = float(desc.locked.get(name, 0.0))
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        xyz = _floats(origin.get("xyz"), (0.0, 0.0, 0.0))
+        R = _rpy_matrix(_floats(origin.get("rpy"), (0.0, 0.0, 0.0)))
+        ax = joint.find("axis")
+        axis = _floats(None if ax is None else ax.get("xyz"), (1.0, 0.0, 0.0))
+        if kind == "prismatic":
+            xyz = xyz + R @ (axis / np.linalg.norm(axis)) * value
+        else:  # revolute, continuous: the child turned by the locked angle about the joint's axis
+            R = R @ _rotation(axis, value)
+        origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
+        origin.set("rpy", " ".join(repr(float(x)) for x in _matrix_rpy(R)))
+        joint.set("type", "fixed")
+        if ax is not None:
+            joint.remove(ax)
+    for old in list(root.findall("mujoco")):
+        root.remove(old)
+    extra = ET.SubElement(root, "mujoco")
+    ET.SubElement(extra, "compiler", fusestatic="false", discardvisual="false", strippath="false",
+                  balanceinertia="false")
+    return ET.tostring(root, encoding="unicode")
+
+
+class MujocoPlant:
+    """The robot in MuJoCo, stepped like :func:`hic_sim.dynamics.step` (see the module). ``robot`` is the Pinocchio
+    model of the same description (the joint order, the frames); its data is never touched."""
+
+    def __init__(self, desc: RobotDescription, robot: RobotModel, integrator: str = "rk4") -> None:
+        import mujoco
+
+        if integrator not in MUJOCO_INTEGRATORS:
+            raise InputError(f"integrator '{integrator}' is not one of {MUJOCO_INTEGRATORS} (the MuJoCo engine)")
+        self.robot = robot
+        try:
+            self.model = mujoco.MjModel.from_xml_string(mujoco_urdf(desc, robot.joint_names))
+        except ValueError as exc:
+            raise ModelError(f"robot '{desc.name}': MuJoCo refuses its URDF: {str(exc).strip()}") from None
+        m = self.model
+        m.opt.gravity[:] = np.asarray(desc.gravity, dtype=float)
+        m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
+                            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[integrator]
+        m.dof_damping[:] = 0.0
+        m.dof_frictionloss[:] = 0.0
+        m.dof_armature[:] = 0.0
+        names = [m.joint(i).name for i in range(m.njnt)]
+        if names != list(robot.joint_names):
+            raise ModelError(f"robot '{desc.name}': MuJoCo's joints {names} are not the model's "
+                             f"{list(robot.joint_names)}")
+        if m.nq != m.nv or m.nv != robot.nv:
+            raise ModelError(f"robot '{desc.name}': MuJoCo has nq {m.nq}, nv {m.nv} for the model's {robot.nv} "
+                             "joints (only revolute and prismatic joints are simulated in MuJoCo)")
+        self.data = mujoco.MjData(m)
+        self._mj = mujoco
+        self._bodies: dict[int, tuple[int, int]] = {}  # Pinocchio frame -> (MuJoCo body, its link's frame)
+
+    def body_of(self, frame_id: int) -> tuple[int, int]:
+        """(MuJoCo body, Pinocchio frame of that body's link) carrying the Pinocchio frame ``frame_id``: the frame's
+        own link, or the nearest link up its chain of fixed frames (they share the link's rigid body)."""
+        if frame_id in self._bodies:
+            return self._bodies[frame_id]
+        model, mj = self.robot.model, self._mj
+        fid = frame_id
+        while True:
+            bid = mj.mj_name2id(self.model, mj.mjtObj.mjOBJ_BODY, model.frames[fid].name)
+            if bid >= 0 or fid == 0:
+                break
+            fid = model.frames[fid].parentFrame
+        if bid < 0:
+            raise ModelError(f"frame '{model.frames[frame_id].name}' has no body in the MuJoCo model")
+        self._bodies[frame_id] = (bid, fid)
+        return bid, fid
+
+    def step(self, state: SimState, tau: np.ndarray, wrench: np.ndarray | None, dt: float,
+             wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> SimState:
+        """Advance ``state`` by ``dt`` [s] with τ [N·m] and the wrenches [N, N·m] held: ``wrench`` at the robot's
+        end-effector frame, each of ``wrenches`` (Pinocchio frame id, world [f; n] at its origin) at its frame."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.robot.nv,) or not math.isfinite(tau.sum()):
+            raise InputError(f"tau must be {self.robot.nv} finite values, got {tau}")
+        m, d, mj = self.model, self.data, self._mj
+        m.opt.timestep = dt
+        d.qpos[:] = state.q
+        d.qvel[:] = state.v
+        d.qfrc_applied[:] = tau
+        d.xfrc_applied[:] = 0.0
+        acting = [(self.robot.frame_id, wrench)] if wrench is not None else []
+        acting += list(wrenches)
+        acting = [(f, np.asarray(w, dtype=float)) for f, w in acting if np.any(w)]
+        if acting:
+            mj.mj_kinematics(m, d)
+            mj.mj_comPos(m, d)
+            for fid, w in acting:
+                if w.shape != (6,) or not math.isfinite(w.sum()):
+                    raise InputError(f"wrench must be 6 finite values [f; n], got {w}")
+                bid, _link = self.body_of(fid)
+                p_f = self.frame_position(fid)
+                d.xfrc_applied[bid, :3] += w[:3]
+                d.xfrc_applied[bid, 3:] += w[3:] + np.cross(p_f - d.xipos[bid], w[:3])
+        mj.mj_step(m, d)
+        return SimState(t=state.t + dt, q=d.qpos.copy(), v=d.qvel.copy())
+
+    def frame_position(self, frame_id: int) -> np.ndarray:
+        """The world position [m] of Pinocchio frame ``frame_id`` in MuJoCo's current kinematics (``data.xpos``):
+        its link's body pose and the frame's fixed offset on it."""
+        bid, link = self.body_of(frame_id)
+        d = self.data
+        if link == frame_id:
+            return d.xpos[bid].copy()
+        frames = self.robot.model.frames  # both placed in the same joint's frame (one rigid body)
+        offset = frames[link].placement.inverse() * frames[frame_id].placement
+        return d.xpos[bid] + d.xmat[bid].reshape(3, 3) @ offset.translation
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(θ) [kg·m², kg] as MuJoCo has it (dense)."""
+        m, d, mj = self.model, self.data, self._mj
+        d.qpos[:] = q
+        mj.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mj.mj_fullM(m, d, M)
+        return M
