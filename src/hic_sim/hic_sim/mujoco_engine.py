@@ -33,6 +33,7 @@ from hic_common.errors import InputError, ModelError
 from hic_common.model import RobotDescription, RobotModel
 
 from .dynamics import SimState
+from .scene import SceneObject, rpy_matrix
 
 __all__ = ["MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
 
@@ -43,14 +44,6 @@ def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     a = axis / np.linalg.norm(axis)
     k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    rx = _rotation(np.array([1.0, 0, 0]), r)
-    ry = _rotation(np.array([0, 1.0, 0]), p)
-    rz = _rotation(np.array([0, 0, 1.0]), y)
-    return rz @ ry @ rx
 
 
 def _matrix_rpy(R: np.ndarray) -> np.ndarray:
@@ -95,7 +88,7 @@ def mujoco_urdf(desc: RobotDescription, moving: Sequence[str]) -> str:
         if origin is None:
             origin = ET.SubElement(joint, "origin")
         xyz = _floats(origin.get("xyz"), (0.0, 0.0, 0.0))
-        R = _rpy_matrix(_floats(origin.get("rpy"), (0.0, 0.0, 0.0)))
+        R = rpy_matrix(_floats(origin.get("rpy"), (0.0, 0.0, 0.0)))
         ax = joint.find("axis")
         axis = _floats(None if ax is None else ax.get("xyz"), (1.0, 0.0, 0.0))
         if kind == "prismatic":
@@ -119,16 +112,28 @@ class MujocoPlant:
     """The robot in MuJoCo, stepped like :func:`hic_sim.dynamics.step` (see the module). ``robot`` is the Pinocchio
     model of the same description (the joint order, the frames); its data is never touched."""
 
-    def __init__(self, desc: RobotDescription, robot: RobotModel, integrator: str = "rk4") -> None:
+    def __init__(self, desc: RobotDescription, robot: RobotModel, integrator: str = "rk4",
+                 scene: Sequence[SceneObject] = (), self_collision: bool = False) -> None:
         import mujoco
 
         if integrator not in MUJOCO_INTEGRATORS:
             raise InputError(f"integrator '{integrator}' is not one of {MUJOCO_INTEGRATORS} (the MuJoCo engine)")
         self.robot = robot
+        self.scene = list(scene)
         try:
-            self.model = mujoco.MjModel.from_xml_string(mujoco_urdf(desc, robot.joint_names))
+            spec = mujoco.MjSpec.from_string(mujoco_urdf(desc, robot.joint_names))
         except ValueError as exc:
             raise ModelError(f"robot '{desc.name}': MuJoCo refuses its URDF: {str(exc).strip()}") from None
+        # the arm's geoms touch the scene's (contype 2 / conaffinity 1 against 1 / 2); each other only with
+        # self_collision (MuJoCo never collides a body with its parent)
+        for g in spec.geoms:
+            g.contype, g.conaffinity = (3, 3) if self_collision else (2, 1)
+        for obj in self.scene:
+            _add_object(mujoco, spec, obj)
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:
+            raise ModelError(f"robot '{desc.name}': MuJoCo refuses the model: {str(exc).strip()}") from None
         m = self.model
         m.opt.gravity[:] = np.asarray(desc.gravity, dtype=float)
         m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -145,6 +150,10 @@ class MujocoPlant:
                              "joints (only revolute and prismatic joints are simulated in MuJoCo)")
         self.data = mujoco.MjData(m)
         self._mj = mujoco
+        self._robot_body = np.zeros(m.nbody, dtype=bool)  # bodies of the arm (not the world, not the scene)
+        self._robot_body[1:] = True
+        self._sensed: dict[int, np.ndarray] = {}  # frame id -> bodies its sensor carries (mask)
+        self._forward_q: np.ndarray | None = None  # the state MuJoCo's contacts were last computed at
         self._bodies: dict[int, tuple[int, int]] = {}  # Pinocchio frame -> (MuJoCo body, its link's frame)
 
     def body_of(self, frame_id: int) -> tuple[int, int]:
@@ -191,6 +200,7 @@ class MujocoPlant:
                 d.xfrc_applied[bid, :3] += w[:3]
                 d.xfrc_applied[bid, 3:] += w[3:] + np.cross(p_f - d.xipos[bid], w[:3])
         mj.mj_step(m, d)
+        self._forward_q = None
         return SimState(t=state.t + dt, q=d.qpos.copy(), v=d.qvel.copy())
 
     def frame_position(self, frame_id: int) -> np.ndarray:
@@ -204,6 +214,74 @@ class MujocoPlant:
         offset = frames[link].placement.inverse() * frames[frame_id].placement
         return d.xpos[bid] + d.xmat[bid].reshape(3, 3) @ offset.translation
 
+    def carried_bodies(self, frame_id: int) -> np.ndarray:
+        """Mask of the bodies an F/T sensor at ``frame_id`` carries: the frame's link and every body welded
+        beyond it (no joint in between: a hand's fingers locked, a tool)."""
+        if frame_id in self._sensed:
+            return self._sensed[frame_id]
+        m = self.model
+        bid, _link = self.body_of(frame_id)
+        mask = np.zeros(m.nbody, dtype=bool)
+        mask[bid] = True
+        for b in range(bid + 1, m.nbody):  # bodies come after their parents
+            if mask[m.body_parentid[b]] and m.body_dofnum[b] == 0:
+                mask[b] = True
+        self._sensed[frame_id] = mask
+        return mask
+
+    def contact_wrench(self, state: SimState, tau: np.ndarray, frame_id: int) -> np.ndarray:
+        """The scene's contact wrench on the bodies an F/T sensor at ``frame_id`` carries [f N; n N·m], world frame
+        at the frame's origin (the convention of the wrenches in :meth:`step`), at ``state`` under τ held [N·m]."""
+        m, d, mj = self.model, self.data, self._mj
+        if self._forward_q is None or not (np.array_equal(self._forward_q[0], state.q)
+                                           and np.array_equal(self._forward_q[1], state.v)):
+            d.qpos[:] = state.q
+            d.qvel[:] = state.v
+            d.qfrc_applied[:] = tau
+            d.xfrc_applied[:] = 0.0
+            mj.mj_forward(m, d)
+            self._forward_q = (state.q.copy(), state.v.copy())
+        mask = self.carried_bodies(frame_id)
+        p = self.frame_position(frame_id)
+        out = np.zeros(6)
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            on1, on2 = mask[b1], mask[b2]
+            if on1 == on2:  # not this sensor's, or both sides on it
+                continue
+            mj.mj_contactForce(m, d, i, f6)
+            frame = c.frame.reshape(3, 3)  # rows: the normal (from geom1 to geom2), two tangents
+            force = frame.T @ f6[:3]  # on geom2, by geom1
+            torque = frame.T @ f6[3:]
+            if on1:
+                force, torque = -force, -torque
+            out[:3] += force
+            out[3:] += torque + np.cross(c.pos - p, force)
+        return out
+
+    def overlaps(self, q: np.ndarray, tolerance: float = 1e-4) -> list[str]:
+        """What of the scene the arm at posture θ [rad] is inside, deeper than ``tolerance`` [m]: one line each,
+        the object, the link and by how much (a start inside an object would fling the arm out)."""
+        m, d, mj = self.model, self.data, self._mj
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mj.mj_forward(m, d)
+        self._forward_q = None
+        deepest: dict[tuple[str, str], float] = {}
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.dist >= -tolerance:
+                continue
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if self._robot_body[b1] == self._robot_body[b2]:
+                continue  # (the arm with itself: self_collision's business)
+            geom, body = (c.geom1, b2) if not self._robot_body[b1] else (c.geom2, b1)
+            key = (m.geom(geom).name, m.body(body).name)
+            deepest[key] = max(deepest.get(key, 0.0), -c.dist)
+        return [f"'{obj}' overlaps {link} by {depth * 1e3:.1f} mm" for (obj, link), depth in sorted(deepest.items())]
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(θ) [kg·m², kg] as MuJoCo has it (dense)."""
         m, d, mj = self.model, self.data, self._mj
@@ -212,3 +290,24 @@ class MujocoPlant:
         M = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, M)
         return M
+
+
+def _add_object(mujoco, spec, obj: SceneObject) -> None:
+    """One scene object as a static geom of the world body (see :mod:`hic_sim.scene`)."""
+    kinds = {"plane": mujoco.mjtGeom.mjGEOM_PLANE, "box": mujoco.mjtGeom.mjGEOM_BOX,
+             "sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+    g = spec.worldbody.add_geom()
+    g.name = obj.name
+    g.type = kinds[obj.shape]
+    size = list(obj.size) + [0.0] * (3 - len(obj.size))
+    if obj.shape == "plane":
+        size[2] = 1.0  # (the grid spacing MuJoCo draws; no dynamics)
+    g.size = size
+    g.pos = list(obj.position)
+    R = rpy_matrix(obj.rpy)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.reshape(-1))
+    g.quat = quat.tolist()
+    g.friction = [obj.friction, 0.005, 0.0001]
+    g.solref = [obj.contact_time, obj.contact_damping]
+    g.contype, g.conaffinity = 1, 2

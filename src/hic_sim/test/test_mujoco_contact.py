@@ -1,0 +1,101 @@
+"""Contact in the MuJoCo engine: the Panda's hand pressed into a table under config/panda.yaml's HIC controller. The
+contact wrench the plant senses at the hand is the force that holds the impedance's spring: on average Ke_z ×
+(target depth − penetration) within 5 %, pushing up, little sideways; scene entries that make no sense are
+refused with the entry and the fix."""
+
+from __future__ import annotations
+
+import pathlib
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from hic_common.errors import ConfigError
+from hic_common.model import build_robot, describe_builtin
+from hic_controller.cycle import ControlCycle
+from hic_controller.parameters import build_controller
+from hic_sim.dynamics import SimState
+from hic_sim.mujoco_engine import MujocoPlant
+from hic_sim.scene import parse_scene
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+DT = 1e-3  # [s]
+FINGERS = ("panda_leftfinger", "panda_rightfinger")
+
+
+def fingertips_z(desc, q) -> float:
+    """The lowest point [m] of the Panda's finger geoms at posture q (where the hand first touches a table)."""
+    plant = MujocoPlant(desc, build_robot(desc))
+    m, d = plant.model, plant.data
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in FINGERS]
+    return min(float((d.geom_xpos[i] - np.abs(d.geom_xmat[i].reshape(3, 3)) @ m.geom_size[i])[2])
+               for i in range(m.ngeom) if m.geom_bodyid[i] in ids)
+
+
+def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
+    desc = describe_builtin("panda")
+    robot = build_robot(desc)
+    q = np.array(desc.default_q)
+    params = yaml.safe_load((ROOT / "config" / "panda.yaml").read_text())["hic_controller"]["ros__parameters"]
+    params.pop("use_sim_time", None)
+    top = fingertips_z(desc, q) - 0.01  # the table 1 cm below the fingertips
+    scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02], "
+                         "friction: 0.5}"], DT)
+    plant = MujocoPlant(desc, build_robot(desc), "implicitfast", scene)
+    ctrl = build_controller(build_robot(desc), params)
+    cycle = ControlCycle(ctrl)
+    p0, R0 = robot.frame_pose(q)
+    depth = 0.02  # [m] the target below the surface
+    state, tau = SimState(0.0, q.copy(), np.zeros(7)), np.zeros(7)
+    forces, pen = [], []
+    for k in range(2000):
+        if k == 10:
+            ctrl.set_target_pose(p0 - [0.0, 0.0, 0.01 + depth], R0)
+        wrench = plant.contact_wrench(state, tau, robot.frame_id)
+        tau = cycle.step(k * DT, state.q, state.v, wrench).tau
+        if k >= 1000:  # the last second: at rest on the table
+            forces.append(wrench)
+            d = plant.data
+            pen.append(max([-d.contact[i].dist for i in range(d.ncon)] or [0.0]))
+        state = plant.step(state, tau, None, DT)
+    F = np.mean(forces, axis=0)
+    Kz = params["ee_stiffness"][2]
+    expected = Kz * (depth - np.mean(pen))
+    assert F[2] > 0.0, F  # the table pushes up
+    assert abs(F[2] - expected) <= 0.05 * expected, (F, expected)
+    # sideways only what static friction holds of the lateral spring where the hand touched down (~0.4 N here)
+    assert np.linalg.norm(F[:2]) <= 0.1 * F[2], F
+    assert not cycle.stopped, cycle.stop_reason
+
+
+@pytest.mark.parametrize("entry, says", [
+    ("{name: a, shape: cone, size: [1]}", "unknown shape 'cone'"),
+    ("{name: a, shape: box, size: [0.1, -0.1, 0.1]}", "size must be > 0"),
+    ("{name: a, shape: sphere, size: [0.1], contact_time: 0.001}", "shorter than two simulator steps"),
+    ("{name: a, shape: sphere, size: [0.1], contact_damping: -1}", "contact_damping must be > 0"),
+    ("{name: a, shape: box, size: [0.1, 0.1]}", "size needs 3 finite values"),
+    ("{name: a, shape: box, size: [0.1, 0.1, 0.1], colour: red}", "unknown key(s) ['colour']"),
+    ("[1, 2]", "must be a mapping"),
+])
+def test_a_scene_entry_that_makes_no_sense_is_refused_naming_it(entry, says):
+    with pytest.raises(ConfigError) as err:
+        parse_scene([entry], DT)
+    assert says in str(err.value) and "scene_objects" in str(err.value), str(err.value)
+
+
+def test_an_object_the_arm_starts_inside_is_named_with_the_link_and_the_depth():
+    desc = describe_builtin("panda")
+    q = np.array(desc.default_q)
+    top = fingertips_z(desc, q) + 0.005  # the table's top 5 mm above the fingertips: they start inside it
+    scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02]}}"],
+                        DT)
+    said = MujocoPlant(desc, build_robot(desc), "implicitfast", scene).overlaps(q)
+    assert said and all(line.startswith("'table' overlaps panda_") for line in said), said
+    assert any("finger by 5.0 mm" in line for line in said), said
+    clear = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.03}], size: [0.25, 0.4, 0.02]}}"],
+                        DT)
+    assert MujocoPlant(desc, build_robot(desc), "implicitfast", clear).overlaps(q) == []
