@@ -177,18 +177,24 @@ class MujocoPlant:
              wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> SimState:
         """Advance ``state`` by ``dt`` [s] with τ [N·m] and the wrenches [N, N·m] held: ``wrench`` at the robot's
         end-effector frame, each of ``wrenches`` (Pinocchio frame id, world [f; n] at its origin) at its frame."""
+        acting = [(self.robot.frame_id, wrench)] if wrench is not None else []
+        self._load(state, tau, [*acting, *wrenches])
+        self.model.opt.timestep = dt
+        self._mj.mj_step(self.model, self.data)
+        self._forward_q = None
+        return SimState(t=state.t + dt, q=self.data.qpos.copy(), v=self.data.qvel.copy())
+
+    def _load(self, state: SimState, tau: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> None:
+        """MuJoCo's data at ``state`` with τ and the wrenches (frame id, world [f; n] at its origin) applied."""
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nv,) or not math.isfinite(tau.sum()):
             raise InputError(f"tau must be {self.robot.nv} finite values, got {tau}")
         m, d, mj = self.model, self.data, self._mj
-        m.opt.timestep = dt
         d.qpos[:] = state.q
         d.qvel[:] = state.v
         d.qfrc_applied[:] = tau
         d.xfrc_applied[:] = 0.0
-        acting = [(self.robot.frame_id, wrench)] if wrench is not None else []
-        acting += list(wrenches)
-        acting = [(f, np.asarray(w, dtype=float)) for f, w in acting if np.any(w)]
+        acting = [(f, np.asarray(w, dtype=float)) for f, w in wrenches if np.any(w)]
         if acting:
             mj.mj_kinematics(m, d)
             mj.mj_comPos(m, d)
@@ -199,9 +205,6 @@ class MujocoPlant:
                 p_f = self.frame_position(fid)
                 d.xfrc_applied[bid, :3] += w[:3]
                 d.xfrc_applied[bid, 3:] += w[3:] + np.cross(p_f - d.xipos[bid], w[:3])
-        mj.mj_step(m, d)
-        self._forward_q = None
-        return SimState(t=state.t + dt, q=d.qpos.copy(), v=d.qvel.copy())
 
     def frame_position(self, frame_id: int) -> np.ndarray:
         """The world position [m] of Pinocchio frame ``frame_id`` in MuJoCo's current kinematics (``data.xpos``):
@@ -229,18 +232,13 @@ class MujocoPlant:
         self._sensed[frame_id] = mask
         return mask
 
-    def contact_wrench(self, state: SimState, tau: np.ndarray, frame_id: int) -> np.ndarray:
+    def contact_wrench(self, state: SimState, tau: np.ndarray, frame_id: int,
+                       wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
         """The scene's contact wrench on the bodies an F/T sensor at ``frame_id`` carries [f N; n N·m], world frame
-        at the frame's origin (the convention of the wrenches in :meth:`step`), at ``state`` under τ held [N·m]."""
+        at the frame's origin (the convention of the wrenches in :meth:`step`), at ``state`` under τ [N·m] and
+        the other wrenches (frame id, world [f; n]) held: the contact answers everything that pushes the arm."""
         m, d, mj = self.model, self.data, self._mj
-        if self._forward_q is None or not (np.array_equal(self._forward_q[0], state.q)
-                                           and np.array_equal(self._forward_q[1], state.v)):
-            d.qpos[:] = state.q
-            d.qvel[:] = state.v
-            d.qfrc_applied[:] = tau
-            d.xfrc_applied[:] = 0.0
-            mj.mj_forward(m, d)
-            self._forward_q = (state.q.copy(), state.v.copy())
+        self._forward(state, tau, wrenches)
         mask = self.carried_bodies(frame_id)
         p = self.frame_position(frame_id)
         out = np.zeros(6)
@@ -260,6 +258,26 @@ class MujocoPlant:
             out[:3] += force
             out[3:] += torque + np.cross(c.pos - p, force)
         return out
+
+    def contact_joint_torques(self, state: SimState, tau: np.ndarray,
+                              wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
+        """The scene's contact forces on the arm as joint torques [N·m] (Σ J_cᵀ f_c: MuJoCo's constraint force; the
+        engine keeps no other constraint) at ``state`` under τ and the wrenches held."""
+        self._forward(state, tau, wrenches)
+        return self.data.qfrc_constraint.copy()
+
+    def _forward(self, state: SimState, tau: np.ndarray, wrenches: Sequence[tuple[int, np.ndarray]]) -> None:
+        """MuJoCo's forward pass at ``state`` with τ and the wrenches applied (its contacts and their forces), once
+        per state and inputs."""
+        key = (state.q, state.v, np.asarray(tau, dtype=float), [(f, np.asarray(w, dtype=float)) for f, w in wrenches])
+        f = self._forward_q
+        if f is not None and all(np.array_equal(a, b) for a, b in zip(f[:3], key[:3], strict=True)) and \
+                len(f[3]) == len(key[3]) and all(fa == fb and np.array_equal(wa, wb)
+                                                 for (fa, wa), (fb, wb) in zip(f[3], key[3], strict=True)):
+            return
+        self._load(state, tau, wrenches)
+        self._mj.mj_forward(self.model, self.data)
+        self._forward_q = (state.q.copy(), state.v.copy(), key[2].copy(), [(fi, w.copy()) for fi, w in key[3]])
 
     def overlaps(self, q: np.ndarray, tolerance: float = 1e-4) -> list[str]:
         """What of the scene the arm at posture θ [rad] is inside, deeper than ``tolerance`` [m]: one line each,

@@ -7,6 +7,7 @@ from hic_common.schema import Param, PType, Schema
 
 from .disturbance import PROFILES
 from .dynamics import INTEGRATORS
+from .mujoco_engine import MUJOCO_INTEGRATORS
 
 __all__ = ["SIM_SCHEMA", "DISTURBANCE_SCHEMA"]
 
@@ -42,6 +43,18 @@ SIM_SCHEMA = Schema("hic_sim", (
     Param("dt", PType.DOUBLE, 0.001, "s", "Integration and publishing period", min=1e-5, max=0.1, read_only=True),
     Param("integrator", PType.STRING, "rk4", "", "rk4 or semi-implicit euler", choices=INTEGRATORS),
     Param("substeps", PType.INT, 1, "", "Integrator substeps per dt", min=1, max=1000),
+    Param("engine", PType.STRING, "pinocchio", "", "The dynamics: pinocchio (ABA, no contact: the paper's system) "
+          "or mujoco (MuJoCo compiles the same URDF; the arm touches scene_objects and its F/T sensors feel it)",
+          choices=("pinocchio", "mujoco"), read_only=True),
+    Param("mujoco_integrator", PType.STRING, "implicitfast", "", "engine mujoco: MuJoCo's integrator "
+          "(implicitfast for stiff contact; rk4 is the Pinocchio engine's)", choices=MUJOCO_INTEGRATORS,
+          read_only=True),
+    Param("scene_objects", PType.STRING_ARRAY, [], "", "engine mujoco: the objects the arm can touch, each a YAML "
+          "mapping \"{name: table, shape: box, position: [0.5, 0, 0.2], size: [0.3, 0.3, 0.02], friction: 0.8}\" "
+          "(shapes plane, box, sphere, cylinder; position [m], rpy [rad], size [m] half-extents, contact_time [s], "
+          "contact_damping: docs/contact.md)", read_only=True, default_doc="[] = none"),
+    Param("self_collision", PType.BOOL, False, "", "engine mujoco: the arm's links collide with each other too "
+          "(never a link with its parent)", read_only=True),
     Param("clock_mode", PType.STRING, "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
           choices=("lockstep", "realtime"), read_only=True),
     Param("duration", PType.DOUBLE, 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0,

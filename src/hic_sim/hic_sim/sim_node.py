@@ -57,7 +57,9 @@ from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, needs
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
 
 from .dynamics import SimState, step
+from .mujoco_engine import MujocoPlant
 from .parameters import SIM_SCHEMA
+from .scene import parse_scene
 
 SCHEMA = SIM_SCHEMA
 
@@ -201,6 +203,7 @@ class HicSimNode(ParameterizedNode, Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._logged: set[str] = set()
 
+        self.mj = self._setup_engine(v)
         self._setup_outputs(v, ee)
         if self.lockstep:
             self.create_timer(RESEND_CHECK_PERIOD, self._lockstep_tick, clock=self._wall)
@@ -214,7 +217,10 @@ class HicSimNode(ParameterizedNode, Node):
             self._setup_realtime(v)
         groups_text = ", ".join(f"/{g.ns}: {len(g.joint_names)} joints" for g in self.groups if g.ns)
         self.get_logger().info(f"robot {self.robot.name} ({self.robot.nv} joints), dt {v.dt} s, "
-                               f"{v.clock_mode}, {v.integrator}" + (f"; groups {groups_text}" if groups_text else ""))
+                               f"{v.clock_mode}, " + (f"{v.integrator}" if self.mj is None else
+                                                      f"MuJoCo {v.mujoco_integrator}, {len(v.scene_objects)} scene "
+                                                      "objects")
+                               + (f"; groups {groups_text}" if groups_text else ""))
 
     # ------------------------------------------------------------------ set-up
     def _setup_outputs(self, v, ee: str | None) -> None:
@@ -256,6 +262,22 @@ class HicSimNode(ParameterizedNode, Node):
                                                                    DEEP_RELIABLE),
                                              JointState(name=list(g.joint_names)), g.index))
 
+    def _setup_engine(self, v) -> MujocoPlant | None:
+        """The MuJoCo plant (engine mujoco) with its scene, or None (the Pinocchio step); ConfigError for a scene
+        without MuJoCo or an arm that starts inside an object."""
+        if v.engine != "mujoco":
+            if v.scene_objects:
+                raise ConfigError("scene_objects", "the scene needs engine: mujoco (the pinocchio engine has no "
+                                                   "contact)")
+            return None
+        plant = MujocoPlant(self._desc, self.robot, v.mujoco_integrator, parse_scene(v.scene_objects, v.dt),
+                            v.self_collision)
+        inside = plant.overlaps(self.state.q)
+        if inside:
+            raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
+                              + " (move the object or the initial_positions)")
+        return plant
+
     def _setup_realtime(self, v) -> None:
         """Realtime mode's machine knobs (hic_common.realtime): SCHED_FIFO, the CPU wake-up latency; each
         refused one said once."""
@@ -277,6 +299,7 @@ class HicSimNode(ParameterizedNode, Node):
     def _resolve_robot(self, robot_values, has_groups: bool) -> str | None:
         """The simulated model; returns the end-effector of /external_wrench (None: the robot has several)."""
         desc = node_description(self, robot_values)
+        self._desc = desc  # (the MuJoCo engine compiles the same description)
         self._urdf_to_publish = None if needs_topic(robot_values) else desc.urdf
         try:
             self.robot = build_robot(desc)
@@ -549,8 +572,13 @@ class HicSimNode(ParameterizedNode, Node):
         v = self.values
         self.tau_applied = self.tau.copy()
         try:
-            nxt = step(self.robot, self.state, self.tau_applied, None, v.dt, v.integrator, v.substeps,
-                       wrenches=wrenches)
+            if self.mj is None:
+                nxt = step(self.robot, self.state, self.tau_applied, None, v.dt, v.integrator, v.substeps,
+                           wrenches=wrenches)
+            else:
+                nxt, h = self.state, v.dt / v.substeps
+                for _ in range(v.substeps):
+                    nxt = self.mj.step(nxt, self.tau_applied, None, h, wrenches)
         except HicError as exc:
             self._stop(3, f"step failed: {exc}")
             return
@@ -605,7 +633,7 @@ class HicSimNode(ParameterizedNode, Node):
         stamp = self._stamp_at(k)
         noise = self.values.wrench_noise
         for fid, pub, msg in self._frame_sensors:
-            meas = np.zeros(6)
+            meas = self._contact(fid, applied)
             for f, w in applied:
                 if f == fid:
                     meas += w
@@ -623,6 +651,8 @@ class HicSimNode(ParameterizedNode, Node):
         tau = np.zeros(self.robot.nv)
         for fid, w in self._applied():
             tau += pin.computeFrameJacobian(model, data, c, fid, pin.LOCAL_WORLD_ALIGNED).T @ w
+        if self.mj is not None:
+            tau += self.mj.contact_joint_torques(self.state, self.tau_applied, self._applied())
         self._ext_msg.header.stamp = self._stamp()
         self._ext_msg.effort = _f64(tau)
         self._ext_pub.publish(self._ext_msg)
@@ -644,6 +674,13 @@ class HicSimNode(ParameterizedNode, Node):
             j = model.parents[j]
         return ""
 
+    def _contact(self, fid: int, applied: list) -> np.ndarray:
+        """The scene's contact wrench at frame ``fid`` at the current state under the torques and the ``applied``
+        wrenches of the step (world [f; n]; zero without MuJoCo)."""
+        if self.mj is None:
+            return np.zeros(6)
+        return self.mj.contact_wrench(self.state, self.tau_applied, fid, applied)
+
     @timed("publish ft wrench")
     def _publish_ft(self, k: int) -> None:
         """Each group's ft_sensor/wrench stamped t_k: the external wrench of step k acting at its end-effector
@@ -656,7 +693,7 @@ class HicSimNode(ParameterizedNode, Node):
         for g in self.groups:
             if g.ft_pub is None:
                 continue
-            meas = np.zeros(6)
+            meas = self._contact(g.ee_fid, applied)
             for fid, w in applied:
                 if fid == g.ee_fid:
                     meas += w

@@ -1,7 +1,7 @@
-"""Contact in the MuJoCo engine: the Panda's hand pressed into a table under config/panda.yaml's HIC controller. The
-contact wrench the plant senses at the hand is the force that holds the impedance's spring: on average Ke_z ×
-(target depth − penetration) within 5 %, pushing up, little sideways; scene entries that make no sense are
-refused with the entry and the fix."""
+"""Contact in the MuJoCo engine: the Panda's hand pressed into a table under config/panda_table.yaml's HIC controller.
+The contact wrench the plant senses at the hand is the force that holds the impedance's spring, Ke_z × (target
+depth − penetration) within 1 %, steady, pushing up, little sideways; with a target inertia well below the arm's
+it chatters; an object the arm starts inside and scene entries that make no sense are refused, named."""
 
 from __future__ import annotations
 
@@ -36,13 +36,15 @@ def fingertips_z(desc, q) -> float:
                for i in range(m.ngeom) if m.geom_bodyid[i] in ids)
 
 
-def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
+def press(config: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """The controller of ``config`` holding the Panda's hand 2 cm into a table (its top 1 cm below the fingertips),
+    2 s; the contact wrench at the hand over the last second (rows), and Ke_z × (depth − mean penetration) [N]."""
     desc = describe_builtin("panda")
     robot = build_robot(desc)
     q = np.array(desc.default_q)
-    params = yaml.safe_load((ROOT / "config" / "panda.yaml").read_text())["hic_controller"]["ros__parameters"]
+    params = yaml.safe_load((ROOT / "config" / config).read_text())["hic_controller"]["ros__parameters"]
     params.pop("use_sim_time", None)
-    top = fingertips_z(desc, q) - 0.01  # the table 1 cm below the fingertips
+    top = fingertips_z(desc, q) - 0.01
     scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02], "
                          "friction: 0.5}"], DT)
     plant = MujocoPlant(desc, build_robot(desc), "implicitfast", scene)
@@ -57,19 +59,30 @@ def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
             ctrl.set_target_pose(p0 - [0.0, 0.0, 0.01 + depth], R0)
         wrench = plant.contact_wrench(state, tau, robot.frame_id)
         tau = cycle.step(k * DT, state.q, state.v, wrench).tau
-        if k >= 1000:  # the last second: at rest on the table
+        if k >= 1000:  # the last second: on the table
             forces.append(wrench)
             d = plant.data
             pen.append(max([-d.contact[i].dist for i in range(d.ncon)] or [0.0]))
         state = plant.step(state, tau, None, DT)
-    F = np.mean(forces, axis=0)
-    Kz = params["ee_stiffness"][2]
-    expected = Kz * (depth - np.mean(pen))
-    assert F[2] > 0.0, F  # the table pushes up
-    assert abs(F[2] - expected) <= 0.05 * expected, (F, expected)
-    # sideways only what static friction holds of the lateral spring where the hand touched down (~0.4 N here)
-    assert np.linalg.norm(F[:2]) <= 0.1 * F[2], F
     assert not cycle.stopped, cycle.stop_reason
+    return np.array(forces), np.array(pen), params["ee_stiffness"][2] * (depth - np.mean(pen))
+
+
+def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
+    forces, _pen, expected = press("panda_table.yaml")  # Me 3 kg: near the arm's own inertia at the hand
+    F = forces.mean(axis=0)
+    assert F[2] > 0.0, F  # the table pushes up
+    assert abs(F[2] - expected) <= 0.01 * expected, (F, expected)
+    assert forces[:, 2].std() < 0.01 * expected, forces[:, 2].std()  # steady
+    assert np.linalg.norm(F[:2]) <= 0.05 * F[2], F
+
+
+def test_with_a_small_target_inertia_the_contact_force_chatters():
+    """config/panda.yaml's Me = 1 kg: the law's (Λ Me⁻¹ − I) F_ext feeds the measured contact force back with a
+    gain above one; on average still about the spring's force, but it chatters (docs/contact.md)."""
+    forces, _pen, expected = press("panda.yaml")
+    assert forces[:, 2].std() > 0.05 * expected, forces[:, 2].std()
+    assert abs(forces[:, 2].mean() - expected) <= 0.1 * expected, (forces[:, 2].mean(), expected)
 
 
 @pytest.mark.parametrize("entry, says", [

@@ -1,0 +1,76 @@
+"""Contact in a real run: `hic run config/panda_table.yaml` (hic_sim on the MuJoCo engine, the controller and the
+disturbance as always, over DDS in lockstep). The 20 N push presses the hand onto the table 1 cm below: the table
+stops it there, and the hand's F/T sensor reads push and reaction together, exactly what the impedance's spring
+holds (-Ke_z x the hand's displacement). A scene the run cannot have is refused before anything moves."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+
+import numpy as np
+import yaml
+
+from hic_common.testing import PYTHON
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HIC = [PYTHON, "-m", "hic_tools.cli"]
+CONFIG = ROOT / "config" / "panda_table.yaml"
+
+
+def stamp(m) -> float:
+    return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+
+def test_the_table_stops_the_pushed_hand_and_its_sensor_reads_the_springs_force(tmp_path):
+    from hic_common.bag import read_messages
+    from hic_common.model import load_robot
+
+    bag = tmp_path / "bag"
+    r = subprocess.run([*HIC, "run", str(CONFIG), "--quiet", "--bag", str(bag), "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "MuJoCo implicitfast, 1 scene objects" in (tmp_path / "logs" / "hic_sim.log").read_text()
+    q = [(stamp(m), np.array(m.position)) for *_, m in read_messages(bag, ["/joint_states"])]
+    ft = [(stamp(m), np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]))
+          for *_, m in read_messages(bag, ["/ft_sensor/wrench"])]
+    robot = load_robot("panda")
+    z0 = robot.frame_pose(q[0][1])[0][2]
+    late = [robot.frame_pose(x)[0][2] - z0 for t, x in q if t >= 1.5]  # [m] the hand's height change, at rest
+    dz = float(np.mean(late))
+    cfg = yaml.safe_load(CONFIG.read_text())
+    Kz = cfg["hic_controller"]["ros__parameters"]["ee_stiffness"][2]
+    push = cfg["hic_disturbance"]["ros__parameters"]["force"][2]
+    assert -0.0105 < dz < -0.0095, dz  # on the table 1 cm down (free, the push would take it 20 N / Kz = 5 cm)
+    assert np.ptp(late) < 1e-5, np.ptp(late)  # at rest
+    F = np.mean([f for t, f in ft if t >= 1.5], axis=0)
+    np.testing.assert_allclose(F[2], Kz * dz, rtol=0.01)  # push + reaction = what the spring holds
+    assert F[2] > push  # the table answers the push (the sensor alone would read the 20 N)
+    assert np.linalg.norm(F[:2]) < 0.05 * abs(F[2]), F
+
+
+def _refused(tmp_path, edit) -> subprocess.CompletedProcess:
+    cfg = yaml.safe_load(CONFIG.read_text())
+    edit(cfg["hic_sim"]["ros__parameters"])
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return subprocess.run([*HIC, "run", str(path), "--quiet", "--logdir", str(tmp_path / "logs")],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_an_arm_inside_the_table_at_the_start_is_refused_naming_it(tmp_path):
+    def raise_table(p):  # its top 5 mm above the fingertips
+        p["scene_objects"] = [p["scene_objects"][0].replace("0.44737", "0.46237")]
+
+    r = _refused(tmp_path, raise_table)
+    out = r.stdout + r.stderr
+    assert r.returncode == 2, out
+    assert "the arm starts inside the scene: 'table' overlaps panda_" in out and "by 5.0 mm" in out, out
+    assert "Traceback" not in out, out
+
+
+def test_a_scene_on_the_pinocchio_engine_is_refused(tmp_path):
+    r = _refused(tmp_path, lambda p: p.update(engine="pinocchio"))
+    out = r.stdout + r.stderr
+    assert r.returncode == 2 and "scene_objects: the scene needs engine: mujoco" in out, out
+    assert "Traceback" not in out, out
