@@ -74,3 +74,11 @@ def test_a_scene_on_the_pinocchio_engine_is_refused(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 2 and "scene_objects: the scene needs engine: mujoco" in out, out
     assert "Traceback" not in out, out
+
+
+def test_the_one_process_loop_refuses_the_mujoco_engine_rather_than_drop_the_table(tmp_path):
+    r = subprocess.run([*HIC, "run", str(CONFIG), "--one-process", "--quiet", "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=120)
+    out = r.stdout + r.stderr
+    assert r.returncode == 2 and "the one-process loop steps the Pinocchio plant only" in out, out
+    assert "Traceback" not in out, out

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from hic_common.errors import ConfigError
 from hic_common.schema import Param, PType, Schema
 from hic_controller.parameters import SCHEMA as CONTROLLER_SCHEMA
 from hic_sim.parameters import DISTURBANCE_SCHEMA, SIM_SCHEMA
@@ -93,6 +94,10 @@ def from_sections(controller: Mapping[str, Any], sim: Mapping[str, Any] | None =
     (``use_sim_time`` dropped: the loop's clock is the robot's), the simulator's plant and duration, the
     disturbance as ``disturbance_*`` (none: profile none)."""
     out = {k: v for k, v in controller.items() if k in CONTROLLER_SCHEMA.by_name}
+    if sim and (sim.get("engine", "pinocchio") != "pinocchio" or sim.get("scene_objects")):
+        raise ConfigError("engine", f"the one-process loop steps the Pinocchio plant only: hic_sim.engine "
+                                    f"'{sim.get('engine', 'pinocchio')}' and its scene_objects run as DDS nodes "
+                                    "(without --one-process)")
     for k in PLANT_PARAMS:
         if sim and k in sim:
             out[k] = sim[k]
