@@ -188,6 +188,21 @@ def non_spd_gain(tmp, spawn) -> Outcome:
     return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
 
 
+def unrenderable_gain(tmp, spawn) -> Outcome:
+    rig = Rig(tmp, spawn).start("--duration", "1000").stepping()
+    r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness", "[1e308, 100.0]"],
+                       capture_output=True, text=True, timeout=60)
+    kept = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
+                          timeout=60)
+    rig.run.send_signal(signal.SIGTERM)
+    run = rig.finish()
+    assert run.code == 130, run.texts
+    assert kept.stdout.strip() == "[100.0, 100.0]", kept.stdout + kept.stderr  # the old gains stayed
+    assert "ee_stiffness <= [4e+04, 100]" in r.stdout + r.stderr, r.stdout + r.stderr  # the nearest accepted
+    assert "faults seen           none" in run.texts["hic run"], run.texts["hic run"]  # never reached a cycle
+    return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
+
+
 def kill(node: str):
     def provoke(tmp, spawn) -> Outcome:
         rig = Rig(tmp, spawn).start("--duration", "1000", "-p", "hic_recorder.chunk_size:=4096").stepping()
@@ -286,6 +301,27 @@ def disk_full(tmp, spawn) -> Outcome:
     return out
 
 
+def data_lost(tmp, spawn) -> Outcome:
+    import json
+
+    from hic_common.bag import read_messages, read_metadata
+
+    out = Rig(tmp, spawn).start("--duration", "3", "-p", "hic_sim.clock_mode:=realtime",
+                                "-p", "hic_sim.dt:=0.0002").finish()
+    lost = json.loads(read_metadata(out.bag)["hic_recording"]["lost"])
+    assert lost.get("/joint_states", 0) > 0, lost
+    got = sum(1 for _ in read_messages(out.bag, ["/joint_states"], decode=False))
+    said = f"/joint_states {lost['/joint_states']} of "
+    assert said in out.texts["hic run"] and "recording             DATA LOST" in out.texts["hic run"], out.texts
+    sent = int(out.texts["hic run"].split(said)[1].split(" ")[0])
+    log = (tmp / "logs" / "hic_recorder.log").read_text()
+    resent = int(log.split(" exact re-sends")[0].rsplit("; ", 1)[1]) if " exact re-sends" in log else 0
+    # every sample the simulator sent: in the bag, counted lost, or an exact re-send the recorder dropped (counted,
+    # over all topics: the overloaded realtime simulator publishes some states twice)
+    assert got + lost["/joint_states"] <= sent <= got + lost["/joint_states"] + resent, (got, lost, sent, resent)
+    return out
+
+
 def robot_unreachable(tmp, spawn) -> Outcome:
     from hic_robot.franka import free_loopback
 
@@ -331,6 +367,7 @@ PROVOKE = {
     "stale_input": stale_input,
     "point_input_missing": point_input_missing,
     "non_spd_gain": non_spd_gain,
+    "unrenderable_gain": unrenderable_gain,
     "kill_sim": kill("hic_sim"),
     "kill_controller": kill("hic_controller"),
     "kill_disturbance": kill("hic_disturbance"),
@@ -341,6 +378,7 @@ PROVOKE = {
     "robot_lost": robot_lost,
     "runaway": runaway,
     "disk_full": disk_full,
+    "data_lost": data_lost,
 }
 
 

@@ -67,6 +67,11 @@ FAULTS: tuple[Fault, ...] = (
           "refused: the old gains stay in force, the reason goes back to the caller",
           "hic param: 'ee_stiffness' refused by /hic_controller: gain 'ee_stiffness': not positive "
           "semi-definite (smallest eigenvalue -100)", "hic param", 1),
+    Fault("unrenderable_gain", "a live gain the sampled loop cannot render (`ee_stiffness [1e308, 100]`: at 1 ms "
+          "K·dt/2 < B asks K < 40,000 N/m of the paper's damping)",
+          "refused before it reaches the law: the old gains stay; the reason gives the nearest accepted value "
+          "of each gain with the others unchanged (`ee_stiffness <= [4e+04, 100]`); checked at start too",
+          "the loop sampled every 1 ms cannot render this impedance", "hic param", 1),
     Fault("kill_sim", "the simulator killed (`kill -9`)", "`hic run` names it, ends the others, nothing left",
           "hic run: node 'hic_sim' ended with exit code -9", "hic run", 1),
     Fault("kill_controller", "the controller killed (`kill -9`)", "`hic run` names it, ends the others",
@@ -102,6 +107,12 @@ FAULTS: tuple[Fault, ...] = (
           "one), the bag sealed at its last complete chunk (rosbags, mcap and hic read it), no `.tmp` left; the "
           "recorder exits 1 and hic run stops the others, naming it",
           "recording stopped: ", "hic run", 1),
+    Fault("data_lost", "the recorder cannot keep up (provoked with the simulator at 5 kHz on the wall clock; the "
+          "paper at 1 kHz realtime loses samples on a loaded two-core machine too)",
+          "every sample it never got is counted per topic against the publisher's own sequence numbers, said in one "
+          "`DATA LOST` line and in the bag's metadata (`hic_recording`); the recorder exits 4, hic run's summary "
+          "says `recording DATA LOST` and the run fails",
+          "hic run: the recording lost data (", "hic run", 1),
 )
 """Every fault of the table, in the table's order."""
 
