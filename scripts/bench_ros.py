@@ -511,13 +511,13 @@ def one_process_run(config: str, duration: float, *params: str, bag: bool = Fals
                 stress.wait()
         log = (pathlib.Path(tmp) / "hic_robot.log").read_text()
     m = re.search(r"loop ended \(.*\): (\d+) cycles, (\d+) deadlines missed, read->write p50 (\d+) us, "
-                  r"p99 (\d+) us", log)
+                  r"p99 (\d+) us, ([0-9.]+) s of wall time", log)
     if m is None:
         raise RuntimeError(f"no loop summary in the hic_robot log:\n{log[-2000:]}")
     stamps = [float(x.split("[")[2].split("]")[0]) for x in log.splitlines() if x.startswith("[INFO]")]
-    cycles, missed, p50, p99 = (int(g) for g in m.groups())
-    return {"cycles": cycles, "missed": missed, "p50": p50, "p99": p99, "wall": stamps[-1] - stamps[0],
-            "written": "every cycle written" in log}
+    cycles, missed, p50, p99 = (int(g) for g in m.groups()[:4])
+    return {"cycles": cycles, "missed": missed, "p50": p50, "p99": p99, "wall": float(m.group(5)),
+            "with_start": stamps[-1] - stamps[0], "written": "every cycle written" in log}
 
 
 def bench_loop(duration: float = 10.0) -> None:
@@ -539,12 +539,14 @@ def bench_loop(duration: float = 10.0) -> None:
         print(f"loop-cycle-p99: {r['p99']} us  ({config}, read -> write, every protection and the guard on; "
               f"p50 {r['p50']} us; target <= 300 us)")
         print(loop_profile(config))
+        print(cycle_profile(config))
     for guard in ("true", "false"):
         fast = one_process_run("paper_4link", 3.0, f"hic_controller.stability_guard:={guard}", pacing="fast")
         dds = lockstep_rate(3.0, f"hic_controller.stability_guard:={guard}")
         loop_rate = fast["cycles"] / fast["wall"]
         print(f"loop-vs-dds: {loop_rate / dds:.1f}x  (paper, 3 s, stability_guard {guard}: the loop as fast as it "
-              f"goes {loop_rate:.0f} steps/s incl. start-up, DDS lockstep {dds:.0f} steps/s; target >= 5x)")
+              f"goes {loop_rate:.0f} steps/s ({fast['cycles'] / fast['with_start']:.0f} with its start-up), DDS "
+              f"lockstep {dds:.0f} steps/s; target >= 5x)")
 
 
 def loop_profile(config: str, cycles: int = 2000) -> str:
@@ -592,6 +594,50 @@ def loop_profile(config: str, cycles: int = 2000) -> str:
     return (f"loop-profile {config}: read {med['read']:.0f} us, run {med['run']:.0f} us ({law} + the protections), "
             f"write {med['write']:.0f} us (the plant), finish {med['finish']:.0f} us (the guard's probe), status "
             f"{med['status']:.0f} us; read -> write is 'run'")
+
+
+def cycle_profile(config: str, cycles: int = 2000, top: int = 10) -> str:
+    """Where ControlCycle.run + finish spend their time, function by function (cProfile's own time per cycle, µs;
+    cProfile's hooks inflate each call by ~0.1-0.5 µs, so read the shares, and the named functions, not the sum)."""
+    import cProfile
+    import pstats
+
+    from hic_controller.cycle import ControlCycle
+    from hic_robot.interface import PinocchioInterface
+    from hic_tools.analysis.scenario import Scenario
+
+    scn = Scenario.from_config(ROOT / f"config/{config}.yaml")
+    ctrl = scn.controller()
+    wrench, frame = scn.wrench, ""
+    if scn.frame_disturbances:
+        (frame, wrench), = scn.frame_disturbances
+    iface = PinocchioInterface(scn.plant(), scn.q0, scn.dt, wrench, frame_wrench=frame,
+                               point_frames=ctrl.law.point_frame_names, point_source=scn.point_source)
+    cycle = ControlCycle(ctrl)
+    states = []
+    state = iface.start()
+    for _ in range(cycles):  # the states first (the plant's step is not the cycle's)
+        out = cycle.step(state.t, state.q, state.v, state.wrench, **state.inputs)
+        iface.write(out.tau)
+        states.append(state)
+        state = iface.read()
+    ctrl = scn.controller()
+    cycle = ControlCycle(ctrl)
+    prof = cProfile.Profile()
+    prof.enable()
+    for st in states:
+        cycle.step(st.t, st.q, st.v, st.wrench, **st.inputs)
+    prof.disable()
+    stats = pstats.Stats(prof).stats  # {(file, line, name): (calls, primitive, tottime, cumtime, callers)}
+    total = sum(v[2] for v in stats.values())
+    rows = sorted(stats.items(), key=lambda kv: -kv[1][2])[:top]
+    lines = [f"cycle-profile {config}: {total / cycles * 1e6:.0f} us of own time per cycle under cProfile; top "
+             f"{top} (own us/cycle, calls/cycle, share):"]
+    for (file, line, name), (calls, _prim, tot, _cum, _callers) in rows:
+        where = f"{pathlib.Path(file).name}:{line}" if line else file
+        lines.append(f"    {tot / cycles * 1e6:6.1f} us  {calls / cycles:5.1f}x  {100 * tot / total:4.1f} %  "
+                     f"{name} ({where})")
+    return "\n".join(lines)
 
 
 def robot_run(duration: float, bag: bool = False, *params: str) -> dict:

@@ -65,6 +65,7 @@ class LoopStats:
     cycles: int = 0
     missed: int = 0
     worst_late: float = 0.0  # [s] the latest a cycle started after its deadline
+    wall: float = 0.0  # [s] wall time from the first state to the loop's end (its start-up not included)
     latencies: list[float] = field(default_factory=list)
 
     def latency_percentile(self, p: float) -> float:
@@ -144,9 +145,10 @@ class RobotLoop:
         perf = time.perf_counter
         if self.priority > 0:
             self.priority_note = thread_fifo(self.priority)
+        began = None
         try:
             state = robot.start()
-            t0 = t_read = time.monotonic()
+            t0 = t_read = began = time.monotonic()
             period = dt  # [s] the robot's period as the wall clock sees it (a simulator may run slower)
             k, j = 0, 0  # the cycle; the schedule's index since t0 (it restarts after a miss)
             while not self._stop.is_set():
@@ -193,6 +195,8 @@ class RobotLoop:
             except Exception:  # noqa: BLE001 - the robot itself failed: nothing more to send
                 pass
         finally:
+            if began is not None:
+                stats.wall = time.monotonic() - began
             try:
                 robot.stop()
             finally:

@@ -410,7 +410,7 @@ class HicRobotNode(ParameterizedNode, Node):
         st = loop.stats
         log.info(f"loop ended ({loop.error or self.interface.stop_reason}): {st.cycles} cycles, {st.missed} "
                  f"deadlines missed, read->write p50 {st.latency_percentile(50):.0f} us, "
-                 f"p99 {st.latency_percentile(99):.0f} us")
+                 f"p99 {st.latency_percentile(99):.0f} us, {st.wall:.3f} s of wall time")
         robot = self.interface
         if isinstance(robot, FrankaInterface):
             log.info(f"robot {robot.address}: {robot.elapsed} periods of 1 ms on its clock, {robot.missed} without a "
