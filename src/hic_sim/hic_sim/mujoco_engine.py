@@ -104,7 +104,7 @@ def mujoco_urdf(desc: RobotDescription, moving: Sequence[str]) -> str:
         root.remove(old)
     extra = ET.SubElement(root, "mujoco")
     ET.SubElement(extra, "compiler", fusestatic="false", discardvisual="false", strippath="false",
-                  balanceinertia="false")
+                  balanceinertia="false", inertiafromgeom="false")  # the URDF's inertias only, never the geoms'
     return ET.tostring(root, encoding="unicode")
 
 
@@ -328,4 +328,6 @@ def _add_object(mujoco, spec, obj: SceneObject) -> None:
     g.quat = quat.tolist()
     g.friction = [obj.friction, 0.005, 0.0001]
     g.solref = [obj.contact_time, obj.contact_damping]
+    g.condim = 3 if obj.friction > 0.0 else 1  # (1: a frictionless contact, the normal force only)
+    g.priority = 1  # its contacts take its friction, softness and condim, not a mix with the arm's geoms
     g.contype, g.conaffinity = 1, 2

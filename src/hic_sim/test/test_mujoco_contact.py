@@ -79,10 +79,12 @@ def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
 
 def test_with_a_small_target_inertia_the_contact_force_chatters():
     """config/panda.yaml's Me = 1 kg: the law's (Λ Me⁻¹ − I) F_ext feeds the measured contact force back with a
-    gain above one; on average still about the spring's force, but it chatters (docs/contact.md)."""
+    gain above one: the hand bounces on the table, the force swings between none and several times the spring's
+    (docs/contact.md)."""
     forces, _pen, expected = press("panda.yaml")
-    assert forces[:, 2].std() > 0.05 * expected, forces[:, 2].std()
-    assert abs(forces[:, 2].mean() - expected) <= 0.1 * expected, (forces[:, 2].mean(), expected)
+    assert forces[:, 2].std() > 0.5 * expected, forces[:, 2].std()
+    assert forces[:, 2].min() < 0.1 * expected < 2.0 * expected < forces[:, 2].max(), (forces[:, 2].min(),
+                                                                                         forces[:, 2].max())
 
 
 @pytest.mark.parametrize("entry, says", [
