@@ -82,3 +82,26 @@ def test_the_one_process_loop_refuses_the_mujoco_engine_rather_than_drop_the_tab
     out = r.stdout + r.stderr
     assert r.returncode == 2 and "the one-process loop steps the Pinocchio plant only" in out, out
     assert "Traceback" not in out, out
+
+
+def test_a_wall_stops_the_paper_arms_hand_and_takes_all_of_the_push_but_the_springs(tmp_path):
+    """config/paper_wall.yaml: the paper's push [-15, 15] N into a frictionless wall 2 cm along -x."""
+    from hic_common.bag import read_messages
+
+    cfg_path = ROOT / "config" / "paper_wall.yaml"
+    bag = tmp_path / "bag"
+    r = subprocess.run([*HIC, "run", str(cfg_path), "--quiet", "--bag", str(bag), "--logdir", str(tmp_path / "logs")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    cfg = yaml.safe_load(cfg_path.read_text())
+    K = np.array(cfg["hic_controller"]["ros__parameters"]["ee_stiffness"])
+    push = np.array(cfg["hic_disturbance"]["ros__parameters"]["force"][:2])
+    status = [(stamp(m), np.array(m.ee_error)) for *_, m in read_messages(bag, ["/hic_controller/status"])]
+    ft = [(stamp(m), np.array([m.wrench.force.x, m.wrench.force.y]))
+          for *_, m in read_messages(bag, ["/ft_sensor/wrench"])]
+    dX = np.mean([e for t, e in status if t >= 1.5], axis=0)
+    F = np.mean([f for t, f in ft if t >= 1.5], axis=0)
+    assert -0.0205 < dX[0] < -0.0195, dX  # stopped at the wall (free, the push would take it 15 cm)
+    np.testing.assert_allclose(F[0], K[0] * dX[0], rtol=0.01)  # the spring's share; the wall takes the rest
+    np.testing.assert_allclose(F[1], push[1], rtol=1e-3)  # frictionless: all of the push along the wall
+    assert dX[1] > 0.1, dX  # and the hand goes on along it, towards push / K = 0.15 m

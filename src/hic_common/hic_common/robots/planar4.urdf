@@ -84,5 +84,11 @@
     <child link="ee"/>
     <origin xyz="0.2 0 0" rpy="0 0 0"/>
   </joint>
-  <link name="ee"/>
+  <link name="ee">
+    <!-- the hand's only collision geometry (the MuJoCo engine's contact; Pinocchio ignores it): a 2 cm ball.
+         The links have none: the paper's arm is lines, and only its hand touches the world -->
+    <collision>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+  </link>
 </robot>
