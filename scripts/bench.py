@@ -170,12 +170,79 @@ def bench_sweep() -> None:
     print(f"sweep-2-vs-1-workers: {rate[2] / rate[1]:.2f}x  (target >= 1.7x)")
 
 
+def bench_contact(steps: int = 3000) -> None:
+    """The MuJoCo engine against the Pinocchio engine, offline, same run: the Panda under config/panda_table.yaml's
+    controller, its target 2 cm into the table (MuJoCo, contact on) and the same cycle with no table (Pinocchio,
+    RK4); steps/s of the plant alone and of controller + plant. Then the table scene in realtime at 1 kHz over DDS:
+    the simulator's own count of missed deadlines."""
+    import re
+    import subprocess
+    import tempfile
+
+    import yaml
+
+    from hic_common.model import build_robot, describe_builtin
+    from hic_controller.cycle import ControlCycle
+    from hic_controller.parameters import build_controller
+    from hic_sim.dynamics import SimState, step
+    from hic_sim.mujoco_engine import MujocoPlant
+    from hic_sim.scene import parse_scene
+
+    print(f"== contact: the MuJoCo engine with a table vs the Pinocchio engine without ({steps} steps, same run) ==")
+    root = pathlib.Path(__file__).resolve().parent.parent
+    cfg = yaml.safe_load((root / "config" / "panda_table.yaml").read_text())
+    params = {k: v for k, v in cfg["hic_controller"]["ros__parameters"].items() if k != "use_sim_time"}
+    desc = describe_builtin("panda")
+    q0 = np.array(cfg["hic_sim"]["ros__parameters"]["initial_positions"])
+    scene = parse_scene(cfg["hic_sim"]["ros__parameters"]["scene_objects"], 1e-3)
+    rates = {}
+    for engine in ("pinocchio", "mujoco"):
+        robot = build_robot(desc)
+        plant_model = build_robot(desc)
+        mj = MujocoPlant(desc, plant_model, "implicitfast", scene) if engine == "mujoco" else None
+        ctrl = build_controller(robot, params)
+        cycle = ControlCycle(ctrl)
+        p0, R0 = robot.frame_pose(q0)
+        state, tau = SimState(0.0, q0.copy(), np.zeros(7)), np.zeros(7)
+        t_plant = 0.0
+        t0 = time.perf_counter()
+        contacts = 0
+        for k in range(steps):
+            if k == 10:
+                ctrl.set_target_pose(p0 - [0.0, 0.0, 0.03], R0)  # 2 cm into the table (its top 1 cm below)
+            w = mj.contact_wrench(state, tau, robot.frame_id) if mj else np.zeros(6)
+            tau = cycle.step(k * 1e-3, state.q, state.v, w).tau
+            a = time.perf_counter()
+            state = mj.step(state, tau, None, 1e-3) if mj else step(plant_model, state, tau, None, 1e-3)
+            t_plant += time.perf_counter() - a
+            contacts += bool(mj is not None and mj.data.ncon)
+        total = time.perf_counter() - t0
+        rates[engine] = (steps / t_plant, steps / total)
+        print(f"  {engine:9s}: the plant {steps / t_plant:8.0f} steps/s, controller + plant {steps / total:6.0f} "
+              f"steps/s" + (f" ({contacts} of {steps} steps in contact)" if mj else ""))
+    print(f"contact-plant-vs-pinocchio: {rates['mujoco'][0] / rates['pinocchio'][0]:.2f}x  (the MuJoCo plant with "
+          "the table in contact against the Pinocchio RK4 plant without, steps/s)")
+    for config, what in (("panda_table", "the MuJoCo engine, the hand on the table"),
+                         ("panda", "its peer: the Pinocchio engine, no table")):
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run([sys.executable, "-m", "hic_tools.cli", "run", str(root / "config" / f"{config}.yaml"),
+                            "--quiet", "--logdir", tmp, "--duration", "10", "-p", "hic_sim.clock_mode:=realtime"],
+                           capture_output=True, text=True, check=False)
+            log = (pathlib.Path(tmp) / "hic_sim.log").read_text()
+        m = re.search(r"realtime: (\d+) of (\d+) steps missed their deadline \(([0-9.]+) %\)", log)
+        if m is None:
+            print(f"contact-realtime: no count in the simulator's log: {log[-500:]}")
+            continue
+        print(f"contact-realtime: {100.0 - float(m.group(3)):.2f} % on time  (config/{config}.yaml, {what}, 10 s at "
+              f"1 kHz realtime over DDS: {m.group(1)} of {m.group(2)} steps missed their deadline)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("sections", nargs="*",
-                        default=["law", "sweep", "latency", "dds", "recorder", "view", "loop", "robot"])
+                        default=["law", "sweep", "latency", "dds", "recorder", "view", "loop", "robot", "contact"])
     args = parser.parse_args()
-    table = {"law": bench_law, "sweep": bench_sweep}
+    table = {"law": bench_law, "sweep": bench_sweep, "contact": bench_contact}
     try:
         sys.path.insert(0, str(pathlib.Path(__file__).parent))
         from bench_ros import bench_dds, bench_latency, bench_loop, bench_recorder, bench_robot, bench_view

@@ -54,6 +54,11 @@ def _matrix_rpy(R: np.ndarray) -> np.ndarray:
     return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors (np.cross's axis handling would dominate the sensing's hot path)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _floats(text: str | None, default: tuple[float, float, float]) -> np.ndarray:
     return np.array([float(x) for x in text.split()]) if text else np.array(default, dtype=float)
 
@@ -204,7 +209,7 @@ class MujocoPlant:
                 bid, _link = self.body_of(fid)
                 p_f = self.frame_position(fid)
                 d.xfrc_applied[bid, :3] += w[:3]
-                d.xfrc_applied[bid, 3:] += w[3:] + np.cross(p_f - d.xipos[bid], w[:3])
+                d.xfrc_applied[bid, 3:] += w[3:] + _cross(p_f - d.xipos[bid], w[:3])
 
     def frame_position(self, frame_id: int) -> np.ndarray:
         """The world position [m] of Pinocchio frame ``frame_id`` in MuJoCo's current kinematics (``data.xpos``):
@@ -256,7 +261,7 @@ class MujocoPlant:
             if on1:
                 force, torque = -force, -torque
             out[:3] += force
-            out[3:] += torque + np.cross(c.pos - p, force)
+            out[3:] += torque + _cross(c.pos - p, force)
         return out
 
     def contact_joint_torques(self, state: SimState, tau: np.ndarray,
