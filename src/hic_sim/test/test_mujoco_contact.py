@@ -114,3 +114,54 @@ def test_an_object_the_arm_starts_inside_is_named_with_the_link_and_the_depth():
     clear = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.03}], size: [0.25, 0.4, 0.02]}}"],
                         DT)
     assert MujocoPlant(desc, build_robot(desc), "implicitfast", clear).overlaps(q) == []
+
+
+def slide(mode: str) -> dict:
+    """config/panda_table.yaml's controller in ``mode``: the target 2 cm into the table, then 20 cm along y at
+    max_target_velocity 0.05 m/s; 8 s. The hand's height and y, the normal force, θ at the slide's start and end."""
+    desc = describe_builtin("panda")
+    robot = build_robot(desc)
+    q = np.array(desc.default_q)
+    params = yaml.safe_load((ROOT / "config" / "panda_table.yaml").read_text())["hic_controller"]["ros__parameters"]
+    params.pop("use_sim_time", None)
+    params.update(mode=mode, max_target_velocity=[0.05, 0.5])
+    top = fingertips_z(desc, q) - 0.01
+    scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02], "
+                         "friction: 0.5}"], DT)
+    plant = MujocoPlant(desc, build_robot(desc), "implicitfast", scene)
+    ctrl = build_controller(build_robot(desc), params)
+    cycle = ControlCycle(ctrl)
+    p0, R0 = robot.frame_pose(q)
+    state, tau = SimState(0.0, q.copy(), np.zeros(7)), np.zeros(7)
+    t, z, y, fz, q_start = [], [], [], [], None
+    for k in range(8000):
+        if k == 10:
+            ctrl.set_target_pose(p0 - [0.0, 0.0, 0.03], R0)
+        if k == 2000:
+            ctrl.set_target_pose(p0 - [0.0, 0.0, 0.03] + [0.0, 0.2, 0.0], R0)
+            q_start = state.q.copy()
+        wrench = plant.contact_wrench(state, tau, robot.frame_id)
+        tau = cycle.step(k * DT, state.q, state.v, wrench).tau
+        state = plant.step(state, tau, None, DT)
+        p = robot.frame_pose(state.q)[0]
+        t.append(k * DT)
+        z.append(p[2])
+        y.append(p[1] - p0[1])
+        fz.append(wrench[2])
+    assert not cycle.stopped, cycle.stop_reason
+    return dict(t=np.array(t), z=np.array(z), y=np.array(y), fz=np.array(fz), drift=np.abs(state.q - q_start))
+
+
+def test_sliding_on_the_table_the_hand_keeps_to_the_surface_and_hic_keeps_its_posture_better():
+    """Measured, not the issue's whole claim yet: the normal force chatters step to step while sliding (its 20 ms
+    mean stays within 5.9-10.9 N of the steady 8.0 N: docs/contact.md); what holds is asserted here."""
+    runs = {mode: slide(mode) for mode in ("hic", "impedance")}
+    for mode, r in runs.items():
+        rest = (r["t"] > 1.5) & (r["t"] < 2.0)
+        moving = (r["t"] > 2.2) & (r["t"] < 6.0)
+        assert np.abs(r["z"][moving] - r["z"][rest].mean()).max() < 0.002, mode  # on the surface within 2 mm
+        assert 0.18 < r["y"][-1] < 0.2, (mode, r["y"][-1])  # slid its 20 cm, friction's lag behind the target
+        mean20 = np.convolve(r["fz"][moving], np.ones(20) / 20, mode="valid")
+        assert 0.5 * 8.0 < mean20.min() and mean20.max() < 1.5 * 8.0, (mode, mean20.min(), mean20.max())
+    assert runs["hic"]["drift"].max() < 0.5 * runs["impedance"]["drift"].max(), (runs["hic"]["drift"],
+                                                                                 runs["impedance"]["drift"])
