@@ -175,32 +175,31 @@ def stale_input(tmp, spawn) -> Outcome:
     return rig.finish()
 
 
-def non_spd_gain(tmp, spawn) -> Outcome:
-    rig = Rig(tmp, spawn).start("--duration", "1000").stepping()
-    r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness", "[-100.0, 100.0]"],
-                       capture_output=True, text=True, timeout=60)
-    kept = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
-                          timeout=60)
-    rig.run.send_signal(signal.SIGTERM)
-    run = rig.finish()
-    assert run.code == 130, run.texts  # ended by the test, every node with it
-    assert kept.stdout.strip() == "[100.0, 100.0]", kept.stdout + kept.stderr  # the old gains stayed
-    return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
+def refused_live_gain(value: str, *checks):
+    """A live ee_stiffness set on a running system that the controller must refuse, keeping [100, 100]; each of
+    ``checks(answer, run)`` asserts more of what the refusal and the run said."""
+    def provoke(tmp, spawn) -> Outcome:
+        rig = Rig(tmp, spawn).start("--duration", "1000").stepping()
+        r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness", value],
+                           capture_output=True, text=True, timeout=60)
+        kept = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True,
+                              text=True, timeout=60)
+        rig.run.send_signal(signal.SIGTERM)
+        run = rig.finish()
+        assert run.code == 130, run.texts  # ended by the test, every node with it
+        assert kept.stdout.strip() == "[100.0, 100.0]", kept.stdout + kept.stderr  # the old gains stayed
+        for check in checks:
+            check(r.stdout + r.stderr, run)
+        return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
+    return provoke
 
 
-def unrenderable_gain(tmp, spawn) -> Outcome:
-    rig = Rig(tmp, spawn).start("--duration", "1000").stepping()
-    r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness", "[1e308, 100.0]"],
-                       capture_output=True, text=True, timeout=60)
-    kept = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
-                          timeout=60)
-    rig.run.send_signal(signal.SIGTERM)
-    run = rig.finish()
-    assert run.code == 130, run.texts
-    assert kept.stdout.strip() == "[100.0, 100.0]", kept.stdout + kept.stderr  # the old gains stayed
-    assert "ee_stiffness <= [4e+04, 100]" in r.stdout + r.stderr, r.stdout + r.stderr  # the nearest accepted
-    assert "faults seen           none" in run.texts["hic run"], run.texts["hic run"]  # never reached a cycle
-    return Outcome(r.returncode, {"hic param": r.stdout + r.stderr}, run.bag)
+def _says_the_nearest_accepted(answer: str, _run: Outcome) -> None:
+    assert "ee_stiffness <= [4e+04, 100]" in answer, answer
+
+
+def _no_cycle_saw_it(_answer: str, run: Outcome) -> None:
+    assert "faults seen           none" in run.texts["hic run"], run.texts["hic run"]
 
 
 def kill(node: str):
@@ -366,8 +365,8 @@ PROVOKE = {
     "nan_wrench": bad_messages("wrench"),
     "stale_input": stale_input,
     "point_input_missing": point_input_missing,
-    "non_spd_gain": non_spd_gain,
-    "unrenderable_gain": unrenderable_gain,
+    "non_spd_gain": refused_live_gain("[-100.0, 100.0]"),
+    "unrenderable_gain": refused_live_gain("[1e308, 100.0]", _says_the_nearest_accepted, _no_cycle_saw_it),
     "kill_sim": kill("hic_sim"),
     "kill_controller": kill("hic_controller"),
     "kill_disturbance": kill("hic_disturbance"),

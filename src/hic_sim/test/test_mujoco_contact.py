@@ -36,21 +36,27 @@ def fingertips_z(desc, q) -> float:
                for i in range(m.ngeom) if m.geom_bodyid[i] in ids)
 
 
-def press(config: str) -> tuple[np.ndarray, np.ndarray, float]:
-    """The controller of ``config`` holding the Panda's hand 2 cm into a table (its top 1 cm below the fingertips),
-    2 s; the contact wrench at the hand over the last second (rows), and Ke_z × (depth − mean penetration) [N]."""
+def table_rig(config: str, **overrides):
+    """config's controller (``overrides`` on its parameters) and the Panda in MuJoCo above a table whose top is 1 cm
+    below the fingertips (friction 0.5): (robot, plant, controller, its cycle, θ0, the hand's start pose)."""
     desc = describe_builtin("panda")
     robot = build_robot(desc)
     q = np.array(desc.default_q)
     params = yaml.safe_load((ROOT / "config" / config).read_text())["hic_controller"]["ros__parameters"]
     params.pop("use_sim_time", None)
+    params.update(overrides)
     top = fingertips_z(desc, q) - 0.01
     scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02], "
                          "friction: 0.5}"], DT)
     plant = MujocoPlant(desc, build_robot(desc), "implicitfast", scene)
     ctrl = build_controller(build_robot(desc), params)
-    cycle = ControlCycle(ctrl)
-    p0, R0 = robot.frame_pose(q)
+    return robot, plant, ctrl, ControlCycle(ctrl), q, robot.frame_pose(q)
+
+
+def press(config: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """The controller of ``config`` holding the Panda's hand 2 cm into a table (its top 1 cm below the fingertips),
+    2 s; the contact wrench at the hand over the last second (rows), and Ke_z × (depth − mean penetration) [N]."""
+    robot, plant, ctrl, cycle, q, (p0, R0) = table_rig(config)
     depth = 0.02  # [m] the target below the surface
     state, tau = SimState(0.0, q.copy(), np.zeros(7)), np.zeros(7)
     forces, pen = [], []
@@ -65,7 +71,7 @@ def press(config: str) -> tuple[np.ndarray, np.ndarray, float]:
             pen.append(max([-d.contact[i].dist for i in range(d.ncon)] or [0.0]))
         state = plant.step(state, tau, None, DT)
     assert not cycle.stopped, cycle.stop_reason
-    return np.array(forces), np.array(pen), params["ee_stiffness"][2] * (depth - np.mean(pen))
+    return np.array(forces), np.array(pen), ctrl.law.gains.Ke[2, 2] * (depth - np.mean(pen))
 
 
 def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
@@ -119,19 +125,7 @@ def test_an_object_the_arm_starts_inside_is_named_with_the_link_and_the_depth():
 def slide(mode: str) -> dict:
     """config/panda_table.yaml's controller in ``mode``: the target 2 cm into the table, then 20 cm along y at
     max_target_velocity 0.05 m/s; 8 s. The hand's height and y, the normal force, θ at the slide's start and end."""
-    desc = describe_builtin("panda")
-    robot = build_robot(desc)
-    q = np.array(desc.default_q)
-    params = yaml.safe_load((ROOT / "config" / "panda_table.yaml").read_text())["hic_controller"]["ros__parameters"]
-    params.pop("use_sim_time", None)
-    params.update(mode=mode, max_target_velocity=[0.05, 0.5])
-    top = fingertips_z(desc, q) - 0.01
-    scene = parse_scene([f"{{name: table, shape: box, position: [0.5, 0.0, {top - 0.02}], size: [0.25, 0.4, 0.02], "
-                         "friction: 0.5}"], DT)
-    plant = MujocoPlant(desc, build_robot(desc), "implicitfast", scene)
-    ctrl = build_controller(build_robot(desc), params)
-    cycle = ControlCycle(ctrl)
-    p0, R0 = robot.frame_pose(q)
+    robot, plant, ctrl, cycle, q, (p0, R0) = table_rig("panda_table.yaml", mode=mode, max_target_velocity=[0.05, 0.5])
     state, tau = SimState(0.0, q.copy(), np.zeros(7)), np.zeros(7)
     t, z, y, fz, q_start = [], [], [], [], None
     for k in range(8000):
