@@ -30,7 +30,7 @@ import numpy as np
 
 from hic_common.errors import ConfigError
 
-__all__ = ["SHAPES", "SceneObject", "parse_scene", "rpy_matrix"]
+__all__ = ["SHAPES", "SceneObject", "parse_scene", "rpy_matrix", "scene_of"]
 
 SHAPES = {"plane": (0, 2), "box": (3,), "sphere": (1,), "cylinder": (2,)}  # shape -> accepted len(size)
 _KEYS = ("name", "shape", "position", "rpy", "size", "friction", "contact_time", "contact_damping")
@@ -126,3 +126,11 @@ def rpy_matrix(rpy) -> np.ndarray:
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
+
+
+def scene_of(sim_values: dict) -> list[SceneObject]:
+    """The scene a simulator's parameters describe (its ``engine`` and ``scene_objects``): none unless the engine is
+    MuJoCo. For drawing a scene (the view): the simulator checked the entries against its dt when it ran."""
+    if sim_values.get("engine") != "mujoco":
+        return []
+    return parse_scene(sim_values.get("scene_objects") or [], dt=0.0)

@@ -300,7 +300,10 @@ def start_order(cfg: dict, keys: list[str], overrides: dict[str, list[str]]) -> 
         if "topics" not in own:
             rec.insert(0, recorder_topics(ctrls, disturbances, sensor_topics(cfg)))
         if "snapshot_nodes" not in own:
-            rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls)))
+            sim_cfg = (cfg.get("hic_sim") or {}).get("ros__parameters") or {}
+            mujoco = sim_cfg.get("engine") == "mujoco" or "engine:=mujoco" in sim
+            # the MuJoCo engine's scene goes into the bag with the simulator's parameters (hic view draws it)
+            rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls) + (["hic_sim"] if mujoco else [])))
         # The recorder's readers see every publisher before it subscribes /joint_states, but a
         # writer may match a reader a little later than the reader matches it: give that time.
         sim.insert(0, f"start_delay:={RECORDER_START_DELAY}")

@@ -26,6 +26,17 @@ from hic_tools.view.page import FPS, Frame, ViewPage
 
 
 # ---------------------------------------------------------------------- bag mode
+def recorded_scene(bag: pathlib.Path) -> list:
+    """The simulator's scene in a bag (its parameters, snapshot by the recorder when the engine is MuJoCo)."""
+    import json
+
+    from hic_common.bag import read_metadata
+    from hic_sim.scene import scene_of
+
+    meta = read_metadata(bag).get("ros_parameters/hic_sim") or {}
+    return scene_of({k: json.loads(v) for k, v in meta.items()})
+
+
 class BagSource:
     """One recorded run, sampled by time (states, and the controller's statuses by stamp)."""
 
@@ -40,6 +51,7 @@ class BagSource:
         self.robot = run.robot
         self.meshes, self.meshes_note = visual_meshes(run.controller.description().urdf,
                                                       run.controller.package_dirs())
+        self.scene = recorded_scene(bag)  # the MuJoCo engine's objects ([]: the Pinocchio engine, or no snapshot)
         self.timeline = Timeline(run.t)
         order = [run.joint_names.index(n) for n in self.robot.joint_names]
         self.q = run.q[:, order]
@@ -96,7 +108,7 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
     sources = [BagSource(b) for b in bags]
     server = viser.ViserServer(host=host, port=port, verbose=False)
     page = ViewPage(server, [(f"{b.name} ({s.run.mode})", s.robot) for b, s in zip(bags, sources, strict=True)],
-                    [s.meshes for s in sources])
+                    [s.meshes for s in sources], [s.scene for s in sources])
     for b, s in zip(bags, sources, strict=True):
         if s.meshes_note:
             print(f"hic view: {b.name}: {s.meshes_note}: simple shapes", flush=True)

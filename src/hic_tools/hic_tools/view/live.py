@@ -50,7 +50,10 @@ class LiveView:
         import viser
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.page = ViewPage(self.server, [(f"/{controller}", robot)], [meshes])
+        from hic_sim.scene import scene_of
+
+        scene = scene_of(self.node.simulator_values())  # the MuJoCo engine's objects, when a simulator runs them
+        self.page = ViewPage(self.server, [(f"/{controller}", robot)], [meshes], [scene])
         self.robot = robot
         self.tracker = TargetTracker()
         self._last_t: float | None = None

@@ -123,6 +123,23 @@ class HicViewNode(Node):
         self.values = {n: parameter_value_to_python(v) for n, v in zip(names, answers, strict=True)}
         return self.values
 
+    def simulator_values(self, timeout: float = 2.0) -> dict[str, Any]:
+        """The simulator's ``engine`` and ``scene_objects`` ({} when no /hic_sim answers: a real robot)."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self.create_client(GetParameters, "/hic_sim/get_parameters")
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return {}
+            names = ["engine", "scene_objects"]
+            answers = self._call(client, GetParameters.Request(names=names), timeout).values
+            return {n: parameter_value_to_python(v) for n, v in zip(names, answers, strict=False)}
+        except HicError:
+            return {}
+        finally:
+            self.destroy_client(client)
+
     def robot_model(self, timeout: float = 30.0) -> tuple[RobotModel, object, list[str]]:
         """The controller's robot, from its own parameters (``robot``, ``robot_description``, ``joints``, ...),
         or from ``/robot_description`` when it reads its robot there; with its description (the URDF) and where

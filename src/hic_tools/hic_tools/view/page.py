@@ -61,7 +61,7 @@ class ViewPage:
     """The page: one arm per source, the state line, plots, and (live) the tuning panel."""
 
     def __init__(self, server, robots: list[tuple[str, RobotModel]],
-                 meshes: list[list[VisualMesh]] | None = None) -> None:
+                 meshes: list[list[VisualMesh]] | None = None, scenes: list[list] | None = None) -> None:
         self.server = server
         self.robots = robots
         self._lock = threading.Lock()
@@ -79,6 +79,7 @@ class ViewPage:
         sc.add_grid("/grid", width=4 * reach + spacing * (len(robots) - 1), height=4 * reach,
                     cell_size=0.05, position=tuple(centre))
         self.arms = []
+        self.scene_nodes = []  # the simulator's objects drawn (viser handles), every arm's
         for i, (label, robot) in enumerate(robots):
             off = np.array([i * spacing, 0.0, 0.0])
             root = f"/arm{i}"
@@ -102,6 +103,8 @@ class ViewPage:
             if visuals:
                 links.thickness = 0.004
             sc.add_label(f"{root}/label", label, position=(0.0, -0.12, 0.0))
+            for obj in (scenes[i] if scenes else None) or []:
+                self.scene_nodes.append(_add_object(sc, f"{root}/scene/{obj.name}", obj))
             self.arms.append(dict(robot=robot, links=links, joints=joints, ee=ee, target=target, force=force,
                                   ell=ell, visuals=visuals, mesh_nodes=mesh_nodes,
                                   mesh_frames=[vm.frame for vm in visuals], root=root, points={}))
@@ -230,3 +233,30 @@ class ViewPage:
                                                           scales={"x": uplot.Scale(time=False)}, aspect=1.6, order=2)
             else:
                 self.plot_tau.data = data_tau
+
+
+SCENE_COLOR = (170, 150, 120)  # the world's objects: a table's wood, seen through
+
+
+def _add_object(sc, name: str, obj):
+    """One object of the simulator's scene (:class:`hic_sim.scene.SceneObject`) where the arm touches it; a plane
+    as a 2 cm slab under its surface (2 m square when infinite)."""
+    from hic_sim.scene import rpy_matrix
+
+    R = rpy_matrix(obj.rpy)
+    pos = np.asarray(obj.position, dtype=float)
+    if obj.shape == "box":
+        return sc.add_box(name, SCENE_COLOR, tuple(2.0 * np.asarray(obj.size)), wxyz=_wxyz(R),
+                          position=tuple(pos), opacity=0.6)
+    if obj.shape == "sphere":
+        return sc.add_icosphere(name, radius=obj.size[0], color=SCENE_COLOR, position=tuple(pos), opacity=0.6)
+    if obj.shape == "cylinder":
+        import trimesh
+
+        m = trimesh.creation.cylinder(radius=obj.size[0], height=2.0 * obj.size[1], sections=32)
+        return sc.add_mesh_simple(name, np.asarray(m.vertices, dtype=np.float32),
+                                  np.asarray(m.faces, dtype=np.uint32), color=SCENE_COLOR, wxyz=_wxyz(R),
+                                  position=tuple(pos), opacity=0.6)
+    half = obj.size if obj.size else (1.0, 1.0)  # a plane: its normal is its z
+    return sc.add_box(name, SCENE_COLOR, (2.0 * half[0], 2.0 * half[1], 0.02), wxyz=_wxyz(R),
+                      position=tuple(pos - R[:, 2] * 0.01), opacity=0.6)
