@@ -83,3 +83,28 @@ def test_a_stale_input_brakes_the_panda_to_rest_without_sag_and_the_law_takes_it
     zero = stale_run("zero")
     fell = zero.x[(zero.t >= 0.2) & (zero.t < 1.5)][:, 2]
     assert fell[0] - fell.min() > 0.01, "zero torque under gravity lets the hand fall (the test's contrast)"
+
+
+def test_the_1e308_stiffness_reached_past_the_sampling_check_ends_braked_to_rest():
+    """#26's case: ee_stiffness [1e308, 100], which the live check refuses, put in by an unchecked reconfigure
+    mid-run (as a law failure or a bypassed check would): whatever the law then does, the stop it provokes
+    brakes every joint to rest within 1 s and holds it, the push still on."""
+    from hic_controller.parameters import SCHEMA, build_law, build_safety, default_gains, sizes_of
+
+    robot = load_robot("planar4")
+    p = params("paper_4link.yaml")
+    ctrl = build_controller(robot, p)
+    bad = SCHEMA.validate({**p, "ee_stiffness": [1e308, 100.0]}, sizes_of(robot),
+                          default_gains(robot.name, robot.dim, robot.nv))
+
+    def on_cycle(t, c):
+        if abs(t - 0.3) < 1e-9:
+            c.reconfigure(build_law(robot, bad), build_safety(robot, bad))
+
+    push = lambda t: np.array([-15.0, 15.0, 0, 0, 0, 0]) if t >= 0.1 else np.zeros(6)  # noqa: E731
+    q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
+    r = run_closed_loop(ctrl, load_robot("planar4"), q0, 2.0, DT, push, on_cycle=on_cycle, stop_on_runaway=False)
+    assert r.runaway and r.runaway_time >= 0.3, (r.runaway, r.runaway_time)
+    after = r.t >= r.runaway_time + 1.0
+    assert np.abs(r.v[after]).max() < REST, np.abs(r.v[after]).max()
+    assert np.abs(r.q[after] - r.q[after][0]).max() < 1e-3  # held there
