@@ -28,6 +28,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from hic_common.errors import InputError, ModelError
 from hic_common.model import RobotDescription, RobotModel
@@ -38,20 +39,6 @@ from .scene import SceneObject, rpy_matrix
 __all__ = ["MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
 
 MUJOCO_INTEGRATORS = ("rk4", "euler", "implicitfast")
-
-
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = axis / np.linalg.norm(axis)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def _matrix_rpy(R: np.ndarray) -> np.ndarray:
-    """URDF's roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)) of a rotation matrix."""
-    p = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if abs(math.cos(p)) < 1e-12:  # gimbal lock: yaw taken as 0
-        return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
-    return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -99,9 +86,9 @@ def mujoco_urdf(desc: RobotDescription, moving: Sequence[str]) -> str:
         if kind == "prismatic":
             xyz = xyz + R @ (axis / np.linalg.norm(axis)) * value
         else:  # revolute, continuous: the child turned by the locked angle about the joint's axis
-            R = R @ _rotation(axis, value)
+            R = R @ pin.exp3(axis / np.linalg.norm(axis) * value)
         origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
-        origin.set("rpy", " ".join(repr(float(x)) for x in _matrix_rpy(R)))
+        origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(R)))
         joint.set("type", "fixed")
         if ax is not None:
             joint.remove(ax)
@@ -158,7 +145,7 @@ class MujocoPlant:
         self._robot_body = np.zeros(m.nbody, dtype=bool)  # bodies of the arm (not the world, not the scene)
         self._robot_body[1:] = True
         self._sensed: dict[int, np.ndarray] = {}  # frame id -> bodies its sensor carries (mask)
-        self._forward_q: np.ndarray | None = None  # the state MuJoCo's contacts were last computed at
+        self._forward_q: tuple | None = None  # (θ, θ̇, τ, wrenches) MuJoCo's contacts were last computed at
         self._bodies: dict[int, tuple[int, int]] = {}  # Pinocchio frame -> (MuJoCo body, its link's frame)
 
     def body_of(self, frame_id: int) -> tuple[int, int]:
@@ -310,6 +297,7 @@ class MujocoPlant:
         m, d, mj = self.model, self.data, self._mj
         d.qpos[:] = q
         mj.mj_forward(m, d)
+        self._forward_q = None  # (the data no longer holds the sensing's state)
         M = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, M)
         return M

@@ -120,12 +120,10 @@ def parse_scene(entries: Iterable[str], dt: float) -> list[SceneObject]:
 
 
 def rpy_matrix(rpy) -> np.ndarray:
-    """The rotation matrix of URDF's roll-pitch-yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = (float(x) for x in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    """The rotation matrix of URDF's roll-pitch-yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll) (Pinocchio's)."""
+    import pinocchio as pin
+
+    return pin.rpy.rpyToMatrix(np.asarray(rpy, dtype=float))
 
 
 def scene_of(sim_values: dict) -> list[SceneObject]:
