@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import re
 import subprocess
 
 import pytest
@@ -25,5 +26,12 @@ def test_config_runs_and_ends_ok(config, tmp_path):
     r = subprocess.run([PYTHON, "-m", "hic_tools.cli", "run", str(config), "--duration", "0.3", "--quiet",
                         "--logdir", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "result                ok" in r.stdout and "0.300 s" in r.stdout, r.stdout
+    assert "result                ok" in r.stdout, r.stdout
+    reached = float(re.search(r"sim time reached\s+([0-9.]+) s", r.stdout).group(1))
+    if "interface: franka" in config.read_text():
+        # the robot's clock, not the run's: the loop ends at the first state at or past 0.3 s, later when the robot's
+        # clock jumped over it (a stall of the loop: issue 25's burst; the summary shows it beside the cycles seen)
+        assert reached >= 0.3, r.stdout
+    else:
+        assert reached == 0.3, r.stdout
     assert "runaway" not in r.stdout, r.stdout
