@@ -7,6 +7,7 @@ import re
 import subprocess
 
 import pytest
+import yaml
 
 from hic_common.testing import PYTHON
 
@@ -28,7 +29,8 @@ def test_config_runs_and_ends_ok(config, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "result                ok" in r.stdout, r.stdout
     reached = float(re.search(r"sim time reached\s+([0-9.]+) s", r.stdout).group(1))
-    if "interface: franka" in config.read_text():
+    sections = (yaml.safe_load(config.read_text()) or {}).values()
+    if any(((v or {}).get("ros__parameters") or {}).get("interface") == "franka" for v in sections):
         # the robot's clock, not the run's: the loop ends at the first state at or past 0.3 s, later when the robot's
         # clock jumped over it (a stall of the loop: issue 25's burst; the summary shows it beside the cycles seen)
         assert reached >= 0.3, r.stdout
