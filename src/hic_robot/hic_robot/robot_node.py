@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import copy
+import functools
 import math
 import os
 import pathlib
@@ -50,6 +51,7 @@ from .interface import PinocchioInterface
 from .loop import CycleRecord, RobotLoop, WorkCost
 from .parameters import NODE, SCHEMA
 from .recording import CycleBag
+from .transport import choose_transport
 
 DRAIN_PERIOD = 0.005  # [s] wall clock: how often the ROS side takes the loop's records
 GATE_WAIT = 0.002  # [s] the ROS side waits at most this long for the loop's quiet window
@@ -70,8 +72,10 @@ def loop_period(values) -> float:
 class HicRobotNode(ParameterizedNode, Node):
     """The one-process loop's ROS side (see the module)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, transport_note: str = "", **kwargs: Any) -> None:
         super().__init__(NODE, **kwargs)
+        if transport_note:  # what main() chose before rclpy.init (hic_robot.transport)
+            self.get_logger().info(transport_note)
         robot_values = early_values(self, ROBOT_SCHEMA)
         self.robot, urdf = resolve_robot(self, robot_values)
         robot = self.robot
@@ -459,4 +463,6 @@ class HicRobotNode(ParameterizedNode, Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    raise SystemExit(run_node(NODE, HicRobotNode, args, until=lambda node: node.exit_code))
+    note = choose_transport()  # before rclpy.init: the participant is made with it
+    raise SystemExit(run_node(NODE, functools.partial(HicRobotNode, transport_note=note), args,
+                              until=lambda node: node.exit_code))
