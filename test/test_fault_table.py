@@ -12,6 +12,7 @@ import pathlib
 import signal
 import subprocess
 import textwrap
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -349,6 +350,30 @@ def robot_lost(tmp, spawn) -> Outcome:
     return out
 
 
+def robot_late(tmp, spawn) -> Outcome:
+    """Beyond the row: the count of periods is the robot clock's, and the last status carries it."""
+    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
+    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
+             timeout=90, what="the loop connected to the simulated robot")
+    mcap = rig.bag / "bag_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    pid = rig.pid("hic_robot")
+    os.kill(pid, signal.SIGSTOP)  # the robot's clock goes on in its own process
+    time.sleep(0.5)  # the fault itself: half a second without a command (not a wait for anything)
+    os.kill(pid, signal.SIGCONT)
+    out = rig.finish()
+    import re
+
+    from hic_common.bag import read_messages
+
+    said = re.search(r"communication_constraints_violation, as a real arm would stop: (\d+) periods",
+                     out.texts["hic_robot"])
+    assert said and int(said.group(1)) > 20, out.texts["hic_robot"]  # a Franka's limit, on the robot's clock
+    last = [m for _t, _ty, _lt, m in read_messages(out.bag, ["/hic_robot/status"])][-1]
+    assert "communication_constraints_violation" in last.fault_message and "robot error" in last.faults_seen
+    return out
+
+
 def _sim(key: str, value):
     return lambda c: c["hic_sim"]["ros__parameters"].update({key: value})
 
@@ -375,6 +400,7 @@ PROVOKE = {
     "intruder": intruder,
     "robot_unreachable": robot_unreachable,
     "robot_lost": robot_lost,
+    "robot_late": robot_late,
     "runaway": runaway,
     "disk_full": disk_full,
     "data_lost": data_lost,

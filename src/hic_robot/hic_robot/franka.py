@@ -45,8 +45,8 @@ from hic_common.errors import HicError
 
 from .interface import InterfaceError, RobotState
 
-__all__ = ["FrankaInterface", "RobotUnavailable", "CollisionThresholds", "SimulatedRobot", "collision_of",
-           "free_loopback", "FRANKA_PORT", "PERIOD"]
+__all__ = ["ARM_MISSED_LIMIT", "FrankaInterface", "RobotUnavailable", "CollisionThresholds", "SimulatedRobot",
+           "collision_of", "free_loopback", "FRANKA_PORT", "PERIOD"]
 
 PERIOD = 0.001  # [s] libfranka's control period
 FRANKA_PORT = 1337  # libfranka's TCP port on the robot
@@ -98,6 +98,11 @@ def free_loopback(start: int = 2) -> str:
         return address
     raise RobotUnavailable("no free loopback address 127.0.0.2-251 for the simulated robot (port 1337 taken on "
                            "every one)")
+
+
+ARM_MISSED_LIMIT = 20
+"""Periods in a row without a command after which a Franka stops with communication_constraints_violation
+(Franka's FCI documentation: 20 missed in a row); the simulated robot does not check it, hic does for it."""
 
 
 class SimulatedRobot:
@@ -152,14 +157,18 @@ class FrankaInterface:
     """A Franka through pylibfranka, torque control (see the module). :meth:`connect` before the loop (a missing
     robot is :class:`RobotUnavailable`); the loop then calls start, read, write, stop. ``wrench(t)`` replaces
     the robot's own estimate (None: −O_F_ext_hat_K). ``duration`` [s] of the robot's time ends the run
-    (0 = never): :attr:`finished`. Counts what the robot's clock says: :attr:`elapsed` periods, :attr:`missed`."""
+    (0 = never): :attr:`finished`. Counts what the robot's clock says: :attr:`elapsed` periods, :attr:`missed`.
+    ``max_missed`` > 0: a read that finds more periods than that in a row without a command raises
+    :class:`InterfaceError` naming ``communication_constraints_violation``, as a real arm stops then (for the
+    simulated robot, which does not check it: :data:`ARM_MISSED_LIMIT`); 0 leaves it to the robot."""
 
     dt = PERIOD
 
     def __init__(self, address: str, realtime: bool = False, collision: CollisionThresholds | None = None,
                  error_recovery: bool = False, wrench: Callable[[float], np.ndarray] | None = None,
-                 duration: float = 0.0) -> None:
+                 duration: float = 0.0, max_missed: int = 0) -> None:
         self.address = address
+        self.max_missed = max_missed
         self.realtime = realtime
         self.collision = collision
         self.error_recovery = error_recovery
@@ -242,6 +251,11 @@ class FrankaInterface:
                 if len(self.late) < LATE_KEPT:
                     self.late.append((t_robot - self._t0, gap, returned - called, called - self._wrote_at))
             self.worst_gap = max(self.worst_gap, gap)
+            if self.max_missed and periods - 1 > self.max_missed:
+                raise InterfaceError(
+                    f"communication_constraints_violation, as a real arm would stop: {periods - 1} periods of 1 ms "
+                    f"in a row without a command at t = {t_robot - self._t0:.3f} s (a Franka stops after "
+                    f"{ARM_MISSED_LIMIT}; the simulated robot does not check, hic does)")
         t = t_robot - self._t0
         if self.wrench is not None:
             w = np.asarray(self.wrench(t), dtype=float)

@@ -45,8 +45,8 @@ from hic_msgs.msg import HicStatus
 from hic_sim.disturbance import Disturbance
 from hic_sim.parameters import FR3_HOME
 
+from .franka import ARM_MISSED_LIMIT, FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .franka import PERIOD as FRANKA_PERIOD
-from .franka import FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .interface import PinocchioInterface
 from .loop import CycleRecord, RobotLoop, WorkCost
 from .parameters import NODE, SCHEMA
@@ -180,7 +180,8 @@ class HicRobotNode(ParameterizedNode, Node):
             self.simulator.wait_ready()
         realtime = v.realtime_config == "enforce" or (v.realtime_config == "auto" and v.robot_ip != "sim")
         franka = FrankaInterface(address, realtime, collision, v.error_recovery,
-                                 self._wrench_source(v) if v.wrench_source == "topic" else None, v.duration)
+                                 self._wrench_source(v) if v.wrench_source == "topic" else None, v.duration,
+                                 max_missed=ARM_MISSED_LIMIT if v.robot_ip == "sim" else 0)  # an arm checks itself
         try:
             franka.connect()
         except RobotUnavailable:

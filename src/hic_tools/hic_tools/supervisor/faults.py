@@ -97,6 +97,12 @@ FAULTS: tuple[Fault, ...] = (
           "libfranka gives up after 1 s without a state: the loop stops (the robot stops itself, no torque sent "
           "since), the robot's words on the console and in a last `~/status`, the bag up to then",
           "robot error (sim): libfranka: UDP receive: Timeout", "hic_robot", 1),
+    Fault("robot_late", "the loop leaves the robot more than 20 periods in a row without a command (its machine "
+          "overloaded, its process stopped; provoked by stopping hic_robot for 0.5 s)",
+          "what a Franka does then (`communication_constraints_violation`; the simulated robot does not check it, "
+          "hic does for it): the loop stops, no torque sent since, the words on the console and in a last "
+          "`~/status`, the bag up to then",
+          "robot error (sim): communication_constraints_violation, as a real arm would stop", "hic_robot", 1),
     Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
           "`max_task_error`)", "the controller latches its safe stop (`runaway_stopped`, `safe_stop`): `brake` "
           "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
