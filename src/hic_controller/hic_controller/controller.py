@@ -33,6 +33,7 @@ from hic_common.model import RobotModel, Task
 from .law import HicLaw, HicResult, Mode, Reference
 from .points import PointGains, point_forces_from_wrenches
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
+from .schedule import TargetSchedule, goal_of
 from .stability import StabilityGuard, subtask_scaled
 
 __all__ = ["SafetyOptions", "HicController", "Cycle", "FIRST_CYCLE_DT"]
@@ -83,8 +84,11 @@ class Cycle(NamedTuple):
 class HicController:
     """:class:`HicLaw` plus the protections, with the reference they shape (see the module)."""
 
-    def __init__(self, robot: RobotModel, law: HicLaw, options: SafetyOptions | None = None) -> None:
+    def __init__(self, robot: RobotModel, law: HicLaw, options: SafetyOptions | None = None,
+                 schedule: TargetSchedule | None = None) -> None:
         self.robot = robot
+        self.schedule = schedule  # target_schedule: goals by time (hic_controller.schedule)
+        self._schedule_start: tuple | None = None  # (t [s], x_0, R_0) of the first cycle
         self.law = law
         self.options = options or SafetyOptions()
         self._gains = law.gains  # the gains in force before the stability guard (configured, or a ramp's blend)
@@ -187,6 +191,16 @@ class HicController:
         if self.rot is not None and R is not None:
             self.rot.set_goal(R)
 
+    def _scheduled_goals(self, t: float) -> None:
+        """target_schedule: the goals whose time has come, from the start pose (the reference at the first
+        cycle)."""
+        if self._schedule_start is None:
+            R0 = None if self.rot is None or self.ref.R_d is None else self.ref.R_d.copy()
+            self._schedule_start = (t, self.ref.x_d.copy(), R0)
+        t0, x0, R0 = self._schedule_start
+        for waypoint in self.schedule.due(t - t0):
+            self.set_target_pose(*goal_of(waypoint, x0, R0))
+
     def set_target_twist(self, linear: np.ndarray, angular: np.ndarray | None = None,
                          hold: float | None = None) -> None:
         """The target's goal moves at [v; ω] [m/s, rad/s] (task/world frame; the planar task takes v_x, v_y)
@@ -248,6 +262,8 @@ class HicController:
         :meth:`HicLaw.compute`)."""
         if self.ref is None:
             self.start(q)
+        if self.schedule is not None:
+            self._scheduled_goals(t)
         first = self.t_prev is None
         dt = FIRST_CYCLE_DT if first else t - self.t_prev
         self.t_prev = t

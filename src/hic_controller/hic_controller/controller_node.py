@@ -34,7 +34,7 @@ from .controller import HicController, SafetyOptions
 from .cycle import ControlCycle, InputAges
 from .fault_log import FaultLog, report_cycle
 from .law import HicLaw, Reference
-from .parameters import SCHEMA, build_safety, checked_law, default_gains, sizes_of, warm_up
+from .parameters import SCHEMA, build_safety, checked_law, default_gains, schedule_of, sizes_of, warm_up
 from .status import fill_status
 from .target_inputs import TargetInputs
 
@@ -58,7 +58,7 @@ class HicControllerNode(ParameterizedNode, Node):
             check=lambda values: (checked_law(self.robot, values, values.control_period),
                                   build_safety(self.robot, values)),
             on_change=self._on_parameters)
-        self.ctrl = HicController(self.robot, *self.params.built)
+        self.ctrl = HicController(self.robot, *self.params.built, schedule_of(self.robot, self.values))
         if self.values.joint_targets:
             self.ctrl.set_joint_targets(np.array(self.values.joint_targets))
         self._warm_up()

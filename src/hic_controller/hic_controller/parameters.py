@@ -25,6 +25,7 @@ from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions, Reference
 from .points import ImpedancePoint, point_task
 from .safety import JointLimitGuard, WrenchConditioner
 from .sampling import check_law
+from .schedule import TargetSchedule, parse_schedule
 
 __all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of",
            "build_law", "checked_law", "build_safety", "build_controller", "warm_up"]
@@ -201,6 +202,11 @@ SCHEMA = Schema("hic_controller", (
           min=1e-4, max=100.0),
     Param("joint_targets", PType.DOUBLE_ARRAY, (), "rad", "theta_d of the joint impedance", size="0|nv",
           default_doc="[] = hold the first received posture"),
+    Param("target_schedule", PType.STRING_ARRAY, (), "s, m, rad", "Timed targets (hic_controller.schedule): each "
+          "'{t: 2.0, offset: [0.0, 0.2, -0.03], rpy: [0, 0, 0]}' sends X_d's goal, t [s] after the first cycle, to "
+          "the hand's start pose moved by offset [m] and turned by rpy [rad] (world frame; rpy optional), through "
+          "the target limiter; times in order", read_only=True, validator=lambda v: _schedule_problem(v),  # noqa: PLW0108 - defined below
+          default_doc="[] = none (targets from the topics only)"),
     Param("input_timeout", PType.DOUBLE, 0.5, "s", "Inputs older than this are stale (node clock: sim time under "
           "use_sim_time, so a paused lockstep sim is not stale)", min=0.001, max=60.0),
     Param("stale_action", PType.STRING, "brake", "", "On stale input: zero the efforts, hold the last, or brake "
@@ -367,7 +373,25 @@ def build_controller(robot: RobotModel, values: ParamValues | Mapping[str, Any])
     """The law and its protections a parameter set configures (the offline loop's and ``hic check``'s)."""
     if not isinstance(values, ParamValues):
         values = SCHEMA.validate(values, sizes_of(robot), default_gains(robot.name, robot.dim, robot.nv))
-    return HicController(robot, build_law(robot, values), build_safety(robot, values))
+    return HicController(robot, build_law(robot, values), build_safety(robot, values), schedule_of(robot, values))
+
+
+def _schedule_problem(entries: tuple[str, ...]) -> str | None:
+    try:
+        parse_schedule(entries, position_size=2)  # the task's own size is checked by schedule_of
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def schedule_of(robot: RobotModel, values) -> TargetSchedule | None:
+    """``target_schedule``'s waypoints for this robot's task (None: none); ConfigError naming the parameter."""
+    if not values.target_schedule:
+        return None
+    try:
+        return TargetSchedule(parse_schedule(values.target_schedule, 2 if robot.task is Task.PLANAR else 3))
+    except ValueError as exc:
+        raise ConfigError("target_schedule", str(exc)) from None
 
 
 def _per(given: tuple[float, ...], n: int) -> np.ndarray | None:

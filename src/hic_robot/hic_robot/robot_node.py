@@ -38,7 +38,7 @@ from hic_controller.controller import HicController, SafetyOptions
 from hic_controller.cycle import ControlCycle, InputAges
 from hic_controller.fault_log import FaultLog, report_cycle
 from hic_controller.law import HicLaw
-from hic_controller.parameters import build_safety, checked_law, default_gains, sizes_of, warm_up
+from hic_controller.parameters import build_safety, checked_law, default_gains, schedule_of, sizes_of, warm_up
 from hic_controller.status import fill_status
 from hic_controller.target_inputs import TargetInputs
 from hic_msgs.msg import HicStatus
@@ -84,7 +84,7 @@ class HicRobotNode(ParameterizedNode, Node):
             check=lambda values: (checked_law(robot, values, loop_period(values)), build_safety(robot, values)),
             on_change=self._on_parameters)
         v = self.values
-        self.ctrl = HicController(robot, *self.params.built)
+        self.ctrl = HicController(robot, *self.params.built, schedule_of(robot, v))
         if v.joint_targets:
             self.ctrl.set_joint_targets(np.array(v.joint_targets))
         warm_up(robot, v)  # the kernel compiled (or loaded) now, not in the loop's first cycle
