@@ -16,6 +16,7 @@ from hic_common.testing import PYTHON
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
 CONFIG = ROOT / "config" / "panda_table.yaml"
+SLIDE = ROOT / "config" / "panda_table_slide.yaml"
 
 
 def stamp(m) -> float:
@@ -47,6 +48,58 @@ def test_the_table_stops_the_pushed_hand_and_its_sensor_reads_the_springs_force(
     np.testing.assert_allclose(F[2], Kz * dz, rtol=0.01)  # push + reaction = what the spring holds
     assert F[2] > push  # the table answers the push (the sensor alone would read the 20 N)
     assert np.linalg.norm(F[:2]) < 0.05 * abs(F[2]), F
+
+
+def _slide(tmp_path, mode: str) -> dict:
+    """config/panda_table_slide.yaml in ``mode`` (a real lockstep run with its bag): the hand's displacement from
+    its start [m] and the sensor's force [N] against time, the joints at the slide's start and end."""
+    from hic_common.bag import read_messages
+    from hic_common.model import load_robot
+
+    bag = tmp_path / mode
+    r = subprocess.run([*HIC, "run", str(SLIDE), "--quiet", "--bag", str(bag), "--logdir",
+                        str(tmp_path / f"{mode}_logs"), "-p", f"hic_controller.mode:={mode}"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    q = [(stamp(m), np.array(m.position)) for *_, m in read_messages(bag, ["/joint_states"])]
+    ft = [(stamp(m), np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]))
+          for *_, m in read_messages(bag, ["/ft_sensor/wrench"])]
+    robot = load_robot("panda")
+    p0 = robot.frame_pose(q[0][1])[0]
+    t = np.array([s for s, _ in q])
+    return dict(t=t, p=np.array([robot.frame_pose(x)[0] - p0 for _, x in q]), tf=np.array([s for s, _ in ft]),
+                f=np.array([f for _, f in ft]), q_slide=q[int(np.searchsorted(t, 2.0))][1], q_end=q[-1][1])
+
+
+def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surface(tmp_path):
+    """The scripted target (target_schedule): at rest the sensor reads Ke_z x (target depth - the hand's
+    penetration) within 5 %, no lateral force; sliding, the hand stays on the surface within 2 mm, drags
+    friction (mu x the normal force) behind it and ends short of the target by friction's lag; in both modes.
+    Not asserted (docs/contact.md): the normal force within 10 % while sliding - its 20 ms mean is only within
+    50 % (the finger's box contact hops); which mode's joints drift less (printed: in impedance mode the
+    posture's drift is chaotic, the offline and this run agree to 1 mrad until 3 s and part after)."""
+    cfg = yaml.safe_load(SLIDE.read_text())
+    ctrl = cfg["hic_controller"]["ros__parameters"]
+    Kz = ctrl["ee_stiffness"][2]
+    target_z = float(ctrl["target_schedule"][0].split("offset: [")[1].split("]")[0].split(",")[2])  # -0.03 m
+    runs = {mode: _slide(tmp_path, mode) for mode in ("hic", "impedance")}
+    for mode, r in runs.items():
+        t, p, tf, f = r["t"], r["p"], r["tf"], r["f"]
+        rest, moving = (t > 1.5) & (t < 2.0), (t > 2.2) & (t < 6.0)
+        frest, fmoving = (tf > 1.5) & (tf < 2.0), (tf > 2.2) & (tf < 6.0)
+        z_rest = p[rest, 2].mean()
+        assert -0.0105 < z_rest < -0.0095, (mode, z_rest)  # on the table's top, 1 cm below its start
+        normal = f[frest, 2].mean()
+        np.testing.assert_allclose(normal, Kz * (z_rest - target_z), rtol=0.05, err_msg=mode)  # ~8 N
+        assert np.abs(f[frest, :2]).max() < 0.05 * normal, (mode, f[frest, :2])
+        assert np.abs(p[moving, 2] - z_rest).max() < 0.002, mode  # on the surface within 2 mm
+        assert 0.18 < p[-1, 1] < 0.2, (mode, p[-1, 1])  # slid its 20 cm but for friction's lag
+        drag = -f[fmoving, 1].mean()  # friction against the motion (+y)
+        assert 0.8 * 0.5 * normal < drag < 1.2 * 0.5 * normal, (mode, drag, normal)  # mu = 0.5
+        mean20 = np.convolve(f[fmoving, 2], np.ones(20) / 20, mode="valid")
+        assert 0.5 * normal < mean20.min() and mean20.max() < 1.5 * normal, (mode, mean20.min(), mean20.max())
+    drift = {mode: np.round(np.abs(r["q_end"] - r["q_slide"]), 3).tolist() for mode, r in runs.items()}
+    print("joint drift over the slide [rad]:", drift)
 
 
 def _refused(tmp_path, edit) -> subprocess.CompletedProcess:
