@@ -1,5 +1,7 @@
 """``hic plot BAG [BAG ...] --out FIG.png``: per run (a) posture snapshots, (b) dX against the target
-impedance's own step response, (c) joint angles — the paper's Figs. 3 and 4 for its bags.
+impedance's own step response, (c) joint angles — the paper's Figs. 3 and 4 for its bags; (d) the impedance
+points when a run has them; (e) the hand's F/T sensor when the run touched a scene (the MuJoCo engine's objects
+recorded with the bag): the contact force's components and the normal force's 20 ms mean.
 
 The robot, the task and the target impedance (Me, Be, Ke in force when the step came) are the
 bag's own recorded controller parameters, so any robot's bag plots; without them (a bag not
@@ -19,7 +21,13 @@ from hic_common.errors import HicError
 from hic_common.model import RobotModel, Task
 from hic_common.msgutil import nanoseconds, seconds, wrench_to_array
 from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC
-from hic_tools.bags.recorded import CONTROLLER_NODE, RecordedController, controller_keys, recorded_controller
+from hic_tools.bags.recorded import (
+    CONTROLLER_NODE,
+    RecordedController,
+    controller_keys,
+    recorded_controller,
+    recorded_scene,
+)
 from hic_tools.topics import prefix, split_key, status_topic
 
 __all__ = ["Run", "load_run", "analytic", "plot_runs", "table", "register"]
@@ -49,6 +57,8 @@ class Run:
     point_dX: np.ndarray | None = None
     point_force: np.ndarray | None = None
     point_rank: tuple[int, ...] = ()
+    sensed: np.ndarray | None = None  # the hand's F/T wrench per JointState step [N, N·m, world] (a scene's runs)
+    scene: tuple[str, ...] = ()  # the names of the objects the simulator's scene held (the MuJoCo engine)
 
 
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
@@ -90,11 +100,14 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
                       point_dX=np.array([list(m.point_error) for m in st]),
                       point_force=np.array([list(m.point_force) for m in st]),
                       point_rank=tuple(int(r) for r in st[-1].point_rank))
+    scene = tuple(o.name for o in recorded_scene(bag)) if not ns else ()
+    if scene:
+        points["sensed"] = np.array([measured.get(nanoseconds(m.header.stamp), zero) for m in js])
     return Run(name=name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
                t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
                t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
-               note=note, **points)
+               note=note, scene=scene, **points)
 
 
 def _step_onset(run: Run) -> tuple[float, np.ndarray] | None:
@@ -241,16 +254,37 @@ def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = 4 if any(r.point_dX is not None for r in runs) else 3
+    points = any(r.point_dX is not None for r in runs)
+    contact = any(r.sensed is not None for r in runs)
+    rows = 3 + points + contact
     fig, axes = plt.subplots(rows, len(runs), figsize=(5.5 * len(runs), 4 * rows), squeeze=False)
     for col, run in enumerate(runs):
-        _column([axes[row][col] for row in range(rows)], run, plt)
+        column = [axes[row][col] for row in range(rows)]
+        _column(column[:3 + points], run, plt)
+        if contact:
+            _contact(column[-1], run)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
     titles = [ax.get_title() for row in axes for ax in row]
     plt.close(fig)
     return titles
+
+
+def _contact(ax, run: Run) -> None:
+    """(e) the hand's sensor in contact: F_x, F_y, F_z [N] (world) and F_z's 20 ms mean."""
+    ax.set_title("(e) the hand's F/T sensor: contact with " + (", ".join(run.scene) or "no scene"))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("F [N] (world)")
+    if run.sensed is None:
+        ax.text(0.5, 0.5, "no scene in this run", ha="center", va="center", transform=ax.transAxes)
+        return
+    for j, axis in enumerate("xyz"):
+        ax.plot(run.t, run.sensed[:, j], lw=0.6, label=f"F_{axis}")
+    n = 20 if len(run.t) > 20 else 1
+    ax.plot(run.t[n - 1:], np.convolve(run.sensed[:, 2], np.ones(n) / n, mode="valid"), "k", lw=1.5,
+            label=f"F_z, {n}-sample mean")
+    ax.legend(fontsize=8)
 
 
 def table(runs: list[Run]) -> str:

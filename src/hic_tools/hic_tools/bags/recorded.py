@@ -20,8 +20,8 @@ from hic_common.errors import HicError
 from hic_common.model import RobotModel, build_robot
 from hic_tools.topics import prefix, split_key, status_topic
 
-__all__ = ["RecordedController", "recorded_controller", "parameter_change", "controller_keys", "CONTROLLER_NODE",
-           "CONTROLLER_NODES"]
+__all__ = ["RecordedController", "recorded_controller", "recorded_scene", "parameter_change", "controller_keys",
+           "CONTROLLER_NODE", "CONTROLLER_NODES"]
 
 CONTROLLER_NODE = "hic_controller"
 CONTROLLER_NODES = (CONTROLLER_NODE, "hic_robot")  # the nodes that run the controller: its own, the robot loop's
@@ -112,6 +112,15 @@ class RecordedController:
         if any(np.count_nonzero(m - np.diag(np.diag(m))) for m in mats):
             return None
         return tuple(np.diag(m).copy() for m in mats)  # type: ignore[return-value]
+
+
+def recorded_scene(bag: pathlib.Path) -> list:
+    """The simulator's scene in a bag (its parameters, snapshot by the recorder when the engine is MuJoCo; []:
+    the Pinocchio engine, or no snapshot)."""
+    from hic_sim.scene import scene_of
+
+    meta = read_metadata(bag).get("ros_parameters/hic_sim") or {}
+    return scene_of({k: json.loads(v) for k, v in meta.items()})
 
 
 def controller_keys(bag: pathlib.Path) -> list[str]:

@@ -26,17 +26,6 @@ from hic_tools.view.page import FPS, Frame, ViewPage
 
 
 # ---------------------------------------------------------------------- bag mode
-def recorded_scene(bag: pathlib.Path) -> list:
-    """The simulator's scene in a bag (its parameters, snapshot by the recorder when the engine is MuJoCo)."""
-    import json
-
-    from hic_common.bag import read_metadata
-    from hic_sim.scene import scene_of
-
-    meta = read_metadata(bag).get("ros_parameters/hic_sim") or {}
-    return scene_of({k: json.loads(v) for k, v in meta.items()})
-
-
 class BagSource:
     """One recorded run, sampled by time (states, and the controller's statuses by stamp)."""
 
@@ -51,6 +40,8 @@ class BagSource:
         self.robot = run.robot
         self.meshes, self.meshes_note = visual_meshes(run.controller.description().urdf,
                                                       run.controller.package_dirs())
+        from hic_tools.bags.recorded import recorded_scene
+
         self.scene = recorded_scene(bag)  # the MuJoCo engine's objects ([]: the Pinocchio engine, or no snapshot)
         self.timeline = Timeline(run.t)
         order = [run.joint_names.index(n) for n in self.robot.joint_names]
