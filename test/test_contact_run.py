@@ -158,3 +158,19 @@ def test_a_wall_stops_the_paper_arms_hand_and_takes_all_of_the_push_but_the_spri
     np.testing.assert_allclose(F[0], K[0] * dX[0], rtol=0.01)  # the spring's share; the wall takes the rest
     np.testing.assert_allclose(F[1], push[1], rtol=1e-3)  # frictionless: all of the push along the wall
     assert dX[1] > 0.1, dX  # and the hand goes on along it, towards push / K = 0.15 m
+
+
+def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force(tmp_path):
+    from hic_tools.bags.plot import load_run, plot_runs
+
+    r = subprocess.run([*HIC, "demo", "--contact", "--duration", "2.5", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "the Panda pressing 2 cm into a table" in r.stdout
+    runs = [load_run(tmp_path / name) for name in ("table_impedance", "table_hic")]
+    assert [run.mode for run in runs] == ["impedance", "hic"] and all(run.scene == ("table",) for run in runs)
+    for run in runs:  # pressed: the sensor's normal force is the spring's 8 N by 1.5 s, in both modes
+        np.testing.assert_allclose(run.sensed[(run.t > 1.5) & (run.t < 2.0), 2].mean(), 8.0, rtol=0.05)
+    assert (tmp_path / "table_figures.png").stat().st_size > 10_000
+    titles = plot_runs(runs, tmp_path / "again.png")
+    assert "(e) the hand's F/T sensor: contact with table" in titles
