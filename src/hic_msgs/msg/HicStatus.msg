@@ -52,6 +52,8 @@ float64 max_nullspace_leak      # largest nullspace_leak so far [N·m-equivalent
 float64 max_ee_error            # largest |ee_error| so far [m, rad]
 float64[] max_joint_motion      # largest |theta - theta at the first cycle| per joint so far [rad]
 string[] faults_seen            # every fault raised so far ("input stale", "singular posture", ...)
+uint64 robot_periods            # a robot that paces the loop (hic_robot, interface franka): its 1 ms periods since the first state; 0: no such robot
+uint64 robot_periods_missed     # of them, the periods that passed without a command in time (the robot's own clock)
 
 # Impedance points (the points parameter; empty without points): vectors stacked over the points' task rows
 # in points order (planar point: x, y; position: x, y, z; pose: x, y, z, rx, ry, rz)

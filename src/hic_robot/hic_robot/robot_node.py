@@ -94,6 +94,8 @@ class HicRobotNode(ParameterizedNode, Node):
         self._guard_acting = False
         self.simulator = None  # robot_ip sim: the simulated robot's process
         self.interface = self._interface(v, robot_values, urdf)
+        # a robot that keeps its own clock (a Franka): its periods and the missed ones go into every status
+        self._robot_clock = self.interface if isinstance(self.interface, FrankaInterface) else None
         pacing = "robot" if v.interface == "franka" else v.pacing  # a real arm paces the loop
         self.loop = RobotLoop(self.interface, self.cycle, pacing, on_cycle=self._in_loop,
                               stale=self._wrench_stale if v.wrench_source == "topic" else None,
@@ -264,6 +266,8 @@ class HicRobotNode(ParameterizedNode, Node):
                                  flags=(out.rate_limited, out.joint_limit_active, out.joint_limit_clamped),
                                  cycle=self.cycle, faults=self.faults, stale=out.stale, rejected=rejected,
                                  q=rec.state.q)
+            if self._robot_clock is not None:
+                status.robot_periods, status.robot_periods_missed = self._robot_clock.elapsed, self._robot_clock.missed
         if rejected and out.tau is not None:
             self.faults.set("input rejected", False)
         return status

@@ -86,6 +86,11 @@ def test_the_fr3_connects_and_holds_its_hand_within_2_mm_and_10_mrad(tmp_path):
     pos, rot = np.abs(err[:, :3]).max(), np.abs(err[:, 3:]).max()
     assert pos < 2e-3 and rot < 10e-3, f"hold residual {pos * 1e3:.2f} mm, {rot * 1e3:.2f} mrad"
     assert pos > 0.0  # a real robot's state moved it: nothing was faked
+    # the summary says what the robot's clock counted, as the node's own log line does
+    periods, missed = map(int, re.search(r"(\d+) periods of 1 ms on its clock, (\d+) without", log).groups())
+    said = re.search(r"robot periods +(\d+) of 1 ms on the robot's clock, (\d+) without a command in time", r.stdout)
+    assert said and (int(said.group(1)), int(said.group(2))) == (periods, missed), r.stdout
+    assert periods >= 5000  # 5 s of the robot's 1 ms periods
 
 
 def test_a_step_at_the_hand_moves_it_by_f_over_k_within_5_percent_per_axis(step_runs):

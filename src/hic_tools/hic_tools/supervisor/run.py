@@ -93,11 +93,14 @@ class RunSummary:
     stop_max_speed: float = 0.0  # [rad/s] the largest |θ̇| after the stop
     controllers: dict = field(default_factory=dict)
     data_lost: str = ""  # the recorder's DATA LOST line, if it lost samples
+    robot_periods: int = 0  # a robot's own 1 ms periods (hic_robot on a Franka; 0: no such robot)
+    robot_missed: int = 0  # of them, without a command in time
 
     def take(self, m) -> None:
         """Fold in a newer status of this controller."""
         self.sim_time = max(self.sim_time, seconds(m.header.stamp))
         self.cycles = m.cycles
+        self.robot_periods, self.robot_missed = m.robot_periods, m.robot_periods_missed
         self.max_leak = m.max_nullspace_leak
         self.max_error = m.max_ee_error
         if m.ee_error:
@@ -634,6 +637,9 @@ def print_summary(s: RunSummary, code: int) -> None:
             print(f"{pre}  safe stop             at t = {c.stop_time:.3f} s ({c.stop_cause or 'stopped'}); "
                   f"{c.stop} at the end; after it: largest |joint velocity| {c.stop_max_speed:.3g} rad/s "
                   "(errors and motions above: the arm's, to the end)")
+        if c.robot_periods:
+            print(f"{pre}  robot periods         {c.robot_periods} of 1 ms on the robot's clock, {c.robot_missed} "
+                  f"without a command in time ({100.0 * (1.0 - c.robot_missed / c.robot_periods):.2f} % answered)")
         print(f"{pre}  largest |Jbar^T tau_add| {c.max_leak:.3g} N·m")
         print(f"{pre}  faults seen           {', '.join(sorted(c.faults)) or 'none'}")
     if s.data_lost:
