@@ -72,12 +72,11 @@ def _slide(tmp_path, mode: str) -> dict:
 
 
 def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surface(tmp_path):
-    """The scripted target (target_schedule): at rest the sensor reads Ke_z x (target depth - the hand's
-    penetration) within 5 %, no lateral force; sliding, the hand stays on the surface within 2 mm, drags
-    friction (mu x the normal force) behind it and ends short of the target by friction's lag; in both modes.
-    Not asserted (docs/contact.md): the normal force within 10 % while sliding - its 20 ms mean is only within
-    50 % (the finger's box contact hops); which mode's joints drift less (printed: in impedance mode the
-    posture's drift is chaotic, the offline and this run agree to 1 mrad until 3 s and part after)."""
+    """The scripted target (target_schedule), the table a soft pad (contact_impedance): at rest the sensor reads
+    Ke_z x (target depth - the hand's penetration) within 5 %, no lateral force; sliding, its 20 ms mean stays
+    within 10 % of that, the hand on the surface within 2 mm, dragging friction (mu x the normal force) behind it
+    and ending short of the target by friction's lag; in both modes. Printed, not asserted: the joints' motion
+    over the slide (the task needs it; in impedance mode the posture is chaotic here: docs/contact.md)."""
     cfg = yaml.safe_load(SLIDE.read_text())
     ctrl = cfg["hic_controller"]["ros__parameters"]
     Kz = ctrl["ee_stiffness"][2]
@@ -88,7 +87,7 @@ def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surfac
         rest, moving = (t > 1.5) & (t < 2.0), (t > 2.2) & (t < 6.0)
         frest, fmoving = (tf > 1.5) & (tf < 2.0), (tf > 2.2) & (tf < 6.0)
         z_rest = p[rest, 2].mean()
-        assert -0.0105 < z_rest < -0.0095, (mode, z_rest)  # on the table's top, 1 cm below its start
+        assert -0.0125 < z_rest < -0.0100, (mode, z_rest)  # on the table, 1 cm below its start, ~1 mm into the pad
         normal = f[frest, 2].mean()
         np.testing.assert_allclose(normal, Kz * (z_rest - target_z), rtol=0.05, err_msg=mode)  # ~8 N
         assert np.abs(f[frest, :2]).max() < 0.05 * normal, (mode, f[frest, :2])
@@ -96,8 +95,8 @@ def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surfac
         assert 0.18 < p[-1, 1] < 0.2, (mode, p[-1, 1])  # slid its 20 cm but for friction's lag
         drag = -f[fmoving, 1].mean()  # friction against the motion (+y)
         assert 0.8 * 0.5 * normal < drag < 1.2 * 0.5 * normal, (mode, drag, normal)  # mu = 0.5
-        mean20 = np.convolve(f[fmoving, 2], np.ones(20) / 20, mode="valid")
-        assert 0.5 * normal < mean20.min() and mean20.max() < 1.5 * normal, (mode, mean20.min(), mean20.max())
+        mean20 = np.convolve(f[fmoving, 2], np.ones(20) / 20, mode="valid")  # the sensor read at 50 Hz
+        assert 0.9 * normal < mean20.min() and mean20.max() < 1.1 * normal, (mode, mean20.min(), mean20.max())
     drift = {mode: np.round(np.abs(r["q_end"] - r["q_slide"]), 3).tolist() for mode, r in runs.items()}
     print("joint drift over the slide [rad]:", drift)
 
@@ -169,8 +168,11 @@ def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force
     assert "the Panda pressing 2 cm into a table" in r.stdout
     runs = [load_run(tmp_path / name) for name in ("table_impedance", "table_hic")]
     assert [run.mode for run in runs] == ["impedance", "hic"] and all(run.scene == ("table",) for run in runs)
-    for run in runs:  # pressed: the sensor's normal force is the spring's 8 N by 1.5 s, in both modes
-        np.testing.assert_allclose(run.sensed[(run.t > 1.5) & (run.t < 2.0), 2].mean(), 8.0, rtol=0.05)
+    for run in runs:  # pressed: the sensor reads the spring's Ke_z x (depth - penetration) by 1.5 s, both modes
+        rest = (run.t > 1.5) & (run.t < 2.0)
+        z0 = run.robot.frame_pose(run.q[0])[0][2]
+        dz = np.mean([run.robot.frame_pose(q)[0][2] - z0 for q in run.q[rest]])  # [m] below the start
+        np.testing.assert_allclose(run.sensed[rest, 2].mean(), 400.0 * (dz + 0.03), rtol=0.01)
     assert (tmp_path / "table_figures.png").stat().st_size > 10_000
     titles = plot_runs(runs, tmp_path / "again.png")
     assert "(e) the hand's F/T sensor: contact with table" in titles

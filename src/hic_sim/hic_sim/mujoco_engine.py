@@ -321,6 +321,7 @@ def _add_object(mujoco, spec, obj: SceneObject) -> None:
     g.quat = quat.tolist()
     g.friction = [obj.friction, 0.005, 0.0001]
     g.solref = [obj.contact_time, obj.contact_damping]
+    g.solimp = [*obj.contact_impedance, 0.5, 2.0]  # (MuJoCo's midpoint and power of the d(penetration) curve)
     g.condim = 3 if obj.friction > 0.0 else 1  # (1: a frictionless contact, the normal force only)
     g.priority = 1  # its contacts take its friction, softness and condim, not a mix with the arm's geoms
     g.contype, g.conaffinity = 1, 2

@@ -15,6 +15,9 @@ Each entry is one YAML flow mapping (a ROS parameter cannot hold a list of mappi
 ``contact_time``       [s] the contact's time constant: a penetration decays like a mass-spring-damper with this
                        time constant (MuJoCo's solref[0]; default 0.02; at least 2 steps of the simulator's dt)
 ``contact_damping``    the damping ratio of that mass-spring-damper (solref[1]; default 1.0 = critical)
+``contact_impedance``  [d0, d1, width]: MuJoCo's solimp, the share 0 < d < 1 of that spring-damper the contact
+                       acts with, from d0 at first touch to d1 at ``width`` [m] of penetration (default
+                       [0.9, 0.95, 0.001], MuJoCo's); a low d0 over millimetres is a soft pad (a rubber fingertip)
 =====================  ===========================================================================================
 
 Pure: no MuJoCo here; :mod:`hic_sim.mujoco_engine` builds the geoms.
@@ -33,7 +36,9 @@ from hic_common.errors import ConfigError
 __all__ = ["SHAPES", "SceneObject", "parse_scene", "rpy_matrix", "scene_of"]
 
 SHAPES = {"plane": (0, 2), "box": (3,), "sphere": (1,), "cylinder": (2,)}  # shape -> accepted len(size)
-_KEYS = ("name", "shape", "position", "rpy", "size", "friction", "contact_time", "contact_damping")
+_KEYS = ("name", "shape", "position", "rpy", "size", "friction", "contact_time", "contact_damping",
+         "contact_impedance")
+DEFAULT_IMPEDANCE = (0.9, 0.95, 0.001)  # MuJoCo's own solimp [d0, d1, width [m]]
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,7 @@ class SceneObject:
     friction: float = 1.0
     contact_time: float = 0.02
     contact_damping: float = 1.0
+    contact_impedance: tuple[float, float, float] = DEFAULT_IMPEDANCE
 
 
 def _vector(entry: str, key: str, value, n: int | tuple[int, ...]) -> tuple[float, ...]:
@@ -113,9 +119,13 @@ def parse_scene(entries: Iterable[str], dt: float) -> list[SceneObject]:
         damping = _number(where, "contact_damping", raw.get("contact_damping", 1.0))
         if damping <= 0.0:
             raise ConfigError("scene_objects", f"{where}: contact_damping must be > 0, got {damping}")
+        d0, d1, width = _vector(where, "contact_impedance", raw.get("contact_impedance", DEFAULT_IMPEDANCE), 3)
+        if not (0.0 < d0 < 1.0 and 0.0 < d1 < 1.0) or width <= 0.0:
+            raise ConfigError("scene_objects", f"{where}: contact_impedance [d0, d1, width] needs 0 < d0, d1 < 1 and "
+                                               f"width > 0 [m], got {[d0, d1, width]}")
         objects.append(SceneObject(name, shape, _vector(where, "position", raw.get("position", (0, 0, 0)), 3),
                                    _vector(where, "rpy", raw.get("rpy", (0, 0, 0)), 3), size, friction, tc,
-                                   damping))
+                                   damping, (d0, d1, width)))
     return objects
 
 

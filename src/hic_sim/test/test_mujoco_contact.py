@@ -74,6 +74,17 @@ def press(config: str) -> tuple[np.ndarray, np.ndarray, float]:
     return np.array(forces), np.array(pen), ctrl.law.gains.Ke[2, 2] * (depth - np.mean(pen))
 
 
+def test_a_soft_pad_is_the_scene_objects_solimp_and_the_default_is_mujocos_own():
+    desc = describe_builtin("panda")
+    pad, plain = parse_scene(["{name: p, shape: box, size: [0.1, 0.1, 0.1], contact_impedance: [0.1, 0.95, 0.01]}",
+                              "{name: q, shape: box, position: [0, 0, -1], size: [0.1, 0.1, 0.1]}"], DT)
+    m = MujocoPlant(desc, build_robot(desc), "implicitfast", [pad, plain]).model
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("p", "q")]
+    np.testing.assert_array_equal(m.geom_solimp[ids[0]], [0.1, 0.95, 0.01, 0.5, 2.0])
+    spec = mujoco.MjSpec()  # what MuJoCo gives a geom nobody set: the default's contact is unchanged
+    np.testing.assert_array_equal(m.geom_solimp[ids[1]], spec.worldbody.add_geom().solimp)
+
+
 def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
     forces, _pen, expected = press("panda_table.yaml")  # Me 3 kg: near the arm's own inertia at the hand
     F = forces.mean(axis=0)
@@ -99,6 +110,10 @@ def test_with_a_small_target_inertia_the_contact_force_chatters():
     ("{name: a, shape: sphere, size: [0.1], contact_time: 0.001}", "shorter than two simulator steps"),
     ("{name: a, shape: sphere, size: [0.1], contact_damping: -1}", "contact_damping must be > 0"),
     ("{name: a, shape: box, size: [0.1, 0.1]}", "size needs 3 finite values"),
+    ("{name: a, shape: box, size: [0.1, 0.1, 0.1], contact_impedance: [0.0, 0.95, 0.01]}",
+     "contact_impedance [d0, d1, width] needs 0 < d0, d1 < 1 and width > 0"),
+    ("{name: a, shape: box, size: [0.1, 0.1, 0.1], contact_impedance: [0.1, 0.95]}",
+     "contact_impedance needs 3 finite values"),
     ("{name: a, shape: box, size: [0.1, 0.1, 0.1], colour: red}", "unknown key(s) ['colour']"),
     ("[1, 2]", "must be a mapping"),
 ])

@@ -1,8 +1,9 @@
 # The Panda pressing on a table and sliding along it, MuJoCo engine (issue #27's scenario). The fingertips start
 # 1 cm above the table's top (z = 0.467 m, friction 0.5). The target is scripted (target_schedule): at once 2 cm
 # below the surface (3 cm below the hand's start), then at 2 s 20 cm along +y, travelled at max_target_velocity
-# 0.05 m/s. The hand presses with Ke_z x 2 cm = 8 N and drags friction behind it. Nobody pushes (the disturbance
-# is off). docs/contact.md says what holds while sliding and what does not yet (the normal force chatters).
+# 0.05 m/s. The hand presses with Ke_z x (2 cm - the pad's ~1 mm) = 7.6 N and drags friction behind it. The
+# table is a soft pad (contact_impedance): on MuJoCo's default stiff contact the sliding finger hops and the
+# normal force chatters. Nobody pushes (the disturbance is off). docs/contact.md.
 hic_sim:
   ros__parameters:
     robot: panda
@@ -12,7 +13,7 @@ hic_sim:
     duration: 8.0
     engine: mujoco
     scene_objects:
-      - "{name: table, shape: box, position: [0.5, 0.0, 0.44737], size: [0.25, 0.4, 0.02], friction: 0.5}"
+      - "{name: table, shape: box, position: [0.5, 0.0, 0.44737], size: [0.25, 0.4, 0.02], friction: 0.5, contact_impedance: [0.1, 0.95, 0.01]}"
 
 hic_controller:
   ros__parameters:
