@@ -167,7 +167,8 @@ def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force
     assert r.returncode == 0, r.stdout + r.stderr
     assert "the Panda pressing 2 cm into a table" in r.stdout
     runs = [load_run(tmp_path / name) for name in ("table_impedance", "table_hic")]
-    assert [run.mode for run in runs] == ["impedance", "hic"] and all(run.scene == ("table",) for run in runs)
+    assert [run.mode for run in runs] == ["impedance", "hic"]
+    assert all([o.name for o in run.scene] == ["table"] for run in runs)
     for run in runs:  # pressed: the sensor reads the spring's Ke_z x (depth - penetration) by 1.5 s, both modes
         rest = (run.t > 1.5) & (run.t < 2.0)
         z0 = run.robot.frame_pose(run.q[0])[0][2]

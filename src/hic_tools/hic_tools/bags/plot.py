@@ -58,7 +58,7 @@ class Run:
     point_force: np.ndarray | None = None
     point_rank: tuple[int, ...] = ()
     sensed: np.ndarray | None = None  # the hand's F/T wrench per JointState step [N, N·m, world] (a scene's runs)
-    scene: tuple[str, ...] = ()  # the names of the objects the simulator's scene held (the MuJoCo engine)
+    scene: tuple = ()  # the simulator's scene objects (hic_sim.scene.SceneObject; the MuJoCo engine's, recorded)
 
 
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
@@ -100,14 +100,13 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
                       point_dX=np.array([list(m.point_error) for m in st]),
                       point_force=np.array([list(m.point_force) for m in st]),
                       point_rank=tuple(int(r) for r in st[-1].point_rank))
-    scene = tuple(o.name for o in recorded_scene(bag)) if not ns else ()
-    if scene:
-        points["sensed"] = np.array([measured.get(nanoseconds(m.header.stamp), zero) for m in js])
+    scene = tuple(recorded_scene(bag))
+    sensed = np.array([measured.get(nanoseconds(m.header.stamp), zero) for m in js]) if scene and not ns else None
     return Run(name=name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
                t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
                t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
-               note=note, scene=scene, **points)
+               note=note, sensed=sensed, scene=scene, **points)
 
 
 def _step_onset(run: Run) -> tuple[float, np.ndarray] | None:
@@ -273,7 +272,7 @@ def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
 
 def _contact(ax, run: Run) -> None:
     """(e) the hand's sensor in contact: F_x, F_y, F_z [N] (world) and F_z's 20 ms mean."""
-    ax.set_title("(e) the hand's F/T sensor: contact with " + (", ".join(run.scene) or "no scene"))
+    ax.set_title("(e) the hand's F/T sensor: contact with " + (", ".join(o.name for o in run.scene) or "no scene"))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("F [N] (world)")
     if run.sensed is None:

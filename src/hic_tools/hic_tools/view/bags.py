@@ -40,9 +40,7 @@ class BagSource:
         self.robot = run.robot
         self.meshes, self.meshes_note = visual_meshes(run.controller.description().urdf,
                                                       run.controller.package_dirs())
-        from hic_tools.bags.recorded import recorded_scene
-
-        self.scene = recorded_scene(bag)  # the MuJoCo engine's objects ([]: the Pinocchio engine, or no snapshot)
+        self.scene = list(run.scene)  # the MuJoCo engine's objects ([]: the Pinocchio engine, or no snapshot)
         self.timeline = Timeline(run.t)
         order = [run.joint_names.index(n) for n in self.robot.joint_names]
         self.q = run.q[:, order]
