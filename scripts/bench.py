@@ -23,6 +23,25 @@ def _median_us(fn, n: int) -> float:
     return statistics.median(samples) * 1e6
 
 
+def _paired_us(fn_a, fn_b, n: int) -> tuple[float, float, float]:
+    """Medians of ``fn_a(i)`` and ``fn_b(i)`` [µs] timed back to back on each i = 0 … n−1 (after a warm-up over
+    the first 50), and the median of their per-i difference b − a: what b costs beyond a, the machine's noise of
+    that moment common to both."""
+    for i in range(50):
+        fn_a(i)
+        fn_b(i)
+    a, b = [], []
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn_a(i)
+        t1 = time.perf_counter()
+        fn_b(i)
+        a.append(t1 - t0)
+        b.append(time.perf_counter() - t1)
+    a, b = np.array(a) * 1e6, np.array(b) * 1e6
+    return float(np.median(a)), float(np.median(b)), float(np.median(b - a))
+
+
 def _trajectory(robot, n: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """n consecutive 1 kHz states (θ, θ̇) of a smooth motion about the default posture: each
     joint swings ±0.3 rad at its own frequency (0.5–1.2 Hz), as a loop at 1 kHz sees them."""
@@ -34,7 +53,7 @@ def _trajectory(robot, n: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray
     return q, v
 
 
-def _with_every_protection(robot, Q, V, f, acting: bool = True):
+def _with_every_protection(robot, Q, V, f, acting: bool = True, **extra):
     """One HicController cycle + command per state with every protection on: the rate limit, joint limits,
     F/T payload, filter and dead band, error clipping; ``acting``: also a moving target and joint target, a
     gain ramp, a wrench feed-forward (else they are on but idle, a loop's steady state)."""
@@ -48,7 +67,7 @@ def _with_every_protection(robot, Q, V, f, acting: bool = True):
                   position_limits_lower=list(Q.min(axis=0) - 0.5 * margin), position_limits_upper=list(Q.max(axis=0)
                                                                                                      + 5.0),
                   ft_filter_cutoff=30.0, ft_dead_band=[0.5, 0.05], payload_mass=1.0, payload_com=[0.0, 0.0, 0.05],
-                  max_task_error_step=[0.05])
+                  max_task_error_step=[0.05], **extra)
     ctrl = build_controller(own, values)
     ctrl.start(Q[0])
     stiffer = SCHEMA.validate({**values, "ee_stiffness": [800.0] * own.dim}, sizes_of(own),
@@ -171,7 +190,7 @@ def bench_sweep() -> None:
 
 
 def bench_contact(steps: int = 3000) -> None:
-    """The MuJoCo engine against the Pinocchio engine, offline, same run: the Panda under config/panda_table.yaml's
+    """The MuJoCo engine against the Pinocchio engine, offline, same run: the Panda under config/panda_table_push.yaml's
     controller, its target 2 cm into the table (MuJoCo, contact on) and the same cycle with no table (Pinocchio,
     RK4); steps/s of the plant alone and of controller + plant. Then the table scene in realtime at 1 kHz over DDS:
     the simulator's own count of missed deadlines."""
@@ -190,7 +209,7 @@ def bench_contact(steps: int = 3000) -> None:
 
     print(f"== contact: the MuJoCo engine with a table vs the Pinocchio engine without ({steps} steps, same run) ==")
     root = pathlib.Path(__file__).resolve().parent.parent
-    cfg = yaml.safe_load((root / "config" / "panda_table.yaml").read_text())
+    cfg = yaml.safe_load((root / "config" / "panda_table_push.yaml").read_text())
     params = {k: v for k, v in cfg["hic_controller"]["ros__parameters"].items() if k != "use_sim_time"}
     desc = describe_builtin("panda")
     q0 = np.array(cfg["hic_sim"]["ros__parameters"]["initial_positions"])
@@ -222,7 +241,7 @@ def bench_contact(steps: int = 3000) -> None:
               f"steps/s" + (f" ({contacts} of {steps} steps in contact)" if mj else ""))
     print(f"contact-plant-vs-pinocchio: {rates['mujoco'][0] / rates['pinocchio'][0]:.2f}x  (the MuJoCo plant with "
           "the table in contact against the Pinocchio RK4 plant without, steps/s)")
-    for config, what in (("panda_table", "the MuJoCo engine, the hand on the table"),
+    for config, what in (("panda_table_push", "the MuJoCo engine, the hand on the table"),
                          ("panda", "its peer: the Pinocchio engine, no table")):
         with tempfile.TemporaryDirectory() as tmp:
             subprocess.run([sys.executable, "-m", "hic_tools.cli", "run", str(root / "config" / f"{config}.yaml"),

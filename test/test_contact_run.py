@@ -1,4 +1,4 @@
-"""Contact in a real run: `hic run config/panda_table.yaml` (hic_sim on the MuJoCo engine, the controller and the
+"""Contact in a real run: `hic run config/panda_table_push.yaml` (hic_sim on the MuJoCo engine, the controller and the
 disturbance as always, over DDS in lockstep). The 20 N push presses the hand onto the table 1 cm below: the table
 stops it there, and the hand's F/T sensor reads push and reaction together, exactly what the impedance's spring
 holds (-Ke_z x the hand's displacement). A scene the run cannot have is refused before anything moves."""
@@ -9,14 +9,15 @@ import pathlib
 import subprocess
 
 import numpy as np
+import pytest
 import yaml
 
 from hic_common.testing import PYTHON
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
-CONFIG = ROOT / "config" / "panda_table.yaml"
-SLIDE = ROOT / "config" / "panda_table_slide.yaml"
+CONFIG = ROOT / "config" / "panda_table_push.yaml"
+SLIDE = ROOT / "config" / "panda_table.yaml"
 
 
 def stamp(m) -> float:
@@ -51,7 +52,7 @@ def test_the_table_stops_the_pushed_hand_and_its_sensor_reads_the_springs_force(
 
 
 def _slide(tmp_path, mode: str) -> dict:
-    """config/panda_table_slide.yaml in ``mode`` (a real lockstep run with its bag): the hand's displacement from
+    """config/panda_table.yaml in ``mode`` (a real lockstep run with its bag): the hand's displacement from
     its start [m] and the sensor's force [N] against time, the joints at the slide's start and end."""
     from hic_common.bag import read_messages
     from hic_common.model import load_robot
@@ -67,8 +68,11 @@ def _slide(tmp_path, mode: str) -> dict:
     robot = load_robot("panda")
     p0 = robot.frame_pose(q[0][1])[0]
     t = np.array([s for s, _ in q])
+    from hic_tools.bags.plot import load_run, nullspace_path
+
     return dict(t=t, p=np.array([robot.frame_pose(x)[0] - p0 for _, x in q]), tf=np.array([s for s, _ in ft]),
-                f=np.array([f for _, f in ft]), q_slide=q[int(np.searchsorted(t, 2.0))][1], q_end=q[-1][1])
+                f=np.array([f for _, f in ft]), q_slide=q[int(np.searchsorted(t, 2.0))][1], q_end=q[-1][1],
+                null_path=nullspace_path(load_run(bag)))
 
 
 def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surface(tmp_path):
@@ -76,7 +80,9 @@ def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surfac
     Ke_z x (target depth - the hand's penetration) within 5 %, no lateral force; sliding, its 20 ms mean stays
     within 10 % of that, the hand on the surface within 2 mm, dragging friction (mu x the normal force) behind it
     and ending short of the target by friction's lag; in both modes. Printed, not asserted: the joints' motion
-    over the slide (the task needs it; in impedance mode the posture is chaotic here: docs/contact.md)."""
+    over the slide (the task needs it) and the null-space path (on this soft pad nothing stirs the posture the task
+    leaves in either mode: both about 0.017 rad; on a stiff table HIC holds it and impedance mode does not, asserted
+    offline in src/hic_sim/test/test_mujoco_contact.py; docs/contact.md)."""
     cfg = yaml.safe_load(SLIDE.read_text())
     ctrl = cfg["hic_controller"]["ros__parameters"]
     Kz = ctrl["ee_stiffness"][2]
@@ -99,22 +105,24 @@ def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surfac
         assert 0.9 * normal < mean20.min() and mean20.max() < 1.1 * normal, (mode, mean20.min(), mean20.max())
     drift = {mode: np.round(np.abs(r["q_end"] - r["q_slide"]), 3).tolist() for mode, r in runs.items()}
     print("joint drift over the slide [rad]:", drift)
+    print("null-space path over the run [rad]:", {mode: round(r["null_path"], 4) for mode, r in runs.items()})
 
 
-def _refused(tmp_path, edit) -> subprocess.CompletedProcess:
+def _refused(tmp_path, edit, *extra: str) -> subprocess.CompletedProcess:
     cfg = yaml.safe_load(CONFIG.read_text())
     edit(cfg["hic_sim"]["ros__parameters"])
     path = tmp_path / "scene.yaml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
-    return subprocess.run([*HIC, "run", str(path), "--quiet", "--logdir", str(tmp_path / "logs")],
+    return subprocess.run([*HIC, "run", str(path), *extra, "--quiet", "--logdir", str(tmp_path / "logs")],
                           capture_output=True, text=True, timeout=300)
 
 
-def test_an_arm_inside_the_table_at_the_start_is_refused_naming_it(tmp_path):
+@pytest.mark.parametrize("how", [[], ["--one-process"]], ids=["dds", "one_process"])
+def test_an_arm_inside_the_table_at_the_start_is_refused_naming_it(tmp_path, how):
     def raise_table(p):  # its top 5 mm above the fingertips
         p["scene_objects"] = [p["scene_objects"][0].replace("0.44737", "0.46237")]
 
-    r = _refused(tmp_path, raise_table)
+    r = _refused(tmp_path, raise_table, *how)
     out = r.stdout + r.stderr
     assert r.returncode == 2, out
     assert "the arm starts inside the scene: 'table' overlaps panda_" in out and "by 5.0 mm" in out, out
@@ -125,14 +133,6 @@ def test_a_scene_on_the_pinocchio_engine_is_refused(tmp_path):
     r = _refused(tmp_path, lambda p: p.update(engine="pinocchio"))
     out = r.stdout + r.stderr
     assert r.returncode == 2 and "scene_objects: the scene needs engine: mujoco" in out, out
-    assert "Traceback" not in out, out
-
-
-def test_the_one_process_loop_refuses_the_mujoco_engine_rather_than_drop_the_table(tmp_path):
-    r = subprocess.run([*HIC, "run", str(CONFIG), "--one-process", "--quiet", "--logdir", str(tmp_path / "logs")],
-                       capture_output=True, text=True, timeout=120)
-    out = r.stdout + r.stderr
-    assert r.returncode == 2 and "the one-process loop steps the Pinocchio plant only" in out, out
     assert "Traceback" not in out, out
 
 
@@ -177,3 +177,53 @@ def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force
     assert (tmp_path / "table_figures.png").stat().st_size > 10_000
     titles = plot_runs(runs, tmp_path / "again.png")
     assert "(e) the hand's F/T sensor: contact with table" in titles
+
+
+# the table as a mesh (its 8 corners, inline: MuJoCo takes their convex hull): what a CAD export gives
+_CORNERS = " ".join(f"{x} {y} {z}" for x in (-0.25, 0.25) for y in (-0.4, 0.4) for z in (-0.02, 0.02))
+TABLE_XML = (f"<mujoco model='room'><asset><mesh name='slab' vertex='{_CORNERS}'/></asset><worldbody>"
+             "<body name='desk' pos='0.5 0 0.44737'><geom name='top' type='mesh' mesh='slab' "
+             "friction='0.5 0.005 0.0001'/></body></worldbody></mujoco>")
+
+
+@pytest.mark.parametrize("how", [[], ["--one-process"]], ids=["dds", "one_process"])
+def test_a_table_from_a_scene_file_stops_the_pushed_hand_and_its_contacts_name_it(tmp_path, how):
+    """config/panda_table_push.yaml with its table given as an MJCF scene_file instead of scene_objects (the same
+    box, as a mesh): 0.4 s with a bag, both ways. The contact points name the file's geom (scene/top), and the
+    hand's sensor reads the table holding the push as with scene_objects. hic plot draws the sensor's row for it
+    though the view cannot draw a mesh (and says so)."""
+    from hic_common.bag import read_messages
+    from hic_common.msgutil import contacts_arrays
+    from hic_tools.bags.plot import load_run
+
+    (tmp_path / "room.xml").write_text(TABLE_XML)
+    cfg = yaml.safe_load(CONFIG.read_text())
+    sim = cfg["hic_sim"]["ros__parameters"]
+    del sim["scene_objects"]
+    sim["scene_file"] = str(tmp_path / "room.xml")
+    path = tmp_path / "room.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    bag = tmp_path / "bag"
+    r = subprocess.run([*HIC, "run", str(path), *how, "--quiet", "--duration", "0.4", "--bag", str(bag),
+                        "--logdir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    listed = [m for *_, m in read_messages(bag, ["/contacts"])]
+    touching = [m for m in listed if len(m.links)]
+    assert touching and {o for m in touching for o in m.objects} == {"scene/top"}, [tuple(m.objects) for m in listed]
+    points, forces = contacts_arrays(touching[-1])
+    np.testing.assert_allclose(points[:, 2], 0.44737 + 0.02, atol=2e-3)  # on the file's table top
+    fz = [m.wrench.force.z for *_, m in read_messages(bag, ["/ft_sensor/wrench"])]
+    # push and reaction together: what the spring holds, -Ke_z x the hand's 1 cm (-4.011 N with scene_objects)
+    assert -4.2 < fz[-1] < -3.8, fz[-1]
+    run = load_run(bag, "hic_robot" if how else "hic_controller")
+    assert run.scene == () and any("scene/top (mesh)" in line for line in run.scene_notes), run.scene_notes
+    assert run.sensed is not None and run.sensed[-1, 2] == pytest.approx(fz[-1], abs=1e-9), run.sensed
+
+
+def test_a_scene_file_with_a_moving_body_is_refused_before_anything_runs(tmp_path):
+    (tmp_path / "cart.xml").write_text("<mujoco><worldbody><body name='cart'><joint name='wheel' type='hinge'/>"
+                                       "<geom type='sphere' size='0.1' pos='2 0 0'/></body></worldbody></mujoco>")
+    r = _refused(tmp_path, lambda p: p.update(scene_file=str(tmp_path / "cart.xml")))
+    out = r.stdout + r.stderr
+    assert r.returncode == 2 and "scene_file" in out and "['wheel'] is a joint" in out, out
+    assert "Traceback" not in out, out

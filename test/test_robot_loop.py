@@ -48,6 +48,31 @@ def test_one_process_run_equals_the_dds_lockstep_run(tmp_path, config, duration)
     assert np.abs(q_one[-1] - q_one[0]).max() > 1e-3  # the push moved the arm: the comparison means something
 
 
+def test_the_mujoco_engine_in_the_loop_presses_the_table_as_the_dds_lockstep_run(tmp_path):
+    """config/panda_table.yaml (hic_sim.engine mujoco, a table under the hand, the target 2 cm into it) as one
+    process: the loop steps MuJoCo and its hand sensor reads the table's contact of the state it gives, as the
+    simulator node's F/T topic does; the run equals the DDS lockstep run command for command, through the touch."""
+    from hic_common.bag import read_messages
+
+    cfg = str(ROOT / "config" / "panda_table.yaml")
+    runs = {}
+    for name, extra in (("dds", []), ("one", ["--one-process"])):
+        r = hic("run", cfg, "--duration", "0.5", "--quiet", *extra, "--bag", str(tmp_path / name),
+                "--logdir", str(tmp_path / f"{name}_logs"))
+        assert r.returncode == 0 and "result                ok" in r.stdout, r.stdout + r.stderr
+        fz = np.array([m.wrench.force.z for _t, _ty, _lt, m in read_messages(tmp_path / name, ["/ft_sensor/wrench"])])
+        runs[name] = (*bag_series(tmp_path / name), fz)
+    assert "interface mujoco: MuJoCo" in (tmp_path / "one_logs" / "hic_robot.log").read_text()
+    (q_dds, tau_dds, fz_dds), (q_one, tau_one, fz_one) = runs["dds"], runs["one"]
+    assert len(q_one) == len(tau_one) == len(fz_one) == 501 and len(q_dds) == 501
+    np.testing.assert_allclose(fz_one, fz_dds, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(q_one, q_dds, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tau_one, tau_dds, rtol=0, atol=1e-9)
+    touched = np.flatnonzero(fz_one > 1.0)
+    assert touched.size > 100 and fz_one[:touched[0]].max() == 0.0  # free, then the table pushes the hand up
+    assert 5.0 < fz_one[-1] < 40.0, fz_one[-1]  # pressing: Ke_z 400 N/m × (the 2 cm depth − the pad's give)
+
+
 def test_the_loops_bag_holds_every_cycle_checks_to_zero_and_plots(tmp_path):
     bag = tmp_path / "bag"
     r = hic("run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "1.0", "--quiet", "--one-process",

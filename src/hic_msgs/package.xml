@@ -3,7 +3,7 @@
 <package format="3">
   <name>hic_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of hic (Hierarchical Impedance Control): per-cycle controller diagnostics.</description>
+  <description>Interfaces of hic (Hierarchical Impedance Control): per-cycle controller diagnostics, the simulator's contacts.</description>
   <maintainer email="maintainers@hic.example.org">hic maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

@@ -261,6 +261,7 @@ class RobotModel:
         J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
         h = pin.nonLinearEffects(model, data, c, v).copy()
+        self._all_terms = False
         M_upper = pin.crba(model, data, c).copy()
         pin.cholesky.decompose(model, data)
         Minv = np.ascontiguousarray(pin.cholesky.computeMinv(model, data))
@@ -284,6 +285,7 @@ class RobotModel:
         model, data, fid = self.model, self.data, self.frame_id
         c = self.configuration(q)
         pin.computeAllTerms(model, data, c, v)
+        self._all_terms = True  # data.g and data.potential_energy hold θ's (gravity_at_last)
         pin.forwardKinematics(model, data, c, v, self._zero)
         oMf = pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -297,10 +299,55 @@ class RobotModel:
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """g(θ) [N·m]: the joint torque that holds the arm against gravity at θ [rad] (its own Pinocchio data:
         the per-cycle terms in :attr:`data` are left as they are)."""
+        return pin.computeGeneralizedGravity(self.model, self._own_data(), self.configuration(q)).copy()
+
+    def _own_data(self) -> pin.Data:
+        """Pinocchio data of the gravity terms' own (the per-cycle terms in :attr:`data` are left as they are)."""
         gdata = self.__dict__.get("_gravity_data")
         if gdata is None:
             gdata = self._gravity_data = self.model.createData()
-        return pin.computeGeneralizedGravity(self.model, gdata, self.configuration(q)).copy()
+        return gdata
+
+    def task_jacobian(self) -> np.ndarray:
+        """J [m/rad, rad/rad]: the task rows of the frame's Jacobian (world-aligned, in the task's base frame) at
+        the θ of the last :meth:`compute` or :meth:`terms` call (both leave the joint Jacobians in :attr:`data`:
+        no second kinematics pass)."""
+        J6 = pin.getFrameJacobian(self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if self._base is not None:
+            J6 = self._base[2] @ J6
+        return J6[self._rows]
+
+    def nullspace_motion(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """N dθ [rad]: the part of a joint motion dθ at θ [rad] that the task does not see, N = I − J̄J with
+        J̄ = M⁻¹Jᵀ(JM⁻¹Jᵀ)⁻¹ the dynamically consistent inverse: the motion the task leaves to the sub-task (to
+        nothing in impedance mode). Zero for an arm with no redundancy. Its own Pinocchio data (the per-cycle
+        terms in :attr:`data` are left as they are)."""
+        model, gdata, c = self.model, self._own_data(), self.configuration(q)
+        M = pin.crba(model, gdata, c)
+        M = np.triu(M) + np.triu(M, 1).T
+        pin.computeJointJacobians(model, gdata, c)
+        pin.updateFramePlacements(model, gdata)
+        J6 = pin.getFrameJacobian(model, gdata, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if self._base is not None:
+            J6 = self._base[2] @ J6
+        J = J6[self._rows]
+        dq = np.asarray(dq, dtype=float)
+        MiJt = np.linalg.solve(M, J.T)
+        return dq - MiJt @ np.linalg.solve(J @ MiJt, J @ dq)
+
+    def gravity_at_last(self, q: np.ndarray) -> tuple[np.ndarray, float]:
+        """(g(θ) [N·m], U_g(θ) [J]) at ``q``, the θ of the last :meth:`compute` or :meth:`terms` call: read from
+        :attr:`data` after :meth:`terms` (its computeAllTerms has them), else computed on data of their own."""
+        if self.__dict__.get("_all_terms"):
+            return self.data.g, float(self.data.potential_energy)
+        gdata, c = self._own_data(), self.configuration(q)
+        return pin.computeGeneralizedGravity(self.model, gdata, c), float(pin.computePotentialEnergy(self.model,
+                                                                                                     gdata, c))
+
+    def inertia(self) -> np.ndarray:
+        """M(θ) [kg·m²], symmetric, at the θ of the last :meth:`compute` or :meth:`terms` call (a copy)."""
+        M = self.data.M
+        return np.triu(M) + np.triu(M, 1).T
 
     def inertia_diagonal(self) -> np.ndarray:
         """diag M [kg·m²] at the θ of the last :meth:`compute` or :meth:`terms` call (Pinocchio's CRBA

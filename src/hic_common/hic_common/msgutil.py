@@ -44,6 +44,30 @@ def fill_wrench(w, values) -> None:
     (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) = (float(x) for x in values)
 
 
+def contacts_msg(stamp, contacts):
+    """A hic_msgs/Contacts stamped ``stamp`` from contact points (each with ``link``, ``object``, ``position`` [m],
+    ``force`` [N] on the link, ``depth`` [m]: :class:`hic_sim.mujoco_engine.Contact`), world frame."""
+    from geometry_msgs.msg import Point, Vector3
+
+    from hic_msgs.msg import Contacts
+
+    msg = Contacts()
+    msg.header.stamp, msg.header.frame_id = stamp, "world"
+    msg.links = [c.link for c in contacts]
+    msg.objects = [c.object for c in contacts]
+    msg.positions = [Point(x=float(c.position[0]), y=float(c.position[1]), z=float(c.position[2])) for c in contacts]
+    msg.forces = [Vector3(x=float(c.force[0]), y=float(c.force[1]), z=float(c.force[2])) for c in contacts]
+    msg.depths = f64([c.depth for c in contacts])
+    return msg
+
+
+def contacts_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
+    """A hic_msgs/Contacts' points [m] and forces on the arm [N] as two (n, 3) arrays."""
+    p = np.array([[q.x, q.y, q.z] for q in msg.positions], dtype=float).reshape(-1, 3)
+    f = np.array([[v.x, v.y, v.z] for v in msg.forces], dtype=float).reshape(-1, 3)
+    return p, f
+
+
 class JointIndex:
     """A robot's joints picked out of a ``sensor_msgs/JointState`` by name (the message may list them in any order
     and carry other joints), the index cached while the message's names stay the same."""

@@ -1,10 +1,12 @@
 """The robot behind the loop, as one small protocol: start, read the state, write the torque, stop.
 
-A hardware interface is one class with these four methods (libfranka's comes next); the loop
+A hardware interface is one class with these four methods (libfranka's is :mod:`hic_robot.franka`); the loop
 (:mod:`hic_robot.loop`) calls ``read`` and ``write`` once per cycle and never anything else inside the cycle.
 :class:`PinocchioInterface` is the simulator of :mod:`hic_sim` stepped inside the loop: ``write`` integrates
 [t_k, t_k+1) with the torque and the wrench held (the same zero-order hold, integrator and sensors as the
 simulator node in lockstep, so a run equals the offline loop and the DDS lockstep run cycle for cycle).
+:class:`MujocoInterface` is the same with the simulator's MuJoCo engine: the arm touches the scene, and the
+hand's sensor reads the contact wrench on top of the disturbance's, as the simulator node's F/T topic does.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from hic_common.model import RobotModel
 from hic_sim.dynamics import SimState, step
 from hic_sim.offline import point_inputs
 
-__all__ = ["RobotState", "RobotInterface", "PinocchioInterface", "InterfaceError"]
+__all__ = ["RobotState", "RobotInterface", "PinocchioInterface", "MujocoInterface", "InterfaceError"]
 
 
 class InterfaceError(RuntimeError):
@@ -38,6 +40,7 @@ class RobotState:
     wrench: np.ndarray
     inputs: dict = field(default_factory=dict)
     applied: np.ndarray | None = None  # the wrench that acts on the arm (a simulator's disturbance), if known
+    contacts: list | None = None  # a simulator's contact points this cycle (hic_sim.mujoco_engine.Contact), if looked
 
 
 class RobotInterface(Protocol):
@@ -95,10 +98,19 @@ class PinocchioInterface:
         self._w = w
         at = [] if self._fid is None else [(self._fid, w)]
         hand = w if self._fid is None else np.zeros(6)
+        return self._sensed(t, s, hand, at, w)
+
+    def _sensed(self, t: float, s: SimState, hand: np.ndarray, at: list, applied: np.ndarray) -> RobotState:
+        """What the sensors read at state ``s``: the hand's wrench, the impedance points' inputs."""
         inputs = {}
         if self.point_frames or at:
             inputs = point_inputs(self.plant, s.q, hand, at, self.point_frames, self.point_source)
-        return RobotState(t, s.q, s.v, hand, inputs, w)
+        return RobotState(t, s.q, s.v, hand, inputs, applied)
+
+    def _step(self, tau: np.ndarray, hand: np.ndarray | None, at: list) -> SimState:
+        """The plant's state one dt on from :attr:`state` with τ and the wrenches held."""
+        return step(self.plant, self.state, tau, hand, self.dt, method=self.integrator, substeps=self.substeps,
+                    wrenches=at)
 
     def write(self, tau: np.ndarray) -> None:
         """Integrate [t_k, t_k+1) with τ and F(t_k) held; past ``duration`` (or a non-finite or runaway state)
@@ -111,8 +123,7 @@ class PinocchioInterface:
             return
         hand = self._w if self._fid is None else None
         at = [] if self._fid is None else [(self._fid, self._w)]
-        nxt = step(self.plant, self.state, np.asarray(tau, dtype=float), hand, self.dt, method=self.integrator,
-                   substeps=self.substeps, wrenches=at)
+        nxt = self._step(np.asarray(tau, dtype=float), hand, at)
         if not math.isfinite(float(nxt.q.sum() + nxt.v.sum())):
             self.finished, self.stop_reason = True, "simulation state became non-finite"
             return
@@ -126,3 +137,53 @@ class PinocchioInterface:
     def stop(self) -> None:
         self.finished = True
         self.stop_reason = self.stop_reason or "stopped"
+
+
+class MujocoInterface(PinocchioInterface):
+    """The simulator's MuJoCo engine stepped inside the loop (``mujoco``: a :class:`hic_sim.mujoco_engine.
+    MujocoPlant` with its scene; ``plant``: the Pinocchio model of the same description, for the frames and the
+    impedance points' Jacobians). As the simulator node: ``write`` steps [t_k, t_k+1) ``substeps`` times with τ
+    and F(t_k) held; ``read`` gives the hand's wrench as its F/T sensor reads it — the scene's contact wrench on
+    the bodies it carries (at state k, under the τ last applied and F(t_k)) plus the disturbance acting there —
+    and the points' inputs with the contact at each point's frame (``wrench``) or MuJoCo's constraint torques
+    (``joint_torques``) added; every ``contacts_every`` cycles (0: never) the contact points too, as the simulator
+    node's ``contacts``."""
+
+    def __init__(self, mujoco, plant: RobotModel, q0: np.ndarray, dt: float, wrench: Callable[[float], np.ndarray],
+                 substeps: int = 1, duration: float = 0.0, frame_wrench: str = "",
+                 point_frames: list[str] | None = None, point_source: str = "wrench",
+                 max_joint_velocity: float = math.inf, contacts_every: int = 0) -> None:
+        super().__init__(plant, q0, dt, wrench, "rk4", substeps, duration, frame_wrench, point_frames, point_source,
+                         max_joint_velocity)
+        self.mujoco = mujoco
+        self.contacts_every = int(contacts_every)  # cycles between two listings of the contact points (0: never)
+        self._tau = np.zeros(plant.nv)  # the torque last applied (the contact answers it, as the node's)
+        self._point_ids = [plant.model.getFrameId(f) for f in self.point_frames]
+
+    def start(self) -> RobotState:
+        self._tau = np.zeros(self.plant.nv)
+        return super().start()
+
+    def _sensed(self, t: float, s: SimState, hand: np.ndarray, at: list, applied: np.ndarray) -> RobotState:
+        mj, tau, ee = self.mujoco, self._tau, self.plant.frame_id
+        acting = [(ee, hand), *at] if np.any(hand) else list(at)
+        hand = hand + mj.contact_wrench(s, tau, ee, acting)
+        inputs = {}
+        if self.point_frames or at:
+            if self.point_source == "wrench":
+                touched = [(fid, mj.contact_wrench(s, tau, fid, acting)) for fid in self._point_ids if fid != ee]
+                inputs = point_inputs(self.plant, s.q, hand, [*at, *touched], self.point_frames, "wrench")
+            else:
+                inputs = point_inputs(self.plant, s.q, hand - mj.contact_wrench(s, tau, ee, acting), at,
+                                      self.point_frames, self.point_source)
+                inputs["tau_ext"] = inputs["tau_ext"] + mj.contact_joint_torques(s, tau, acting)
+        every = self.contacts_every
+        contacts = mj.contacts(s, tau, acting) if every > 0 and self.k % every == 0 else None
+        return RobotState(t, s.q, s.v, hand, inputs, applied, contacts)
+
+    def _step(self, tau: np.ndarray, hand: np.ndarray | None, at: list) -> SimState:
+        self._tau = tau.copy()
+        nxt, h = self.state, self.dt / self.substeps
+        for _ in range(self.substeps):
+            nxt = self.mujoco.step(nxt, tau, hand, h, at)
+        return SimState(self.state.t + self.dt, nxt.q, nxt.v)

@@ -17,23 +17,26 @@ from hic_common.errors import ConfigError
 from hic_common.schema import Param, PType, Schema
 from hic_controller.parameters import SCHEMA as CONTROLLER_SCHEMA
 from hic_sim.parameters import DISTURBANCE_SCHEMA, SIM_SCHEMA
+from hic_sim.scene import SCENE_PARAMS
 
 from .loop import PACINGS
 
 __all__ = ["SCHEMA", "LOOP_PARAMS", "PLANT_PARAMS", "DISTURBANCE_PARAMS", "from_sections", "NODE"]
 
 NODE = "hic_robot"
-INTERFACES = ("pinocchio", "franka")
-PLANT_PARAMS = ("initial_positions", "dt", "integrator", "substeps", "duration",
-                "realtime_priority")  # the simulator's, by name
+INTERFACES = ("pinocchio", "mujoco", "franka")
+PLANT_PARAMS = ("initial_positions", "dt", "integrator", "substeps", "duration", "realtime_priority",
+                "mujoco_integrator", "scene_objects", "scene_file", "self_collision",
+                "contacts_every")  # the simulator's, by name
 DISTURBANCE_PARAMS = ("profile", "force", "torque", "start_time", "duration", "frequency", "impulse_width",
                       "apply_frame")  # the disturbance's, as disturbance_<name>
 
 LOOP_PARAMS = (
     Param("interface", PType.STRING, "pinocchio", "", "The robot behind the loop: pinocchio = hic_sim's plant "
-          "stepped inside the loop (the disturbance in-process or from /external_wrench); franka = a Franka through "
-          "libfranka (pylibfranka), torque control, the robot pacing the loop (robot_ip)", choices=INTERFACES,
-          read_only=True),
+          "stepped inside the loop (the disturbance in-process or from /external_wrench); mujoco = the same with "
+          "hic_sim's MuJoCo engine, the arm touching scene_objects and the hand's sensor reading the contact; "
+          "franka = a Franka through libfranka (pylibfranka), torque control, the robot pacing the loop "
+          "(robot_ip)", choices=INTERFACES, read_only=True),
     Param("robot_ip", PType.STRING, "sim", "", "franka: the robot's address (its FCI); sim = start the simulated "
           "FR3 (hic_franka_sim: franky-sim, a MuJoCo FR3 speaking libfranka's protocol) in a process of its own on "
           "a free loopback address, pushed by the disturbance's external_wrench", read_only=True),
@@ -91,13 +94,18 @@ SCHEMA = Schema(NODE, (
 def from_sections(controller: Mapping[str, Any], sim: Mapping[str, Any] | None = None,
                   disturbance: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """This node's parameters from a config's sections (``ros__parameters`` of each): the controller's as given
-    (``use_sim_time`` dropped: the loop's clock is the robot's), the simulator's plant and duration, the
-    disturbance as ``disturbance_*`` (none: profile none)."""
+    (``use_sim_time`` dropped: the loop's clock is the robot's), the simulator's plant and duration (its
+    ``engine`` as the ``interface``: pinocchio or mujoco, with the scene), the disturbance as ``disturbance_*``
+    (none: profile none)."""
     out = {k: v for k, v in controller.items() if k in CONTROLLER_SCHEMA.by_name}
-    if sim and (sim.get("engine", "pinocchio") != "pinocchio" or sim.get("scene_objects")):
-        raise ConfigError("engine", f"the one-process loop steps the Pinocchio plant only: hic_sim.engine "
-                                    f"'{sim.get('engine', 'pinocchio')}' and its scene_objects run as DDS nodes "
-                                    "(without --one-process)")
+    if sim:
+        engine = sim.get("engine", "pinocchio")
+        if engine not in ("pinocchio", "mujoco"):
+            raise ConfigError("engine", f"hic_sim.engine '{engine}' is not one of ['pinocchio', 'mujoco']")
+        for key in SCENE_PARAMS:
+            if sim.get(key) and engine != "mujoco":
+                raise ConfigError(key, "the scene needs engine: mujoco (the pinocchio engine has no contact)")
+        out["interface"] = engine
     for k in PLANT_PARAMS:
         if sim and k in sim:
             out[k] = sim[k]

@@ -29,10 +29,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from hic_common.errors import ConfigError
 from hic_common.model import build_robot
-from hic_common.msgutil import f64, fill_wrench, time_msg, wrench_to_array
+from hic_common.msgutil import contacts_msg, f64, fill_wrench, time_msg, wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATCHED, STATUS, VIEW
-from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, description_of, resolve_robot
+from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, description_of, resolve_robot, resolve_uri
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
 from hic_controller.controller import HicController, SafetyOptions
 from hic_controller.cycle import ControlCycle, InputAges
@@ -44,10 +44,11 @@ from hic_controller.target_inputs import TargetInputs
 from hic_msgs.msg import HicStatus
 from hic_sim.disturbance import Disturbance
 from hic_sim.parameters import FR3_HOME
+from hic_sim.scene import SCENE_PARAMS
 
 from .franka import ARM_MISSED_LIMIT, FrankaInterface, RobotUnavailable, SimulatedRobot, collision_of, free_loopback
 from .franka import PERIOD as FRANKA_PERIOD
-from .interface import PinocchioInterface
+from .interface import MujocoInterface, PinocchioInterface
 from .loop import CycleRecord, RobotLoop, WorkCost
 from .parameters import NODE, SCHEMA
 from .recording import CycleBag
@@ -113,6 +114,11 @@ class HicRobotNode(ParameterizedNode, Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", DEEP_RELIABLE)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
         self.view_pub = self.create_publisher(HicStatus, "~/status_view", VIEW)  # hic view's (view_every)
+        self.contacts_pub = None  # the MuJoCo interface's contact points (contacts_every cycles), as hic_sim's
+        if v.interface == "mujoco" and v.contacts_every > 0:
+            from hic_msgs.msg import Contacts
+
+            self.contacts_pub = self.create_publisher(Contacts, "contacts", DEEP_RELIABLE)
         self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED)
         self.description_pub.publish(String(data=urdf))
         self.status_topic = self.status_pub.topic_name
@@ -137,19 +143,42 @@ class HicRobotNode(ParameterizedNode, Node):
         """The robot behind the loop (``interface``): hic_sim's plant, or a Franka (connected now: a missing robot
         ends the node with exit 2 before any loop starts)."""
         robot = self.robot
-        if v.interface == "pinocchio":
+        if v.interface in ("pinocchio", "mujoco"):
             if v.wrench_source == "robot":
-                raise ConfigError("wrench_source", "pinocchio: the simulated arm's own sensor is the disturbance "
-                                                   "itself: use config (in-process) or topic")
-            plant = build_robot(description_of(robot_values, urdf))  # the plant: its own model and data
+                raise ConfigError("wrench_source", f"{v.interface}: the simulated arm's own sensor is the "
+                                                   "disturbance itself: use config (in-process) or topic")
+            for key in SCENE_PARAMS:
+                if getattr(v, key) and v.interface != "mujoco":
+                    raise ConfigError(key, "the scene needs interface mujoco (the pinocchio plant has no contact)")
+            desc = description_of(robot_values, urdf)
+            plant = build_robot(desc)  # the plant: its own model and data
             q0 = np.array(v.initial_positions, dtype=float) if v.initial_positions else robot.default_q.copy()
             if q0.shape != (robot.nv,):
                 raise ConfigError("initial_positions", f"expected {robot.nv} values, got {q0.size}")
-            return PinocchioInterface(
-                plant, q0, v.dt, self._wrench_source(v), v.integrator, v.substeps, v.duration,
-                frame_wrench=v.disturbance_apply_frame, point_frames=self.ctrl.law.point_frame_names,
-                point_source=v.point_force_source)
+            common = dict(frame_wrench=v.disturbance_apply_frame, point_frames=self.ctrl.law.point_frame_names,
+                          point_source=v.point_force_source)
+            if v.interface == "pinocchio":
+                return PinocchioInterface(plant, q0, v.dt, self._wrench_source(v), v.integrator, v.substeps,
+                                          v.duration, **common)
+            return MujocoInterface(self._mujoco(v, desc, plant, q0), plant, q0, v.dt, self._wrench_source(v),
+                                   v.substeps, v.duration, contacts_every=v.contacts_every, **common)
         return self._franka(v)
+
+    def _mujoco(self, v, desc, plant, q0: np.ndarray):
+        """hic_sim's MuJoCo engine for the description, with the scene (ConfigError: an arm that starts inside an
+        object, a scene entry the simulator would refuse)."""
+        from hic_sim.mujoco_engine import MujocoPlant
+        from hic_sim.scene import parse_scene
+
+        mj = MujocoPlant(desc, plant, v.mujoco_integrator, parse_scene(v.scene_objects, v.dt), v.self_collision,
+                         resolve_uri(v.scene_file) if v.scene_file else "")
+        inside = mj.overlaps(q0)
+        if inside:
+            raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
+                              + " (move the object or the initial_positions)")
+        self.get_logger().info(f"interface mujoco: MuJoCo {v.mujoco_integrator}, {len(v.scene_objects)} scene "
+                               "objects")
+        return mj
 
     def _franka(self, v) -> FrankaInterface:
         robot, log = self.robot, self.get_logger()
@@ -233,12 +262,14 @@ class HicRobotNode(ParameterizedNode, Node):
         ns = self.get_namespace().rstrip("/")
         self._bag_topics = {"effort": f"{ns}/effort_controller/commands",
                             "ft": f"{ns}/ft_sensor/wrench", "status": self.status_topic, "clock": "/clock",
-                            "applied": f"{ns}/external_wrench"}
-        self._bag_applied = self.values.interface == "pinocchio"  # a robot's applied wrench is known to nobody
+                            "applied": f"{ns}/external_wrench", "contacts": f"{ns}/contacts"}
+        self._bag_applied = self.values.interface != "franka"  # a robot's applied wrench is known to nobody
+        contacts = self.contacts_pub is not None
         topics = {"/joint_states": "sensor_msgs/msg/JointState",
                   self._bag_topics["effort"]: "std_msgs/msg/Float64MultiArray",
                   self._bag_topics["ft"]: "geometry_msgs/msg/WrenchStamped",
                   **({self._bag_topics["applied"]: "geometry_msgs/msg/WrenchStamped"} if self._bag_applied else {}),
+                  **({self._bag_topics["contacts"]: "hic_msgs/msg/Contacts"} if contacts else {}),
                   self.status_topic: "hic_msgs/msg/HicStatus", "/clock": "rosgraph_msgs/msg/Clock",
                   "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                   ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"}
@@ -336,6 +367,8 @@ class HicRobotNode(ParameterizedNode, Node):
             applied.header.stamp, applied.header.frame_id = stamp, self.values.disturbance_apply_frame or "world"
             fill_wrench(applied.wrench, rec.state.applied if rec.state.applied is not None else np.zeros(6))
             out.append((t["applied"], applied, ns))
+        if rec.state.contacts is not None:
+            out.append((t["contacts"], contacts_msg(stamp, rec.state.contacts), ns))
         if rec.extra is not None:
             out.append((t["status"], rec.extra, ns))
         return out
@@ -400,6 +433,9 @@ class HicRobotNode(ParameterizedNode, Node):
             out += [(self.ft_pub, ft), (self.js_pub, js), (self.effort_pub, eff)]
             if rec.extra is not None:
                 out.append((self.status_pub, rec.extra))
+        if rec.state.contacts is not None and self.contacts_pub is not None:  # (every contacts_every cycles)
+            out.append((self.contacts_pub, contacts_msg(time_msg(int(round(rec.state.t * 1e9))),
+                                                        rec.state.contacts)))
         view = self.values.view_every
         if view and rec.extra is not None and rec.k % view == 0:
             out.append((self.view_pub, rec.extra))

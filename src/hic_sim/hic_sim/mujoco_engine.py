@@ -26,19 +26,36 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from hic_common.errors import InputError, ModelError
+from hic_common.errors import ConfigError, InputError, ModelError
 from hic_common.model import RobotDescription, RobotModel
 
 from .dynamics import SimState
-from .scene import SceneObject, rpy_matrix
+from .scene import SceneObject, parse_scene, rpy_matrix
 
-__all__ = ["MUJOCO_INTEGRATORS", "MujocoPlant", "mujoco_urdf"]
+__all__ = ["MUJOCO_INTEGRATORS", "SCENE_PREFIX", "Contact", "MujocoPlant", "mujoco_urdf", "scene_file_spec",
+           "scene_file_objects", "scene_of"]
 
 MUJOCO_INTEGRATORS = ("rk4", "euler", "implicitfast")
+SCENE_PREFIX = "scene/"  # the names a scene_file's bodies and geoms take in the robot's model
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One point where the arm touches the scene (or, with self_collision, itself): the arm's link (its MuJoCo
+    body), the object's name (a scene geom's; a link's name for a self-contact), the point [m] and the force
+    the object exerts on the link there [N] (normal + friction), world frame, and the overlap of the two
+    surfaces [m] (positive: penetration)."""
+
+    link: str
+    object: str
+    position: np.ndarray
+    force: np.ndarray
+    depth: float
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,7 +122,7 @@ class MujocoPlant:
     model of the same description (the joint order, the frames); its data is never touched."""
 
     def __init__(self, desc: RobotDescription, robot: RobotModel, integrator: str = "rk4",
-                 scene: Sequence[SceneObject] = (), self_collision: bool = False) -> None:
+                 scene: Sequence[SceneObject] = (), self_collision: bool = False, scene_file: str = "") -> None:
         import mujoco
 
         if integrator not in MUJOCO_INTEGRATORS:
@@ -122,6 +139,8 @@ class MujocoPlant:
             g.contype, g.conaffinity = (3, 3) if self_collision else (2, 1)
         for obj in self.scene:
             _add_object(mujoco, spec, obj)
+        if scene_file:  # its bodies and geoms fixed to the world, named scene/<name>
+            spec.attach(scene_file_spec(scene_file), prefix=SCENE_PREFIX, frame=spec.worldbody.add_frame())
         try:
             self.model = spec.compile()
         except ValueError as exc:
@@ -143,7 +162,7 @@ class MujocoPlant:
         self.data = mujoco.MjData(m)
         self._mj = mujoco
         self._robot_body = np.zeros(m.nbody, dtype=bool)  # bodies of the arm (not the world, not the scene)
-        self._robot_body[1:] = True
+        self._robot_body[1:] = [not m.body(b).name.startswith(SCENE_PREFIX) for b in range(1, m.nbody)]
         self._sensed: dict[int, np.ndarray] = {}  # frame id -> bodies its sensor carries (mask)
         self._forward_q: tuple | None = None  # (θ, θ̇, τ, wrenches) MuJoCo's contacts were last computed at
         self._bodies: dict[int, tuple[int, int]] = {}  # Pinocchio frame -> (MuJoCo body, its link's frame)
@@ -251,6 +270,32 @@ class MujocoPlant:
             out[3:] += torque + _cross(c.pos - p, force)
         return out
 
+    def contacts(self, state: SimState, tau: np.ndarray,
+                 wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> list[Contact]:
+        """Every contact of the arm at ``state`` under τ [N·m] and the wrenches held (as :meth:`contact_wrench`),
+        one :class:`Contact` each, the force on the arm's side. Summed over the contacts of the bodies an F/T
+        sensor carries, the forces are :meth:`contact_wrench`'s force. A contact of the arm with itself is
+        listed once, the force on geom2's link."""
+        m, d, mj = self.model, self.data, self._mj
+        self._forward(state, tau, wrenches)
+        out = []
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if not (self._robot_body[b1] or self._robot_body[b2]):
+                continue
+            mj.mj_contactForce(m, d, i, f6)
+            force = c.frame.reshape(3, 3).T @ f6[:3]  # on geom2, by geom1
+            if self._robot_body[b2]:
+                link, other = b2, (m.geom(c.geom1).name or m.body(b1).name)
+            else:
+                link, other, force = b1, (m.geom(c.geom2).name or m.body(b2).name), -force
+            if self._robot_body[b1] and self._robot_body[b2]:
+                other = m.body(b1).name  # (self-contact: the other link)
+            out.append(Contact(m.body(link).name, other, c.pos.copy(), force, float(-c.dist)))
+        return out
+
     def contact_joint_torques(self, state: SimState, tau: np.ndarray,
                               wrenches: Sequence[tuple[int, np.ndarray]] = ()) -> np.ndarray:
         """The scene's contact forces on the arm as joint torques [N·m] (Σ J_cᵀ f_c: MuJoCo's constraint force; the
@@ -301,6 +346,77 @@ class MujocoPlant:
         M = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, M)
         return M
+
+
+def scene_file_spec(path: str):
+    """The MJCF scene file at ``path`` as a MuJoCo spec to attach to the robot's: its geoms made to touch the arm
+    (contype 1 / conaffinity 2, as scene_objects; their own friction, solref and solimp, taking precedence over
+    the arm's: priority 1). ConfigError (``scene_file``) when MuJoCo cannot read it, or a body has a joint (a
+    moving object would need a state of its own: only a static scene is simulated)."""
+    import mujoco
+
+    try:
+        child = mujoco.MjSpec.from_file(str(path))
+    except (ValueError, OSError) as exc:
+        raise ConfigError("scene_file", f"MuJoCo cannot read {path}: {str(exc).strip()}") from None
+    moving = [j.name or f"joint {i} of body '{j.parent.name}'" for i, j in enumerate(child.joints)]
+    if moving:
+        raise ConfigError("scene_file", f"{path}: the scene's bodies must be fixed to the world, {moving} is a "
+                                        "joint (only a static scene is simulated: remove the joints or freejoints)")
+    for g in child.geoms:
+        g.contype, g.conaffinity, g.priority = 1, 2, 1
+    return child
+
+
+SCENE_FILE_SIZES = {"plane": 2, "box": 3, "sphere": 1, "cylinder": 2}  # the shapes the view draws: their size values
+
+
+def scene_file_objects(path: str) -> tuple[list[SceneObject], list[str]]:
+    """What of an MJCF scene file the view can draw as :class:`SceneObject` (world pose, size, friction): its
+    planes, boxes, spheres and cylinders, named ``scene/<geom>``; and the names of the geoms it cannot (meshes,
+    capsules, ...). ConfigError as :func:`scene_file_spec`."""
+    import mujoco
+
+    m = scene_file_spec(path).compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    out, skipped = [], []
+    for i in range(m.ngeom):
+        kind = mujoco.mjtGeom(m.geom_type[i]).name.removeprefix("mjGEOM_").lower()
+        name = SCENE_PREFIX + (m.geom(i).name or f"geom{i}")
+        if kind not in SCENE_FILE_SIZES:
+            skipped.append(f"{name} ({kind})")
+            continue
+        dims = tuple(float(x) for x in m.geom_size[i][:SCENE_FILE_SIZES[kind]])
+        if kind == "plane" and not all(dims):
+            dims = ()  # infinite
+        rpy = tuple(float(x) for x in pin.rpy.matrixToRpy(d.geom_xmat[i].reshape(3, 3)))
+        out.append(SceneObject(name, kind, tuple(float(x) for x in d.geom_xpos[i]), rpy, dims,
+                               float(m.geom_friction[i][0])))
+    return out, skipped
+
+
+def scene_of(sim_values: dict) -> tuple[list[SceneObject], list[str]]:
+    """The scene a simulator's parameters describe (its ``engine``, ``scene_objects`` and ``scene_file``; or the
+    one-process loop's, whose ``interface`` names the engine it steps), for drawing it (the view): the objects, and
+    a line each on what is left out — a ``scene_file`` that cannot be read here (a bag viewed on another machine),
+    its geoms that are not planes, boxes, spheres or cylinders (meshes). ([], []) unless the engine is MuJoCo. The
+    simulator checked the entries against its dt when it ran."""
+    if sim_values.get("engine", sim_values.get("interface")) != "mujoco":
+        return [], []
+    objects = parse_scene(sim_values.get("scene_objects") or [], dt=0.0)
+    path = sim_values.get("scene_file") or ""
+    if not path:
+        return objects, []
+    from hic_common.errors import HicError
+    from hic_common.robot_source import resolve_uri
+
+    try:
+        drawn, skipped = scene_file_objects(resolve_uri(path))
+    except HicError as exc:
+        return objects, [f"scene_file {path}: not drawn ({exc})"]
+    return objects + drawn, [f"scene_file {path}: {len(skipped)} geoms not drawn (not a plane, box, sphere or "
+                             "cylinder): " + ", ".join(skipped[:5])] if skipped else []
 
 
 def _add_object(mujoco, spec, obj: SceneObject) -> None:

@@ -53,8 +53,16 @@ SIM_SCHEMA = Schema("hic_sim", (
           "mapping \"{name: table, shape: box, position: [0.5, 0, 0.2], size: [0.3, 0.3, 0.02], friction: 0.8}\" "
           "(shapes plane, box, sphere, cylinder; position [m], rpy [rad], size [m] half-extents, contact_time [s], "
           "contact_damping: docs/contact.md)", read_only=True, default_doc="[] = none"),
+    Param("scene_file", PType.STRING, "", "", "engine mujoco: an MJCF file whose bodies and geoms join the scene "
+          "beside scene_objects (meshes and anything else MuJoCo reads; a path or package://PKG/REL), fixed to the "
+          "world (a body with a joint is refused); its geoms touch the arm with their own friction, solref and "
+          "solimp and are named scene/<name>", read_only=True, default_doc="'' = none"),
     Param("self_collision", PType.BOOL, False, "", "engine mujoco: the arm's links collide with each other too "
           "(never a link with its parent)", read_only=True),
+    Param("contacts_every", PType.INT, 10, "", "engine mujoco: publish the arm's contact points on contacts "
+          "(hic_msgs/Contacts: the link, the object, the point [m], the force on the link [N]) every this many steps, "
+          "stamped with the state they are of (what hic view draws); 0 = never", min=0, max=1000000,
+          read_only=True),
     Param("clock_mode", PType.STRING, "lockstep", "", "lockstep (deterministic) or realtime (wall-clock pacing)",
           choices=("lockstep", "realtime"), read_only=True),
     Param("duration", PType.DOUBLE, 0.0, "s", "Sim time after which the node exits (0 = run for ever)", min=0.0,

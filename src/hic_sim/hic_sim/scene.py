@@ -20,7 +20,8 @@ Each entry is one YAML flow mapping (a ROS parameter cannot hold a list of mappi
                        [0.9, 0.95, 0.001], MuJoCo's); a low d0 over millimetres is a soft pad (a rubber fingertip)
 =====================  ===========================================================================================
 
-Pure: no MuJoCo here; :mod:`hic_sim.mujoco_engine` builds the geoms.
+Pure: no MuJoCo here; :mod:`hic_sim.mujoco_engine` builds the geoms, reads a ``scene_file`` and says what scene a
+simulator's parameters describe (``scene_of``).
 """
 
 from __future__ import annotations
@@ -33,9 +34,10 @@ import numpy as np
 
 from hic_common.errors import ConfigError
 
-__all__ = ["SHAPES", "SceneObject", "parse_scene", "rpy_matrix", "scene_of"]
+__all__ = ["SHAPES", "SCENE_PARAMS", "SceneObject", "parse_scene", "rpy_matrix"]
 
 SHAPES = {"plane": (0, 2), "box": (3,), "sphere": (1,), "cylinder": (2,)}  # shape -> accepted len(size)
+SCENE_PARAMS = ("scene_objects", "scene_file")  # the simulator's parameters that give the arm a scene (MuJoCo only)
 _KEYS = ("name", "shape", "position", "rpy", "size", "friction", "contact_time", "contact_damping",
          "contact_impedance")
 DEFAULT_IMPEDANCE = (0.9, 0.95, 0.001)  # MuJoCo's own solimp [d0, d1, width [m]]
@@ -134,11 +136,3 @@ def rpy_matrix(rpy) -> np.ndarray:
     import pinocchio as pin
 
     return pin.rpy.rpyToMatrix(np.asarray(rpy, dtype=float))
-
-
-def scene_of(sim_values: dict) -> list[SceneObject]:
-    """The scene a simulator's parameters describe (its ``engine`` and ``scene_objects``): none unless the engine is
-    MuJoCo. For drawing a scene (the view): the simulator checked the entries against its dt when it ran."""
-    if sim_values.get("engine") != "mujoco":
-        return []
-    return parse_scene(sim_values.get("scene_objects") or [], dt=0.0)

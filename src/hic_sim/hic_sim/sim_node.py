@@ -2,7 +2,8 @@
 
 Publishes ``/clock``, ``/joint_states`` (every simulated joint, by name), the URDF on
 ``/robot_description`` (transient local, as robot_state_publisher does; not when it read the
-robot from there) and each group's measured end-effector wrench ``ft_sensor/wrench``; applies
+robot from there), each group's measured end-effector wrench ``ft_sensor/wrench`` and, with the MuJoCo
+engine, the arm's contact points on ``contacts`` (hic_msgs/Contacts, every ``contacts_every`` steps); applies
 each group's ``effort_controller/commands`` (Float64MultiArray in the group's joint order, as a
 JointGroupEffortController takes it) and every ``external_wrench`` (world frame, acting at the
 frame its ``header.frame_id`` names; ``world`` or empty: the topic's end-effector).
@@ -47,19 +48,25 @@ from std_msgs.msg import Float64MultiArray, String
 
 from hic_common.errors import ConfigError, HicError, ModelError
 from hic_common.model import ROOT_FRAME, build_robot, chain_tip, frame_names
+from hic_common.msgutil import contacts_msg, fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.msgutil import f64 as _f64
-from hic_common.msgutil import fill_wrench, nanoseconds, time_msg, wrench_to_array
 from hic_common.node import run_node
 from hic_common.profiling import loop_starts, timed
 from hic_common.qos import DEEP_RELIABLE, LATCHED
 from hic_common.realtime import hold_cpu_latency, set_fifo_priority
-from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, needs_topic, node_description
+from hic_common.robot_source import (
+    ROBOT_DESCRIPTION_TOPIC,
+    ROBOT_SCHEMA,
+    needs_topic,
+    node_description,
+    resolve_uri,
+)
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
 
 from .dynamics import SimState, step
 from .mujoco_engine import MujocoPlant
 from .parameters import SIM_SCHEMA
-from .scene import parse_scene
+from .scene import SCENE_PARAMS, parse_scene
 
 SCHEMA = SIM_SCHEMA
 
@@ -251,6 +258,11 @@ class HicSimNode(ParameterizedNode, Node):
             self._frame_sensors.append((fid, self.create_publisher(
                 WrenchStamped, f"/{ns}/ft_sensor/{frame}/wrench" if ns else f"ft_sensor/{frame}/wrench",
                 DEEP_RELIABLE), msg))
+        self._contacts_pub = None  # the MuJoCo engine's contact points, every contacts_every steps
+        if self.mj is not None and v.contacts_every > 0:
+            from hic_msgs.msg import Contacts
+
+            self._contacts_pub = self.create_publisher(Contacts, "contacts", DEEP_RELIABLE)
         self._ext_pub = None
         self._ext_groups: list = []  # several arms: (publisher, message, joint indices) per arm
         if v.publish_external_torques:
@@ -266,12 +278,12 @@ class HicSimNode(ParameterizedNode, Node):
         """The MuJoCo plant (engine mujoco) with its scene, or None (the Pinocchio step); ConfigError for a scene
         without MuJoCo or an arm that starts inside an object."""
         if v.engine != "mujoco":
-            if v.scene_objects:
-                raise ConfigError("scene_objects", "the scene needs engine: mujoco (the pinocchio engine has no "
-                                                   "contact)")
+            for key in SCENE_PARAMS:
+                if getattr(v, key):
+                    raise ConfigError(key, "the scene needs engine: mujoco (the pinocchio engine has no contact)")
             return None
         plant = MujocoPlant(self._desc, self.robot, v.mujoco_integrator, parse_scene(v.scene_objects, v.dt),
-                            v.self_collision)
+                            v.self_collision, resolve_uri(v.scene_file) if v.scene_file else "")
         inside = plant.overlaps(self.state.q)
         if inside:
             raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
@@ -486,15 +498,20 @@ class HicSimNode(ParameterizedNode, Node):
 
     def _advance(self) -> None:
         """Command k is in: step to k+1. The measured wrench for t_k+1 goes out before the
-        integration (the controller takes it meanwhile), the state once integrated, /clock last."""
+        integration when it is the disturbance's alone (the Pinocchio engine: the controller takes it
+        meanwhile), after it when it holds the contact of state k+1 (MuJoCo); the state once integrated,
+        /clock last."""
         wrenches_k = self._applied()
         ready = self._take_wrench(self.k + 1)
-        if ready:
+        early = ready and self.mj is None
+        if early:
             self._publish_ft(self.k + 1)
         self._integrate(wrenches_k)  # with F(t_k), held over the step
         if self.finished not in (None, 0):
             return  # runaway: stopped
         if ready:
+            if not early:
+                self._publish_ft(self.k)
             self._publish_js()
             self._publish_clock()
         elif self.finished == 0:  # the last state: do not wait for a wrench any more
@@ -702,6 +719,8 @@ class HicSimNode(ParameterizedNode, Node):
             g.ft_msg.header.stamp = stamp
             fill_wrench(g.ft_msg.wrench, meas)
             g.ft_pub.publish(g.ft_msg)
+        if self._contacts_pub is not None and k == self.k and k % self.values.contacts_every == 0:
+            self._contacts_pub.publish(contacts_msg(stamp, self.mj.contacts(self.state, self.tau_applied, applied)))
 
     @timed("publish joint_states")
     def _publish_js(self) -> None:

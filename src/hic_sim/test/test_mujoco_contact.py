@@ -1,4 +1,5 @@
-"""Contact in the MuJoCo engine: the Panda's hand pressed into a table under config/panda_table.yaml's HIC controller.
+"""Contact in the MuJoCo engine: the Panda's hand pressed into a table under config/panda_table_push.yaml's HIC
+controller.
 The contact wrench the plant senses at the hand is the force that holds the impedance's spring, Ke_z × (target
 depth − penetration) within 1 %, steady, pushing up, little sideways; with a target inertia well below the arm's
 it chatters; an object the arm starts inside and scene entries that make no sense are refused, named."""
@@ -86,7 +87,7 @@ def test_a_soft_pad_is_the_scene_objects_solimp_and_the_default_is_mujocos_own()
 
 
 def test_the_hand_pressed_into_a_table_feels_the_impedances_spring_force():
-    forces, _pen, expected = press("panda_table.yaml")  # Me 3 kg: near the arm's own inertia at the hand
+    forces, _pen, expected = press("panda_table_push.yaml")  # Me 3 kg: near the arm's own inertia at the hand
     F = forces.mean(axis=0)
     assert F[2] > 0.0, F  # the table pushes up
     assert abs(F[2] - expected) <= 0.01 * expected, (F, expected)
@@ -102,6 +103,31 @@ def test_with_a_small_target_inertia_the_contact_force_chatters():
     assert forces[:, 2].std() > 0.5 * expected, forces[:, 2].std()
     assert forces[:, 2].min() < 0.1 * expected < 2.0 * expected < forces[:, 2].max(), (forces[:, 2].min(),
                                                                                          forces[:, 2].max())
+
+
+def test_the_contact_points_forces_add_up_to_what_the_hands_sensor_reads():
+    """While the hand presses and slides on the table, each contact point: a finger on 'table', at the table's top
+    (within the overlap), pushed up (the normal force ≥ 0), friction within μ × normal; together the points' forces
+    and their moments about the hand are the hand's F/T wrench (the same contacts, the view draws them)."""
+    seen = []
+
+    def look(k, robot, plant, state, tau, wrench):
+        if k % 100:
+            return
+        top = plant.scene[0].position[2] + plant.scene[0].size[2]
+        points = plant.contacts(state, tau)
+        hand = plant.frame_position(robot.frame_id)
+        f = sum((c.force for c in points), np.zeros(3))
+        n = sum((np.cross(c.position - hand, c.force) for c in points), np.zeros(3))
+        np.testing.assert_allclose(np.r_[f, n], wrench, rtol=0.0, atol=1e-9)
+        for c in points:
+            assert c.link in FINGERS and c.object == "table", c
+            assert abs(c.position[2] - top) <= c.depth + 1e-6 and c.depth >= 0.0, (c.position, top, c.depth)
+            assert c.force[2] >= 0.0 and np.linalg.norm(c.force[:2]) <= 0.5 * c.force[2] + 1e-9, c.force
+        seen.append(len(points))
+
+    slide("hic", steps=2500, slide_at=1500, look=look)
+    assert len(seen) == 25 and sum(seen) >= 2 * 20, seen  # on the table from the first second: two points or more
 
 
 @pytest.mark.parametrize("entry, says", [
@@ -137,33 +163,46 @@ def test_an_object_the_arm_starts_inside_is_named_with_the_link_and_the_depth():
     assert MujocoPlant(desc, build_robot(desc), "implicitfast", clear).overlaps(q) == []
 
 
-def slide(mode: str) -> dict:
-    """config/panda_table.yaml's controller in ``mode``: the target 2 cm into the table, then 20 cm along y at
-    max_target_velocity 0.05 m/s; 8 s. The hand's height and y, the normal force, θ at the slide's start and end."""
-    robot, plant, ctrl, cycle, q, (p0, R0) = table_rig("panda_table.yaml", mode=mode, max_target_velocity=[0.05, 0.5])
+def slide(mode: str, steps: int = 8000, slide_at: int = 2000, look=None) -> dict:
+    """config/panda_table_push.yaml's controller in ``mode``: the target 2 cm into the table, then (at step
+    ``slide_at``) 20 cm along y at max_target_velocity 0.05 m/s; ``steps`` of 1 ms. The hand's height and y, the
+    normal force, θ at the slide's start and end, the null-space path over the slide (Σ |N dθ| [rad]:
+    RobotModel.nullspace_motion). ``look(k, robot, plant, state, tau, wrench)`` sees each step before the
+    controller's cycle."""
+    robot, plant, ctrl, cycle, q, (p0, R0) = table_rig("panda_table_push.yaml", mode=mode,
+                                                       max_target_velocity=[0.05, 0.5])
     state, tau = SimState(0.0, q.copy(), np.zeros(7)), np.zeros(7)
     t, z, y, fz, q_start = [], [], [], [], None
-    for k in range(8000):
+    null_path = 0.0
+    for k in range(steps):
         if k == 10:
             ctrl.set_target_pose(p0 - [0.0, 0.0, 0.03], R0)
-        if k == 2000:
+        if k == slide_at:
             ctrl.set_target_pose(p0 - [0.0, 0.0, 0.03] + [0.0, 0.2, 0.0], R0)
             q_start = state.q.copy()
         wrench = plant.contact_wrench(state, tau, robot.frame_id)
+        if look is not None:
+            look(k, robot, plant, state, tau, wrench)
         tau = cycle.step(k * DT, state.q, state.v, wrench).tau
+        q_before = state.q
         state = plant.step(state, tau, None, DT)
+        if k >= slide_at:
+            null_path += float(np.linalg.norm(robot.nullspace_motion(q_before, state.q - q_before)))
         p = robot.frame_pose(state.q)[0]
         t.append(k * DT)
         z.append(p[2])
         y.append(p[1] - p0[1])
         fz.append(wrench[2])
     assert not cycle.stopped, cycle.stop_reason
-    return dict(t=np.array(t), z=np.array(z), y=np.array(y), fz=np.array(fz), drift=np.abs(state.q - q_start))
+    return dict(t=np.array(t), z=np.array(z), y=np.array(y), fz=np.array(fz), drift=np.abs(state.q - q_start),
+                null_path=null_path)
 
 
-def test_sliding_on_the_table_the_hand_keeps_to_the_surface_in_both_modes():
-    """Measured, not the issue's whole claim yet: the normal force chatters step to step while sliding (its 20 ms
-    mean stays within 5.9-10.9 N of the steady 8.0 N: docs/contact.md); what holds is asserted here."""
+def test_sliding_on_the_table_the_hand_keeps_to_the_surface_and_only_hic_holds_the_null_space():
+    """On MuJoCo's stiff default contact the normal force chatters step to step while sliding (its 20 ms mean
+    stays within 5.9-10.9 N of the steady 8.0 N: docs/contact.md); the hand keeps to the surface in both modes.
+    The contact stirs the posture the task leaves free: impedance mode lets it wander (no torque acts there),
+    HIC's joint impedance holds it: its null-space path over the slide is a small fraction of impedance mode's."""
     runs = {mode: slide(mode) for mode in ("hic", "impedance")}
     for mode, r in runs.items():
         rest = (r["t"] > 1.5) & (r["t"] < 2.0)
@@ -172,6 +211,7 @@ def test_sliding_on_the_table_the_hand_keeps_to_the_surface_in_both_modes():
         assert 0.18 < r["y"][-1] < 0.2, (mode, r["y"][-1])  # slid its 20 cm, friction's lag behind the target
         mean20 = np.convolve(r["fz"][moving], np.ones(20) / 20, mode="valid")
         assert 0.5 * 8.0 < mean20.min() and mean20.max() < 1.5 * 8.0, (mode, mean20.min(), mean20.max())
-    # not asserted: which mode's joints move less over the slide (the task itself needs them to move, and in
-    # impedance mode the posture is chaotic here: docs/contact.md)
+    # the joints' motion itself is not compared: the task needs most of it (the same in both modes)
     print("joint motion over the slide [rad]:", {m: np.round(r["drift"], 3).tolist() for m, r in runs.items()})
+    print("null-space path over the slide [rad]:", {m: round(r["null_path"], 4) for m, r in runs.items()})
+    assert runs["hic"]["null_path"] < 0.1 * runs["impedance"]["null_path"], {m: r["null_path"] for m, r in runs.items()}

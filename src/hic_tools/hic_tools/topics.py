@@ -14,6 +14,7 @@ HIC_TOPICS = {
     "/ft_sensor/wrench": "geometry_msgs/msg/WrenchStamped",
     "/external_wrench": "geometry_msgs/msg/WrenchStamped",
     "/hic_controller/status": "hic_msgs/msg/HicStatus",
+    "/contacts": "hic_msgs/msg/Contacts",
     "/hic_controller/target_pose": "geometry_msgs/msg/PoseStamped",
     "/hic_controller/target_twist": "geometry_msgs/msg/TwistStamped",
     "/hic_controller/joint_targets": "sensor_msgs/msg/JointState",
@@ -45,7 +46,7 @@ RECORDER_SCHEMA = Schema("hic_recorder", (
 
 
 OPTIONAL_TOPICS = ("/hic_controller/target_pose", "/hic_controller/target_twist", "/hic_controller/joint_targets",
-                   "/hic_controller/wrench_feedforward")
+                   "/hic_controller/wrench_feedforward", "/contacts")
 """Topics nobody may publish: the recorder does not wait for a publisher of these (or their namespaced copies)."""
 
 

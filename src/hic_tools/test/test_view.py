@@ -139,10 +139,10 @@ def shot(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.screenshot(timeout=120_000))).convert("L"), dtype=float)
 
 
-def make_bag(tmp: pathlib.Path, config: str = "paper_4link.yaml", duration: float = 1.5) -> pathlib.Path:
+def make_bag(tmp: pathlib.Path, config: str = "paper_4link.yaml", duration: float = 1.5, *params: str) -> pathlib.Path:
     bag = tmp / "bag"
     r = subprocess.run([*HIC, "run", str(ROOT / "config" / config), "--duration", str(duration), "--quiet",
-                        "--bag", str(bag), "--logdir", str(tmp / "logs")], capture_output=True, text=True,
+                        "--bag", str(bag), "--logdir", str(tmp / "logs"), *params], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     return bag

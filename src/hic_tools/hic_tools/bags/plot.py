@@ -59,6 +59,7 @@ class Run:
     point_rank: tuple[int, ...] = ()
     sensed: np.ndarray | None = None  # the hand's F/T wrench per JointState step [N, N·m, world] (a scene's runs)
     scene: tuple = ()  # the simulator's scene objects (hic_sim.scene.SceneObject; the MuJoCo engine's, recorded)
+    scene_notes: tuple = ()  # what of the scene cannot be drawn (a scene_file's meshes, a file not on this machine)
 
 
 def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
@@ -100,13 +101,14 @@ def load_run(bag: pathlib.Path, key: str = CONTROLLER_NODE) -> Run:
                       point_dX=np.array([list(m.point_error) for m in st]),
                       point_force=np.array([list(m.point_force) for m in st]),
                       point_rank=tuple(int(r) for r in st[-1].point_rank))
-    scene = tuple(recorded_scene(bag))
-    sensed = np.array([measured.get(nanoseconds(m.header.stamp), zero) for m in js]) if scene and not ns else None
+    scene, scene_notes = (tuple(x) for x in recorded_scene(bag))
+    touched = bool(scene or scene_notes)  # a scene, drawable or not (a scene_file of meshes only)
+    sensed = np.array([measured.get(nanoseconds(m.header.stamp), zero) for m in js]) if touched and not ns else None
     return Run(name=name, mode=st[0].mode if st else "?", joint_names=list(js[0].name),
                t=np.array([seconds(m.header.stamp) for m in js]), q=np.array([list(m.position) for m in js]),
                t_status=np.array([seconds(m.header.stamp) for m in st]), dX=np.array([list(m.ee_error) for m in st]),
                leak=np.array([m.nullspace_leak for m in st]), force=force, robot=robot, controller=controller,
-               note=note, sensed=sensed, scene=scene, **points)
+               note=note, sensed=sensed, scene=scene, scene_notes=scene_notes, **points)
 
 
 def _step_onset(run: Run) -> tuple[float, np.ndarray] | None:
@@ -272,7 +274,8 @@ def plot_runs(runs: list[Run], out: pathlib.Path) -> list[str]:
 
 def _contact(ax, run: Run) -> None:
     """(e) the hand's sensor in contact: F_x, F_y, F_z [N] (world) and F_z's 20 ms mean."""
-    ax.set_title("(e) the hand's F/T sensor: contact with " + (", ".join(o.name for o in run.scene) or "no scene"))
+    with_what = ", ".join(o.name for o in run.scene) or ("the scene file" if run.scene_notes else "no scene")
+    ax.set_title("(e) the hand's F/T sensor: contact with " + with_what)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("F [N] (world)")
     if run.sensed is None:
@@ -286,9 +289,21 @@ def _contact(ax, run: Run) -> None:
     ax.legend(fontsize=8)
 
 
+def nullspace_path(run: Run) -> float:
+    """Σ_k |N(θ_k) (θ_k+1 − θ_k)| [rad] over the recorded joint states: how far the posture moved in the null
+    space the task leaves (:meth:`hic_common.model.RobotModel.nullspace_motion`); NaN without a robot model or
+    without redundancy."""
+    robot = run.robot
+    if robot is None or robot.nv <= robot.dim or not all(n in run.joint_names for n in robot.joint_names):
+        return float("nan")
+    Q = run.q[:, [run.joint_names.index(n) for n in robot.joint_names]]
+    return float(sum(np.linalg.norm(robot.nullspace_motion(Q[k], Q[k + 1] - Q[k])) for k in range(len(Q) - 1)))
+
+
 def table(runs: list[Run]) -> str:
     points = any(r.point_dX is not None for r in runs)
-    head = f"{'mode':10} {'max |dX - target| [mm]':>23} {'max joint motion [rad]':>40} {'max |Jbar^T tau_add|':>21}"
+    head = f"{'mode':10} {'max |dX - target| [mm]':>23} {'max joint motion [rad]':>40} {'max |Jbar^T tau_add|':>21} " \
+           f"{'null-space path [rad]':>22}"
     if points:
         head += f" {'max |dX|':>9} {'points: max |dx_p - target| [mm]':>33}"
     lines = [head]
@@ -296,7 +311,8 @@ def table(runs: list[Run]) -> str:
         target = analytic(r)
         dev = float(np.abs(r.dX - target).max() * 1e3) if target is not None else float("nan")
         motion = np.abs(r.q - r.q[0]).max(axis=0)
-        line = f"{r.mode:10} {dev:23.3f} {str(np.round(motion, 4).tolist()):>40} {r.leak.max():21.3g}"
+        line = f"{r.mode:10} {dev:23.3f} {str(np.round(motion, 4).tolist()):>40} {r.leak.max():21.3g} " \
+               f"{nullspace_path(r):22.4f}"
         if points:
             pt = point_analytic(r) if r.point_dX is not None else None
             pdev = float(np.abs(r.point_dX - pt).max() * 1e3) if pt is not None else float("nan")

@@ -20,8 +20,8 @@ from hic_common.errors import HicError
 from hic_common.model import RobotModel, build_robot
 from hic_tools.topics import prefix, split_key, status_topic
 
-__all__ = ["RecordedController", "recorded_controller", "recorded_scene", "parameter_change", "controller_keys",
-           "CONTROLLER_NODE", "CONTROLLER_NODES"]
+__all__ = ["RecordedController", "recorded_controller", "recorded_scene", "recorded_simulator", "parameter_change",
+           "controller_keys", "CONTROLLER_NODE", "CONTROLLER_NODES"]
 
 CONTROLLER_NODE = "hic_controller"
 CONTROLLER_NODES = (CONTROLLER_NODE, "hic_robot")  # the nodes that run the controller: its own, the robot loop's
@@ -114,13 +114,22 @@ class RecordedController:
         return tuple(np.diag(m).copy() for m in mats)  # type: ignore[return-value]
 
 
-def recorded_scene(bag: pathlib.Path) -> list:
-    """The simulator's scene in a bag (its parameters, snapshot by the recorder when the engine is MuJoCo; []:
-    the Pinocchio engine, or no snapshot)."""
-    from hic_sim.scene import scene_of
+def recorded_simulator(bag: pathlib.Path) -> dict[str, Any]:
+    """The simulator's parameters in a bag (snapshot by the recorder when the engine is MuJoCo, or the one-process
+    loop's own, which step the engine; {}: no snapshot)."""
+    meta = read_metadata(bag)
+    sim = meta.get("ros_parameters/hic_sim") or next(
+        (v for k, v in sorted(meta.items()) if k.startswith("ros_parameters/") and split_key(k)[1] == "hic_robot"), {})
+    return {k: json.loads(v) for k, v in sim.items()}
 
-    meta = read_metadata(bag).get("ros_parameters/hic_sim") or {}
-    return scene_of({k: json.loads(v) for k, v in meta.items()})
+
+def recorded_scene(bag: pathlib.Path) -> tuple[list, list[str]]:
+    """The simulator's scene in a bag, its objects and the lines on what of it cannot be drawn
+    (:func:`hic_sim.mujoco_engine.scene_of` of :func:`recorded_simulator`; ([], []): the Pinocchio engine, or no
+    snapshot)."""
+    from hic_sim.mujoco_engine import scene_of
+
+    return scene_of(recorded_simulator(bag))
 
 
 def controller_keys(bag: pathlib.Path) -> list[str]:

@@ -1,6 +1,6 @@
 """``hic demo``: the main job. The paper's scenario over ROS in both modes, two bags, the figure, the table;
 ``--multipoint``: the paper's arm pushed at the elbow with an impedance point there (config/paper_elbow.yaml);
-``--contact``: the Panda pressing on a table and sliding along it, MuJoCo engine (config/panda_table_slide.yaml),
+``--contact``: the Panda pressing on a table and sliding along it, MuJoCo engine (config/panda_table.yaml),
 the figure with the hand's contact force."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ DEMOS = {  # which: (config, the bags' stem, what it shows, its sim time [s]: No
     "paper": ("paper_4link.yaml", "paper", "the paper's scenario", 1.5),
     "multipoint": ("paper_elbow.yaml", "elbow", "the paper's arm pushed at the elbow (an impedance point at "
                    "link2_tip)", 1.5),
-    "contact": ("panda_table_slide.yaml", "table", "the Panda pressing 2 cm into a table and sliding 20 cm along it "
+    "contact": ("panda_table.yaml", "table", "the Panda pressing 2 cm into a table and sliding 20 cm along it "
                 "(MuJoCo)", None),
 }
 
@@ -62,11 +62,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def register(sub) -> None:
     p = sub.add_parser("demo", help="the main job: the paper's scenario in both modes, bags, figure, table")
     p.add_argument("--config", default=None, help="default config/paper_4link.yaml (--multipoint: "
-                   "config/paper_elbow.yaml, --contact: config/panda_table_slide.yaml)")
+                   "config/paper_elbow.yaml, --contact: config/panda_table.yaml)")
     p.add_argument("--multipoint", action="store_true", help="the elbow pushed while the hand holds: an impedance "
                    "point at the elbow under HIC against conventional impedance control")
     p.add_argument("--contact", action="store_true", help="the Panda pressing on a table and sliding along it "
-                   "(MuJoCo; config/panda_table_slide.yaml): the figure adds the hand's contact force")
+                   "(MuJoCo; config/panda_table.yaml): the figure adds the hand's contact force")
     p.add_argument("--out", default=str(pathlib.Path.cwd() / "out" / "demo"))
     p.add_argument("--duration", type=float, default=None, help="sim time [s] (default: 1.5; --contact: the "
                    "config's 8 s)")

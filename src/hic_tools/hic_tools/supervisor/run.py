@@ -300,11 +300,11 @@ def start_order(cfg: dict, keys: list[str], overrides: dict[str, list[str]]) -> 
     if "hic_recorder" in keys:
         own = (cfg.get("hic_recorder") or {}).get("ros__parameters") or {}
         rec = out.setdefault("hic_recorder", [])
-        if "topics" not in own:
-            rec.insert(0, recorder_topics(ctrls, disturbances, sensor_topics(cfg)))
+        sim_cfg = (cfg.get("hic_sim") or {}).get("ros__parameters") or {}
+        mujoco = sim_cfg.get("engine") == "mujoco" or "engine:=mujoco" in sim
+        if "topics" not in own:  # (the MuJoCo engine's contact points too: hic view draws them)
+            rec.insert(0, recorder_topics(ctrls, disturbances, sensor_topics(cfg) + (["/contacts"] if mujoco else [])))
         if "snapshot_nodes" not in own:
-            sim_cfg = (cfg.get("hic_sim") or {}).get("ros__parameters") or {}
-            mujoco = sim_cfg.get("engine") == "mujoco" or "engine:=mujoco" in sim
             # the MuJoCo engine's scene goes into the bag with the simulator's parameters (hic view draws it)
             rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls) + (["hic_sim"] if mujoco else [])))
         # The recorder's readers see every publisher before it subscribes /joint_states, but a

@@ -41,10 +41,12 @@ class BagSource:
         self.meshes, self.meshes_note = visual_meshes(run.controller.description().urdf,
                                                       run.controller.package_dirs())
         self.scene = list(run.scene)  # the MuJoCo engine's objects ([]: the Pinocchio engine, or no snapshot)
+        self.scene_notes = list(run.scene_notes)  # what of a scene_file is not drawn
         self.timeline = Timeline(run.t)
         order = [run.joint_names.index(n) for n in self.robot.joint_names]
         self.q = run.q[:, order]
         self._status = self._statuses(bag)
+        self.contact_times, self._contacts = self._contact_points(bag)
         law = run.controller.law(self.robot) if run.controller is not None else None
         self._points = point_specs(run.controller.values_at(0)) if run.controller is not None else []
         self.Ke = None if law is None else law.gains.Ke
@@ -64,6 +66,23 @@ class BagSource:
             if m.ee_error:
                 out[round(seconds(m.header.stamp), 9)] = m
         return out
+
+    def _contact_points(self, bag: pathlib.Path) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+        """The MuJoCo engine's contact points in the bag (the simulator's ``/contacts``, or the one-process loop's
+        in its namespace): their stamps [s] and (points [m], forces [N]) each; none in a Pinocchio run."""
+        from hic_common.bag import read_messages
+        from hic_common.msgutil import contacts_arrays, seconds
+        from hic_tools.topics import prefix
+
+        topics = list(dict.fromkeys([f"{prefix(self.key)}/contacts", "/contacts"]))
+        got = sorted(((seconds(m.header.stamp), contacts_arrays(m)) for *_rest, m in read_messages(bag, topics)),
+                     key=lambda item: item[0])
+        return np.array([t for t, _ in got]), [c for _, c in got]
+
+    def contacts_at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The contact points of the newest listing at or before ``t`` [s] (None: none recorded by then)."""
+        k = int(np.searchsorted(self.contact_times, t + 1e-9, side="right")) - 1
+        return self._contacts[k] if k >= 0 else None
 
     def frame(self, t: float) -> Frame:
         i = self.timeline.index(t)
@@ -102,6 +121,8 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
         if s.meshes_note:
             print(f"hic view: {b.name}: {s.meshes_note}: simple shapes", flush=True)
     start = min(s.timeline.start for s in sources)
+        for line in s.scene_notes:
+            print(f"hic view: {b.name}: {line}", flush=True)
     end = max(s.timeline.end for s in sources)
     gui = server.gui
     with gui.add_folder("timeline", order=0.5):

@@ -8,6 +8,7 @@ import threading
 import numpy as np
 
 from hic_common.model import Task
+from hic_common.msgutil import contacts_arrays
 from hic_tools.view.scene import (
     TargetTracker,
     arm_pose,
@@ -50,9 +51,12 @@ class LiveView:
         import viser
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        from hic_sim.scene import scene_of
+        from hic_sim.mujoco_engine import scene_of
 
-        scene = scene_of(self.node.simulator_values())  # the MuJoCo engine's objects, when a simulator runs them
+        # the MuJoCo engine's objects: the simulator's, or the one-process loop's own (it steps the engine)
+        scene, notes = scene_of(self.node.simulator_values() or self.node.values)
+        for line in notes:
+            print(f"hic view: {line}", flush=True)
         self.page = ViewPage(self.server, [(f"/{controller}", robot)], [meshes], [scene])
         self.robot = robot
         self.tracker = TargetTracker()

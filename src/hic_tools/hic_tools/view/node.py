@@ -40,12 +40,19 @@ class HicViewNode(Node):
         self.controller = controller.strip("/")
         self._js = None
         self._status = None
+        self._contacts = None  # the newest hic_msgs/Contacts (the MuJoCo engine's; None: none came)
         self._lock = threading.Lock()
         self.values: dict[str, Any] = {}
         self.on_parameter_change: Callable[[str, Any], None] | None = None
         self._gains_cache: tuple | None = None
         self._gains_key: tuple | None = None
         self._types = (JointState, HicStatus)
+        from hic_msgs.msg import Contacts
+        from hic_tools.topics import prefix
+
+        # the contact points: the simulator's (/contacts) or the one-process loop's, in its namespace
+        for topic in dict.fromkeys([f"{prefix(self.controller)}/contacts", "/contacts"]):
+            self.create_subscription(Contacts, topic, self._on_contacts, VIEW_QOS)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_event, 100)
         self._get = self.create_client(GetParameters, f"/{self.controller}/get_parameters")
         self._list = self.create_client(ListParameters, f"/{self.controller}/list_parameters")
@@ -84,9 +91,18 @@ class HicViewNode(Node):
         with self._lock:
             self._status = m
 
+    def _on_contacts(self, m) -> None:
+        with self._lock:
+            self._contacts = m
+
     def latest(self):
         with self._lock:
             return self._js, self._status
+
+    def latest_contacts(self):
+        """The newest contact points (hic_msgs/Contacts), or None."""
+        with self._lock:
+            return self._contacts
 
     def _on_event(self, msg) -> None:
         if msg.node.strip("/") != self.controller:
@@ -124,7 +140,8 @@ class HicViewNode(Node):
         return self.values
 
     def simulator_values(self, timeout: float = 2.0) -> dict[str, Any]:
-        """The simulator's ``engine`` and ``scene_objects`` ({} when no /hic_sim answers: a real robot)."""
+        """The simulator's ``engine``, ``scene_objects`` and ``scene_file`` ({} when no /hic_sim answers: a real
+        robot)."""
         from rcl_interfaces.srv import GetParameters
         from rclpy.parameter import parameter_value_to_python
 
@@ -132,7 +149,7 @@ class HicViewNode(Node):
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 return {}
-            names = ["engine", "scene_objects"]
+            names = ["engine", "scene_objects", "scene_file"]
             answers = self._call(client, GetParameters.Request(names=names), timeout).values
             return {n: parameter_value_to_python(v) for n, v in zip(names, answers, strict=False)}
         except HicError:

@@ -21,7 +21,7 @@ from hic_tools.view.scene import (
     stiffness_ellipsoid,
 )
 
-__all__ = ["Frame", "ViewPage", "FPS", "NICE", "ARM_SPACING"]
+__all__ = ["Frame", "ViewPage", "FPS", "NICE", "ARM_SPACING", "contact_arrows"]
 
 FPS = 30.0  # frames pushed to the page per second
 NICE = 10  # the view's CPU priority below the loop's: it yields to the simulator and the controller
@@ -41,6 +41,17 @@ def _share_color(share: float) -> tuple[int, int, int]:
     """Grey (nothing from the sub-task) to orange (the joint's torque is all null-space torque)."""
     s = min(max(share, 0.0), 1.0)
     return (int(150 + 105 * s), int(150 - 20 * s), int(150 - 130 * s))
+
+
+def contact_arrows(positions: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """The contact forces as the page draws them: (n, 2, 3) arrows [m], each ending at its contact point, its
+    length the force on the arm [N] × :data:`FORCE_SCALE` (pointing the way the object pushes)."""
+    p = np.asarray(positions, dtype=float).reshape(-1, 3)
+    f = np.asarray(forces, dtype=float).reshape(-1, 3)
+    return np.stack([p - f * FORCE_SCALE, p], axis=1)
+
+
+CONTACT_COLOR = (255, 150, 0)  # the contact points' forces (the hand's sensor reading: red)
 
 
 @dataclass
@@ -107,7 +118,7 @@ class ViewPage:
                 self.scene_nodes.append(_add_object(sc, f"{root}/scene/{obj.name}", obj))
             self.arms.append(dict(robot=robot, links=links, joints=joints, ee=ee, target=target, force=force,
                                   ell=ell, visuals=visuals, mesh_nodes=mesh_nodes,
-                                  mesh_frames=[vm.frame for vm in visuals], root=root, points={}))
+                                  mesh_frames=[vm.frame for vm in visuals], root=root, points={}, contacts=None))
         self.state = gui.add_markdown("state: waiting for the first state", order=0)
         self.points_text = None  # a line per arm with impedance points, made at the first one
         self.plot_dx = None
@@ -131,6 +142,7 @@ class ViewPage:
                 texts.append(f"t = {fr.t:.3f} s, q = [" + ", ".join(f"{x:.4f}" for x in fr.q) + "] rad")
             if texts:
                 self.state.content = "state: " + " | ".join(texts)
+            # the contact points' forces (the MuJoCo engine's contacts): made at the first frame that has any
             marks = [", ".join(f"{m.name} |dx_p| {m.error * 1e3:.2f} mm, |F_p| {np.linalg.norm(m.force):.1f} N"
                                + (f" (rank {m.rank})" if m.rank is not None else "") for m in fr.points)
                      for fr in frames if fr is not None and fr.points]
@@ -205,6 +217,23 @@ class ViewPage:
             return
         self._rows_dx = (self._rows_dx + [row])[-PLOT_SAMPLES:]
         parts = fr.tau_parts or {}
+        self._draw_contacts(arm, fr.contacts)
+
+    def _draw_contacts(self, arm: dict, contacts: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """The contact points' forces as orange arrows ending at the points (hidden while nothing touches)."""
+        n = 0 if contacts is None else len(contacts[0])
+        node = arm["contacts"]
+        if n == 0:
+            if node is not None:
+                node.visible = False
+            return
+        arrows = contact_arrows(*contacts)
+        if node is None:
+            arm["contacts"] = self.server.scene.add_arrows(f"{arm['root']}/contacts", arrows, CONTACT_COLOR,
+                                                           shaft_radius=0.003, head_radius=0.008, head_length=0.015)
+            return
+        node.points = arrows
+        node.visible = True
         self._rows_tau = (self._rows_tau + [[fr.t, *parts.values()]])[-PLOT_SAMPLES:]
         now = time.monotonic()
         if self.plot_dx is not None and now - self._plotted < PLOT_PERIOD:
