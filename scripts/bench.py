@@ -133,6 +133,15 @@ def bench_law(n: int = 3000) -> None:
                 t_all = _median_us(_with_every_protection(robot, Q, V, f, acting), n)
                 print(f"{name:8} {t_all:9.1f} {t_floor:15.1f} {'':>11} {t_all / t_floor:10.2f}   <- HicController, "
                       f"every protection {what} (target: <= 5x floor)")
+                # the tank's cost: the same controller with and without it on each state, back to back (the
+                # states are prescribed: the tank's command does not change them), the guard off (its probe's
+                # noise would hide the tank's microseconds)
+                without, with_tank, cost = _paired_us(
+                    _with_every_protection(robot, Q, V, f, acting, stability_guard=False),
+                    _with_every_protection(robot, Q, V, f, acting, stability_guard=False, passivity="tank"), n)
+                print(f"{name:8} {with_tank:9.1f} {t_floor:15.1f} {'':>11} {with_tank / t_floor:10.2f}   <- the same, "
+                      f"guard off, with passivity tank (without: {without:.1f} us): tank-cost {cost:+.1f} us per "
+                      "cycle (target: <= 10 us)")
     d = Disturbance("step", force=(-15.0, 15.0, 0.0), start_time=0.1)
     q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
     run_closed_loop(HicLaw(load_robot("planar4"), HicGains.paper()), load_robot("planar4"), q0, 0.2, 1e-3, d)

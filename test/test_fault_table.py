@@ -282,6 +282,21 @@ def runaway(tmp, spawn) -> Outcome:
     return out
 
 
+def tank_empty(tmp, spawn) -> Outcome:
+    from hic_common.bag import read_messages
+
+    posture_c = "[1.5707963267948966, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966]"
+    out = Rig(tmp, spawn).start("--duration", "1.0", "-p", "hic_controller.passivity:=tank", "-p",
+                                "hic_controller.stability_guard:=false", "-p",
+                                f"hic_sim.initial_positions:={posture_c}").finish()
+    status = [m for _t, _ty, _lt, m in read_messages(out.bag, ["/hic_controller/status"])]
+    acting = [s for s in status if s.tank_acting]
+    assert acting and min(s.tank_subtask_scale for s in acting) < 0.01, len(acting)
+    assert not any(s.runaway_stopped for s in status)  # bounded: the runaway stop never trips
+    assert all(np.isfinite(s.tank_energy) for s in status)
+    return out
+
+
 FR3 = (ROOT / "config" / "fr3.yaml").read_text()
 
 
@@ -402,6 +417,7 @@ PROVOKE = {
     "robot_lost": robot_lost,
     "robot_late": robot_late,
     "runaway": runaway,
+    "tank_empty": tank_empty,
     "disk_full": disk_full,
     "data_lost": data_lost,
 }

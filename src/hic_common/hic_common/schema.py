@@ -117,7 +117,9 @@ class Param:
             return value
         if t is PType.STRING:
             if not isinstance(value, str):
-                raise ConfigError(self.name, f"expected a string, got {value!r}")
+                hint = (" (YAML and ROS read an unquoted on/off/yes/no/true/false as a boolean: quote the word)"
+                        if isinstance(value, bool) else "")
+                raise ConfigError(self.name, f"expected a string, got {value!r}{hint}")
             return value
         if t.is_map:
             if not isinstance(value, Mapping):

@@ -23,7 +23,8 @@ try:
 except ImportError:  # pragma: no cover - numba is in requirements.lock
     AVAILABLE = False
 
-__all__ = ["AVAILABLE", "cycle", "log3", "eigh", "eigh_from", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
+__all__ = ["AVAILABLE", "cycle", "tank_split", "tank_books", "tank_damper_share", "log3", "eigh", "eigh_from", "OK",
+           "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
            "TOO_FAR", "TASK_PLANAR", "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED",
            "ACCEL_NONE", "OPT_HIC", "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR",
            "FOPT_MAX_ERR", "N_FOPT"]
@@ -96,8 +97,8 @@ if AVAILABLE:
         return s
 
     @_jit
-    def _spd_inverse_upper(M):
-        """Inverse of the SPD matrix whose upper triangle is M (Cholesky); ok flag."""
+    def _cholesky_inverse_upper(M):
+        """L⁻¹ (lower) of the Cholesky factor M = L Lᵀ of the SPD matrix whose upper triangle is M; ok flag."""
         n = M.shape[0]
         L = np.zeros((n, n))
         for j in range(n):
@@ -112,7 +113,6 @@ if AVAILABLE:
                 for k in range(j):
                     s -= L[i, k] * L[j, k]
                 L[i, j] = s / L[j, j]
-        # L⁻¹ (lower), then M⁻¹ = L⁻ᵀ L⁻¹
         Li = np.zeros((n, n))
         for j in range(n):
             Li[j, j] = 1.0 / L[j, j]
@@ -121,6 +121,16 @@ if AVAILABLE:
                 for k in range(j, i):
                     s -= L[i, k] * Li[k, j]
                 Li[i, j] = s / L[i, i]
+        return Li, True
+
+    @_jit
+    def _spd_inverse_upper(M):
+        """Inverse of the SPD matrix whose upper triangle is M (Cholesky); ok flag."""
+        n = M.shape[0]
+        Li, ok = _cholesky_inverse_upper(M)
+        if not ok:
+            return Li, False
+        # M⁻¹ = L⁻ᵀ L⁻¹
         Minv = np.empty((n, n))
         for i in range(n):
             for j in range(i, n):
@@ -511,6 +521,171 @@ if AVAILABLE:
             out_l[0, i] = dX[i]
             out_l[1, i] = dX_dot[i]
         return status, out, out_l, leak, lam_cond, manip, singular, saturated, vmax, err
+
+    # ------------------------------------------------------------------ the passivity tank's split
+    @_part
+    def _tank_cost(alpha, power, ramp, dt):
+        if power <= 0.0:
+            return alpha * power * dt
+        return alpha * power * dt + 0.5 * alpha * alpha * power * ramp
+
+    @_part
+    def _tank_largest(power, ramp, dt, room):
+        if power <= 0.0 or _tank_cost(1.0, power, ramp, dt) <= room:
+            return 1.0
+        if room <= 0.0:
+            return 0.0
+        a = 0.5 * power * ramp
+        b = power * dt
+        if a <= 0.0:
+            return min(room / b, 1.0)
+        return min((-b + math.sqrt(b * b + 4.0 * a * room)) / (2.0 * a), 1.0)
+
+    @_part
+    def _tank_ramp(tau, rate):
+        r = 0.0
+        for i in range(tau.shape[0]):
+            r = max(r, abs(tau[i]) / rate[i])
+        return r
+
+    @_jit
+    def tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits, s_in):
+        """hic_controller.tank.split_numpy, compiled: the same inputs, the same outputs."""
+        kappa, h, energy, sub_energy, floor = s_in[0], s_in[1], s_in[2], s_in[3], s_in[4]
+        prev_s, prev_a, step, refill, refill_sub = s_in[5], s_in[6], s_in[7], s_in[8], s_in[9]
+        m = v.shape[0]
+        base = np.empty(m)
+        vm = np.empty(m)
+        for i in range(m):
+            base[i] = tau_add[i] - (nle[i] - tau_comp[i])
+            vm[i] = v[i] + 0.5 * h * qdd[i]
+        xdot = _mv(J, v)
+        bx = _mv(Be, xdot)
+        kx = _mv(Kp, dX)
+        w = np.empty(xdot.shape[0])
+        for i in range(w.shape[0]):
+            w[i] = kx[i] + kappa * bx[i]
+        jw = _mtv(J, w)
+        bv = _mv(Bj, v)
+        damp = np.empty(m)
+        tau_p = np.empty(m)
+        tau_sub = np.empty(m)
+        tau_shape = np.empty(m)
+        for i in range(m):
+            damp[i] = kappa * bv[i]
+            tau_p[i] = g[i] - jw[i] - damp[i]
+            tau_sub[i] = base[i] + damp[i]
+            tau_shape[i] = tau[i] - tau_p[i] - tau_sub[i]
+        gain = kappa * _dot(xdot, bx) + _dot(kx, xd_dot)
+        earned = h * _dot(v, damp)
+        room_s = energy - floor + h * gain
+        room_a = sub_energy - floor + earned
+        a_a = 0.0 if sub_energy < floor else _tank_largest(_dot(vm, tau_sub), _tank_ramp(tau_sub, rate), h, room_a)
+        a_s = 0.0 if energy < floor else _tank_largest(_dot(vm, tau_shape), _tank_ramp(tau_shape, rate), h, room_s)
+        a_a = min(a_a, prev_a + (step if sub_energy >= refill_sub else 0.0))
+        a_s = min(a_s, prev_s + (step if energy >= refill else 0.0))
+        s_out = np.empty(3)
+        acc = np.empty(m)
+        if a_a >= 1.0 and a_s >= 1.0:
+            for i in range(m):
+                acc[i] = tau_sub[i] - damp[i]
+            s_out[0] = 1.0
+            s_out[1] = 1.0
+            s_out[2] = 0.0
+            return tau, acc, s_out
+        sub = np.empty(m)
+        out = np.empty(m)
+        rest = np.empty(m)
+        for i in range(m):
+            sub[i] = a_a * tau_sub[i]
+            out[i] = min(max(tau_p[i] + a_s * tau_shape[i] + sub[i], -limits[i]), limits[i])
+            rest[i] = out[i] - tau_p[i] - sub[i]
+        beta = min(_tank_largest(_dot(vm, rest), _tank_ramp(rest, rate), h, room_s),
+                   _tank_largest(_dot(vm, sub), _tank_ramp(sub, rate), h, room_a))
+        if beta < 1.0:
+            for i in range(m):
+                sub[i] = beta * sub[i]
+                rest[i] = beta * rest[i]
+                out[i] = min(max(tau_p[i] + rest[i] + sub[i], -limits[i]), limits[i])
+            a_a = beta * a_a
+            a_s = beta * a_s
+        for i in range(m):
+            acc[i] = sub[i] - damp[i]
+        s_out[0] = a_s
+        s_out[1] = a_a
+        s_out[2] = 1.0
+        return out, acc, s_out
+
+    @_part
+    def _quad(K, x):
+        s = 0.0
+        n = x.shape[0]
+        for i in range(n):
+            r = 0.0
+            for j in range(n):
+                r += K[i, j] * x[j]
+            s += x[i] * r
+        return 0.5 * s
+
+    @_jit
+    def tank_books(dq, tau_prev, sub_last, dU, dX, Ke, Kp, st, par, new_ke):
+        """hic_controller.tank.books_numpy, compiled (st and Kp in place; indices as tank.ST_*, tank.PAR_*)."""
+        floor, ceiling, sub_ceiling, fill_power, dt = par[0], par[1], par[2], par[3], par[4]
+        V = _quad(Kp, dX)
+        if st[7] != 0.0:
+            work = _dot(tau_prev, dq) - dU
+            sub = _dot(sub_last, dq)
+            fill = fill_power * max(dt, 0.0)
+            st[1] += fill - sub
+            st[0] += fill - (work - sub) - (V - st[4])
+        share = 1.0
+        if new_ke:
+            n = dX.shape[0]
+            D = np.empty((n, n))
+            for i in range(n):
+                for j in range(n):
+                    D[i, j] = Ke[i, j] - Kp[i, j]
+            dV = _quad(D, dX)
+            e = st[0]
+            share = 1.0 if dV <= 0.0 or e - dV >= floor else max(e - floor, 0.0) / dV
+            for i in range(n):
+                for j in range(n):
+                    Kp[i, j] = Ke[i, j] if share >= 1.0 else Kp[i, j] + share * D[i, j]
+            st[0] -= share * dV
+            V = _quad(Kp, dX)
+        st[4] = V
+        st[6] = share
+        if st[0] > ceiling:
+            st[5] += st[0] - ceiling
+            st[0] = ceiling
+        if st[1] > sub_ceiling:
+            st[5] += st[1] - sub_ceiling
+            st[1] = sub_ceiling
+        st[7] = 1.0
+
+    @_jit
+    def tank_damper_share(M, J, Be, Bj, h, V0):
+        """hic_controller.tank.damper_share_numpy, compiled: κ = min(1, 1 / (h λ_max(M⁻¹D))), D = JᵀBeJ + Bj, M
+        given by its upper triangle; λ_max(M⁻¹D) as the largest eigenvalue of L⁻¹ D L⁻ᵀ (M = L Lᵀ; the same
+        spectrum, symmetric), its Jacobi started from V0 (the last call's eigenvectors, updated in place: a sweep
+        or two instead of six). 1 when M is not positive definite (the law stops on it)."""
+        Li, ok = _cholesky_inverse_upper(M)
+        if not ok:
+            return 1.0
+        n, l = J.shape[1], J.shape[0]
+        D = np.empty((n, n))
+        BJ = _mm(Be, J)
+        for i in range(n):
+            for j in range(n):
+                s = Bj[i, j]
+                for k in range(l):
+                    s += J[k, i] * BJ[k, j]
+                D[i, j] = s
+        S = _mm(Li, _mmt(D, Li))  # L⁻¹ D L⁻ᵀ
+        w, V = eigh_from(S, V0)
+        V0[:, :] = V
+        lam = w[n - 1]
+        return 1.0 if lam * h <= 1.0 else 1.0 / (lam * h)
 else:  # pragma: no cover
     cycle = log3 = eigh = eigh_from = task_error = task_inertia = projector = subtask_torque = None
-    clip_effort = None
+    clip_effort = tank_split = tank_books = tank_damper_share = None

@@ -11,6 +11,8 @@ Per cycle at t [s] (dt = t − t_previous)::
     τ          ← HicLaw.compute(..., tau_extra = joint-limit repulsion)   (effort limits inside)
     τ          ← joint-limit clamp
     τ          ← τ − g(θ)   (gravity_by_robot: the robot adds g(θ) to every command itself, a Franka)
+    τ          ← τ_p + α_s τ_shape + α_a τ_sub   (passivity tank: the last command's work paid from the tank, the
+                 sub-task then the shaping scaled so the tank stays above its floor; :mod:`hic_controller.tank`)
     τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
     guard      ← after the command is out (:meth:`HicController.watch`): one probe of the law's frozen closed
                  loop (:class:`~hic_controller.stability.StabilityGuard`); the next cycles' sub-task gains
@@ -35,6 +37,7 @@ from .points import PointGains, point_forces_from_wrenches
 from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
 from .schedule import TargetSchedule, goal_of
 from .stability import StabilityGuard, subtask_scaled
+from .tank import EnergyTank, TankOptions
 
 __all__ = ["SafetyOptions", "HicController", "Cycle", "FIRST_CYCLE_DT"]
 
@@ -62,6 +65,8 @@ class SafetyOptions:
     safe_stop: str = "zero"  # a latched stop's torque: zero, or brake (hic_controller.brake)
     safe_stop_time: float = 0.02  # [s] brake: each joint's velocity time constant
     safe_stop_rest_velocity: float = 0.01  # [rad/s] brake: at rest below this, then held
+    passivity: str = "none"  # none, or tank: the energy tank makes the command passive (hic_controller.tank)
+    tank: TankOptions = field(default_factory=TankOptions)
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
 
 
@@ -96,6 +101,8 @@ class HicController:
         self._scaled: tuple | None = None  # (stage, gains, scaled gains): the guard's last fade
         self._watch: tuple | None = None  # the last cycle's inputs for the guard's probe (watch())
         self._set_guard()
+        self.tank: EnergyTank | None = None
+        self._set_tank()
         self.ramp = GainRamp()
         self.point_ramp = GainRamp()  # the impedance points' Mp, Bp, Kp
         self._point_gains = law.point_gains  # the points' gains in force (configured, or a ramp's blend)
@@ -126,6 +133,7 @@ class HicController:
             self._point_gains = law.point_gains
         self._scaled = None
         self._set_guard()
+        self._set_tank()
         self._limits_to_limiters()
 
     def _ramp_to(self, ramp: GainRamp, old, new, set_gains):
@@ -152,6 +160,18 @@ class HicController:
         self.guard = StabilityGuard(self.law, o.stability_guard_rate, o.stability_guard_fade_time,
                                     o.stability_guard_restore_time, o.stability_guard_every)
         self.guard.stage = stage
+
+    def _set_tank(self) -> None:
+        """The energy tank the options ask for: a new one when passivity turns on (at its initial energy), the
+        same one with new settings while it stays on (its energy kept), none when off."""
+        o = self.options
+        if o.passivity != "tank":
+            self.tank = None
+        elif self.tank is None:
+            self.tank = EnergyTank(self.robot, o.tank, o.gravity_by_robot, o.max_effort_rate,
+                                   compiled=self.law.options.backend == "numba")
+        else:
+            self.tank.configure(o.tank, o.gravity_by_robot, o.max_effort_rate)
 
     def _limits_to_limiters(self) -> None:
         o = self.options
@@ -338,6 +358,11 @@ class HicController:
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
         if o.gravity_by_robot and not r.runaway:  # the robot adds g(θ) itself (a Franka): the command is the rest
             tau = tau - self.robot.gravity_torque(q)
+        tank = self.tank
+        if tank is not None and not r.runaway:  # the last command's work paid; what the tank cannot pay, scaled down
+            g = self.law.gains
+            tau = tank.scale(q, v, self.tau_prev, tau, r.tau_add, r.tau_comp, r.dX, ref.xd_dot, dt, g.Ke, g.Be,
+                             g.Bj if self.law.options.mode is Mode.HIC else None, self.law.torque_limits, r.qdd)
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
                        if sg is not None and not r.runaway else None)

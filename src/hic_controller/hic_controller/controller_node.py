@@ -276,7 +276,7 @@ class HicControllerNode(ParameterizedNode, Node):
         out = cycle.run(_stamp(msg.header.stamp), q, v, self.wrench, self.point_wrenches, self.tau_ext,
                         stale=self._input_stale())
         if out.tau is None or out.failure:  # the input refused (nothing sent), or the law failed: said
-            self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting)
+            self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting, self.ctrl.tank)
         if out.tau is None:
             self._publish_status(msg.header.stamp, None)
             return
@@ -288,7 +288,7 @@ class HicControllerNode(ParameterizedNode, Node):
         # the command is out: the bookkeeping after it (it is not the robot's latency)
         cycle.finish()  # the stability guard's probe, the statistics
         self._cycle_flags = (out.rate_limited, out.joint_limit_active, out.joint_limit_clamped)
-        self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting)
+        self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting, self.ctrl.tank)
         result, tau = out.result, out.tau
         every = self.values.status_every
         faults = self.faults.changes

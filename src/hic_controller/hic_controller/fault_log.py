@@ -7,8 +7,11 @@ import time
 
 from .cycle import CycleOutcome
 from .stability import StabilityGuard
+from .tank import EnergyTank
 
-__all__ = ["FaultLog", "report_cycle"]
+__all__ = ["FaultLog", "report_cycle", "tank_reason", "TANK_FAULT"]
+
+TANK_FAULT = "passivity tank"
 
 
 class FaultLog:
@@ -56,6 +59,9 @@ class FaultLog:
         """An error the loop stopped on (a law failure, a runaway): said at once, every time."""
         self._logger.error(text)
 
+    def is_active(self, name: str) -> bool:
+        return name in self._active
+
     @property
     def active(self) -> tuple[str, ...]:
         """The faults active now, oldest first."""
@@ -66,10 +72,11 @@ class FaultLog:
         return next(reversed(self._active.values()), "")
 
 
-def report_cycle(faults: FaultLog, out: CycleOutcome, guard: StabilityGuard | None, guard_was_acting: bool) -> bool:
+def report_cycle(faults: FaultLog, out: CycleOutcome, guard: StabilityGuard | None, guard_was_acting: bool,
+                 tank: EnergyTank | None = None) -> bool:
     """The faults a cycle's outcome starts or clears: an input the law refused, a law failure or a runaway (the
-    safe stop said as an error), the stability guard's fade, a singular posture, saturation. Returns whether the
-    guard is acting now (the next call's ``guard_was_acting``)."""
+    safe stop said as an error), the stability guard's fade, the passivity tank's scaling, a singular posture,
+    saturation. Returns whether the guard is acting now (the next call's ``guard_was_acting``)."""
     if out.tau is None:  # the law refused this cycle's input: nothing was sent
         faults.set("input rejected", True, out.rejected)
         return guard_was_acting
@@ -82,6 +89,8 @@ def report_cycle(faults: FaultLog, out: CycleOutcome, guard: StabilityGuard | No
                    f"the law's frozen closed loop grows at {guard.rate:.3g} 1/s (> stability_guard_rate "
                    f"{guard.rate_limit:g}): fading the sub-task (W to I, then Mj, then Kj), the end-effector "
                    "impedance kept; scripts/hic stability CONFIG tells why and which W is stable here")
+    if tank is not None and tank.acting != faults.is_active(TANK_FAULT):  # said when it starts and when it ends
+        faults.set(TANK_FAULT, tank.acting, tank_reason(tank))
     r = out.result
     if r is not None:
         if out.runaway:
@@ -90,3 +99,13 @@ def report_cycle(faults: FaultLog, out: CycleOutcome, guard: StabilityGuard | No
         faults.set("singular posture", r.singular, "J near singular: damped inverse in use")
         faults.set("torque saturated", r.saturated, "efforts clipped to effort_limits")
     return acting
+
+
+def tank_reason(tank: EnergyTank) -> str:
+    """Why the tank scales the command (one text while it acts: the scales and energies, which change every
+    cycle, are in the status)."""
+    return ("passivity tank empty: the sub-task scaled down, then if need be the end-effector law's inertia shaping "
+            "(tank_subtask_scale, tank_scale, tank_energy in ~/status), so that the controller never gives the arm "
+            f"more energy than it took (tank_min_energy {tank.options.floor:g} J); the law here puts energy in "
+            "(an unstable W, a pumping gain, a far target): scripts/hic stability CONFIG tells where, "
+            "tank_initial_energy / tank_subtask_energy give it more")

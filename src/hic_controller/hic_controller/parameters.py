@@ -26,6 +26,7 @@ from .points import ImpedancePoint, point_task
 from .safety import JointLimitGuard, WrenchConditioner
 from .sampling import check_law
 from .schedule import TargetSchedule, parse_schedule
+from .tank import PASSIVITY_MODES, TankOptions, compile_split
 
 __all__ = ["SCHEMA", "GAIN_PARAMS", "SAFETY_PARAMS", "POINT_PARAMS", "build_points", "default_gains", "sizes_of",
            "build_law", "checked_law", "build_safety", "build_controller", "warm_up"]
@@ -75,6 +76,25 @@ SAFETY_PARAMS = (
     Param("stability_guard_every", PType.INT, 1, "", "The guard's probe runs every this many cycles (its CPU cost "
           "divided by it; a linearisation then takes (2n+1) x this many cycles, so the guard reacts that much later)",
           min=1, max=100),
+    Param("passivity", PType.STRING, "none", "", "tank: an energy tank makes the command passive whatever the "
+          "gains, targets and postures do (hic_controller.tank, docs/passivity.md): the last command's work on the "
+          "arm is paid from the tank, what the law takes back fills it, and when it would fall below "
+          "tank_min_energy the non-passive part of the torque (all but gravity and the Be, Bj dampers) is scaled "
+          "down just enough (HicStatus.tank_energy, tank_scale); none = the law as it is", choices=PASSIVITY_MODES),
+    Param("tank_initial_energy", PType.DOUBLE, 10.0, "J", "The tank's energy when passivity turns on: what the "
+          "controller may spend on the arm before it has taken any back", min=0.0, max=1e6),
+    Param("tank_subtask_energy", PType.DOUBLE, 10.0, "J", "The sub-task's own tank when passivity turns on: the "
+          "sub-task (the joint impedance in the null space) pays its work from it and is refilled only by what it "
+          "takes back, so a sub-task that keeps putting energy in (an unstable W) is scaled down and stays down",
+          min=0.0, max=1e6),
+    Param("tank_max_energy", PType.DOUBLE, 20.0, "J", "The tank's ceiling: energy given back above it is thrown "
+          "away (what a long run can store up to spend later)", min=0.0, max=1e6),
+    Param("tank_min_energy", PType.DOUBLE, 0.05, "J", "The tank's floor: the non-passive part is scaled so the tank "
+          "stays above it", min=0.0, max=1e6),
+    Param("tank_fill_power", PType.DOUBLE, 0.0, "W", "Power poured into the tank besides what the law gives back "
+          "(a budget for work a task must do, friction on a long slide); 0 = strictly passive", min=0.0, max=1e6),
+    Param("tank_restore_time", PType.DOUBLE, 0.1, "s", "The non-passive part's scale comes back from 0 to 1 in no "
+          "less than this once the tank can pay again", min=1e-3, max=60.0),
     Param("target_twist_timeout", PType.DOUBLE, 0.1, "s", "A ~/target_twist (teleoperation: the target's goal moves "
           "at it, capped at max_target_velocity) holds this long after its stamp's arrival; a stream that stops "
           "stops the target within it", min=0.001, max=10.0),
@@ -250,7 +270,10 @@ def warm_up(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> None:
     per machine) is loaded or compiled now, not in a loop's first cycle. On a law of its own: the law in use
     keeps no trace of it (its warm-started eigenvectors stay the first cycle's)."""
     q = robot.default_q
-    build_law(robot, values).compute(q, np.zeros(robot.nv), np.zeros(robot.dim), Reference.hold(robot, q))
+    law = build_law(robot, values)
+    law.compute(q, np.zeros(robot.nv), np.zeros(robot.dim), Reference.hold(robot, q))
+    if law.options.backend == "numba":  # the passivity tank's split too: passivity may be switched on live
+        compile_split(robot.nv, robot.dim)
 
 
 def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> HicLaw:
@@ -361,6 +384,9 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
         stability_guard_fade_time=v.stability_guard_fade_time,
         stability_guard_restore_time=v.stability_guard_restore_time,
         stability_guard_every=v.stability_guard_every,
+        passivity=v.passivity,
+        tank=TankOptions(v.tank_initial_energy, v.tank_max_energy, v.tank_min_energy, v.tank_fill_power,
+                         v.tank_restore_time, v.tank_subtask_energy),
         joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
                                      v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
         wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,

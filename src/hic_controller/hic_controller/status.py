@@ -70,6 +70,12 @@ def fill_status(s: HicStatus, stamp, r: HicResult | None, tau: np.ndarray | None
     s.stability_guard_active = sg is not None and sg.acting
     s.stability_guard_stage = 0.0 if sg is None else sg.stage
     s.growth_rate = math.nan if sg is None or not math.isfinite(sg.rate) else sg.rate
+    tank = ctrl.tank
+    s.tank_acting = bool(tank is not None and tank.acting)
+    s.tank_energy = math.nan if tank is None else tank.energy
+    s.tank_subtask_energy = math.nan if tank is None else tank.subtask_energy
+    s.tank_scale = 1.0 if tank is None else tank.alpha_shape
+    s.tank_subtask_scale = 1.0 if tank is None else tank.alpha_subtask
     s.target_moving = ctrl.target_moving
     s.input_stale = stale
     s.input_rejected = rejected

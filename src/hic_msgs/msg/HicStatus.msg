@@ -45,6 +45,11 @@ bool joint_limit_clamped        # the hard joint-limit clamp changed tau (may mo
 bool stability_guard_active     # the stability guard has faded the sub-task (HIC mode; stability_guard)
 float64 stability_guard_stage   # how far: 0 none, 1 W -> I, 2 and no Mj, 3 and no Kj (a damper left)
 float64 growth_rate             # fastest growth rate of the law's frozen closed loop, last linearisation [1/s]; NaN: not watched
+bool tank_acting                # the passivity tank scaled the command this cycle (passivity tank; see docs/passivity.md)
+float64 tank_energy             # [J] the end-effector law's tank after this cycle; NaN: passivity none
+float64 tank_subtask_energy     # [J] the sub-task's own tank; NaN: passivity none
+float64 tank_scale              # the scale of the end-effector law's non-passive rest this cycle (1: as the law asks)
+float64 tank_subtask_scale      # the sub-task's scale this cycle (1: as the law asks; it is given up first)
 
 # Since the controller started: what `scripts/hic run` summarises from the newest status
 uint64 cycles                   # control cycles run so far

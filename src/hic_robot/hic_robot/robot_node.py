@@ -288,7 +288,7 @@ class HicRobotNode(ParameterizedNode, Node):
         status; the next good cycle clears it, as on the controller node."""
         out = rec.out
         changes = self.faults.changes
-        self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting)
+        self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting, self.ctrl.tank)
         rejected = "input rejected" in self.faults.active
         status = None
         if self.cycle.cycles % self._status_every == 0 or changes != self.faults.changes:

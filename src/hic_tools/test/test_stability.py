@@ -243,3 +243,14 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path, ray_tmp):
     full = _sweep(ray_tmp, tmp_path / "full.csv", 2)
     assert full.returncode == 0
     assert _table(out) == _table(tmp_path / "full.csv")
+
+
+def test_the_nonlinear_verdict_says_when_the_passivity_tank_acted():
+    """Beside the guard's: posture C with the guard off, the tank on: it scaled from shortly after the 15 N step
+    (0.1 s) and down to nearly 0; the paper's posture: it never acted; passivity none: never either."""
+    c = S.nonlinear(at(POSTURES["C"], OFF, "hic_controller.passivity:=tank"))
+    assert c.tank_acted_at is not None and 0.1 < c.tank_acted_at < 0.5 and c.tank_min_scale < 0.05
+    paper = S.nonlinear(at([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4], "hic_controller.passivity:=tank"))
+    assert paper.tank_acted_at is None and paper.tank_min_scale == 1.0 and paper.stable
+    none = S.nonlinear(at(POSTURES["C"], OFF))
+    assert none.tank_acted_at is None

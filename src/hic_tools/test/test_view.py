@@ -314,3 +314,19 @@ def test_live_page_follows_and_tunes_the_one_process_loop(browser, tmp_path):
         if proc is not None:
             stop(proc)
         end_run(run)
+
+
+def test_a_bag_of_a_tank_run_shows_the_tanks_level_and_when_it_scales(tmp_path):
+    """A run with passivity tank at posture C (the guard off): before the push the view's frame says the tank is
+    full and not scaling; after it, scaling, the sub-task's scale near 0 — what the page's "passivity tank" line
+    shows (no browser: the frame is what the page draws). A run without the tank has no such line."""
+    from hic_tools.view.bags import BagSource
+
+    posture_c = "[1.5707963267948966, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966]"
+    bag = make_bag(tmp_path, "paper_4link.yaml", 0.6, "-p", "hic_controller.passivity:=tank", "-p",
+                   "hic_controller.stability_guard:=false", "-p", f"hic_sim.initial_positions:={posture_c}")
+    src = BagSource(bag)
+    before, after = src.frame(0.05).tank, src.frame(0.5).tank
+    assert before is not None and not before.acting and before.energy == pytest.approx(10.0)
+    assert after.acting and after.subtask_scale < 0.05 and "SCALING" in after.text()
+    assert BagSource(make_bag(tmp_path / "none", "paper_4link.yaml", 0.3)).frame(0.2).tank is None

@@ -290,6 +290,8 @@ class Nonlinear:
     # only what the end-effector and the points above it leave)
     point_errors: dict[str, float] = dataclasses.field(default_factory=dict)
     point_ranks: dict[str, int] = dataclasses.field(default_factory=dict)
+    tank_acted_at: float | None = None  # [s] passivity tank: the first cycle it scaled the command (None: never)
+    tank_min_scale: float = 1.0  # the smallest scale it applied (1: it never acted, or passivity none)
 
 
 def _target(scn: Scenario, law: HicLaw, r: ClosedLoopResult) -> np.ndarray:
@@ -304,8 +306,16 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
     """The scenario run offline (see the module); ``every``: the conditioning sampled every so many cycles."""
     ctrl = scn.controller()
     stages: list[tuple[float, float]] = []
-    watch = None if ctrl.guard is None else (lambda t, c: stages.append((t, c.guard.stage)))
+    tank: list[tuple[float, float]] = []  # (t, the scale the cycle before t applied) while the tank acts
+
+    def watch(t, c):
+        if c.guard is not None:
+            stages.append((t, c.guard.stage))
+        if c.tank is not None and c.tank.acting:
+            tank.append((t - scn.dt, c.tank.alpha))
     r = scn.run(duration, ctrl=ctrl, kick=kick, on_cycle=watch)
+    if ctrl.tank is not None and ctrl.tank.acting:  # the last cycle's
+        tank.append((float(r.t[-1]) if len(r.t) else 0.0, ctrl.tank.alpha))
     configured = scn.controller().law  # as configured (the guard may have faded the law that ran)
     target = _target(scn, configured, r)
     err = np.abs(r.dX - target).max(axis=1) if r.dX.size else np.zeros(0)
@@ -327,7 +337,8 @@ def nonlinear(scn: Scenario, duration: float | None = None, tolerance: float = 0
     errors, ranks = _point_tracking(scn, configured, r)
     return Nonlinear(runaway_time is None, runaway_time, reason, float(err.max()) if err.size else 0.0, settle,
                      max(c[0] for c in conds), max(c[1] for c in conds), min(c[2] for c in conds), acted,
-                     max((s for _t, s in stages), default=0.0), r, errors, ranks)
+                     max((s for _t, s in stages), default=0.0), r, errors, ranks,
+                     tank[0][0] if tank else None, min((a for _t, a in tank), default=1.0))
 
 
 def _point_tracking(scn: Scenario, law: HicLaw, r: ClosedLoopResult) -> tuple[dict[str, float], dict[str, int]]:
@@ -451,6 +462,7 @@ class Verdict:
             "max_lambda_condition": n.max_lambda_condition, "min_singular_value": n.min_singular_value,
             "max_tracking_error": n.max_tracking_error, "settling_time": n.settling_time,
             "guard_acted_at": n.guard_acted_at, "guard_stage_max": n.guard_stage_max,
+            "tank_acted_at": n.tank_acted_at, "tank_min_scale": n.tank_min_scale,
             "point_tracking_error": n.point_errors, "point_rank_min": n.point_ranks,
             "slowest_mode": dataclasses.asdict(lo.slowest),
             "unstable_modes": [dataclasses.asdict(m) for m in lo.unstable],

@@ -58,6 +58,11 @@ def summary(v, scn) -> str:
     if n.guard_acted_at is not None:
         lines.append(f"  the stability guard acted from {n.guard_acted_at:.3f} s (fade stage up to "
                      f"{n.guard_stage_max:.2f} of 3): without it see -p hic_controller.stability_guard:=false")
+    if n.tank_acted_at is not None:
+        lines.append(f"  the passivity tank scaled the command from {n.tank_acted_at:.3f} s (down to "
+                     f"{n.tank_min_scale:.3f}): the law put in more energy than it took back (docs/passivity.md)")
+    elif scn.controller_values.get("passivity") == "tank":
+        lines.append("  the passivity tank never scaled the command: the law gave back what it took here")
     if lo.locally_stable != n.stable:
         why = ("the local one is about the start at rest, the nonlinear one about the whole scenario: the force "
                "carries the arm where the law's own loop grows" if not n.stable else

@@ -30,7 +30,7 @@ from hic_tools.supervisor.config_check import config_file
 __all__ = ["Axis", "parse_axis", "grid_points", "evaluate", "run_sweep", "plot_map", "register"]
 
 COLUMNS = ("stable", "locally_stable", "spectral_radius", "runaway_time", "runaway_reason", "settling_time",
-           "max_tracking_error", "max_law_condition", "guard_acted_at")
+           "max_tracking_error", "max_law_condition", "guard_acted_at", "tank_acted_at")
 
 
 class Axis:
@@ -124,11 +124,11 @@ def evaluate(config: str, params: list[str], w_label: str | None, duration: floa
     except HicError as exc:
         return {"stable": False, "locally_stable": False, "spectral_radius": math.nan, "runaway_time": 0.0,
                 "runaway_reason": f"not analysable: {exc}", "settling_time": None, "max_tracking_error": math.nan,
-                "max_law_condition": math.nan, "guard_acted_at": None}
+                "max_law_condition": math.nan, "guard_acted_at": None, "tank_acted_at": None}
     return {"stable": n.stable, "locally_stable": lo.locally_stable, "spectral_radius": lo.spectral_radius,
             "runaway_time": n.runaway_time, "runaway_reason": n.runaway_reason, "settling_time": n.settling_time,
             "max_tracking_error": n.max_tracking_error, "max_law_condition": n.max_law_condition,
-            "guard_acted_at": n.guard_acted_at}
+            "guard_acted_at": n.guard_acted_at, "tank_acted_at": n.tank_acted_at}
 
 
 def _key(point: dict[str, Any]) -> str:

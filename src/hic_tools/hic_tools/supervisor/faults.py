@@ -108,6 +108,12 @@ FAULTS: tuple[Fault, ...] = (
           "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
           "`zero`: zero efforts at once",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
+    Fault("tank_empty", "the passivity tank cannot pay for what the law puts in (`passivity: tank`; provoked with "
+          "the paper's W at a posture where it runs away, the stability guard off)",
+          "the part the tank cannot pay for is scaled down, the sub-task first, then the end-effector law's "
+          "inertia shaping (`tank_acting`, `tank_subtask_scale`, `tank_scale`, `tank_energy`): the arm gets no more "
+          "energy than the tanks hold; logged when it starts and when it ends, the run goes on",
+          "passivity tank: passivity tank empty: the sub-task scaled down", "hic_controller", 0),
     Fault("disk_full", "the disk fills while recording (provoked with a file-size limit, `ulimit -f`)",
           "the recorder stops recording with one line (the path, the space left, how many messages until which "
           "one), the bag sealed at its last complete chunk (rosbags, mcap and hic read it), no `.tmp` left; the "

@@ -95,6 +95,7 @@ class RunSummary:
     data_lost: str = ""  # the recorder's DATA LOST line, if it lost samples
     robot_periods: int = 0  # a robot's own 1 ms periods (hic_robot on a Franka; 0: no such robot)
     robot_missed: int = 0  # of them, without a command in time
+    tank: tuple | None = None  # passivity tank at the end: (T, T_a [J], α_s, α_a, scaling); None: none
 
     def take(self, m) -> None:
         """Fold in a newer status of this controller."""
@@ -108,6 +109,8 @@ class RunSummary:
         if m.max_joint_motion:
             self.max_motion = list(m.max_joint_motion)
         self.faults = set(m.faults_seen)
+        if math.isfinite(m.tank_energy):
+            self.tank = (m.tank_energy, m.tank_subtask_energy, m.tank_scale, m.tank_subtask_scale, m.tank_acting)
         if m.runaway_stopped:
             if not self.stop:
                 self.stop_cause = m.fault_message
@@ -640,6 +643,10 @@ def print_summary(s: RunSummary, code: int) -> None:
         if c.robot_periods:
             print(f"{pre}  robot periods         {c.robot_periods} of 1 ms on the robot's clock, {c.robot_missed} "
                   f"without a command in time ({100.0 * (1.0 - c.robot_missed / c.robot_periods):.2f} % answered)")
+        if c.tank is not None:
+            e, ea, a_s, a_a, acting = c.tank
+            print(f"{pre}  passivity tank        at the end {e:.3g} J, the sub-task's {ea:.3g} J; "
+                  + (f"scaling: the sub-task x{a_a:.3f}, the shaping x{a_s:.3f}" if acting else "not scaling"))
         print(f"{pre}  largest |Jbar^T tau_add| {c.max_leak:.3g} N·m")
         print(f"{pre}  faults seen           {', '.join(sorted(c.faults)) or 'none'}")
     if s.data_lost:

@@ -22,7 +22,7 @@ from hic_tools.view.scene import (
 
 __all__ = ["BagSource", "serve_bags"]
 
-from hic_tools.view.page import FPS, Frame, ViewPage
+from hic_tools.view.page import FPS, Frame, TankLevel, ViewPage
 
 
 # ---------------------------------------------------------------------- bag mode
@@ -106,7 +106,8 @@ class BagSource:
             k = int(np.searchsorted(self.run.t_status, ts + 1e-9, side="right")) - 1
             dXt = self._target[max(k, 0)]
         marks = point_marks(self.robot, q, self._points, st)
-        return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts, marks)
+        return Frame(arm_pose(self.robot, q, target, force, tau, tau_add), q, ts, self.Ke, dX, dXt, parts, marks,
+                     TankLevel.of(st), self.contacts_at(ts))
 
 
 def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.Event | None = None,
@@ -120,9 +121,9 @@ def serve_bags(bags: list[pathlib.Path], host: str, port: int, stop: threading.E
     for b, s in zip(bags, sources, strict=True):
         if s.meshes_note:
             print(f"hic view: {b.name}: {s.meshes_note}: simple shapes", flush=True)
-    start = min(s.timeline.start for s in sources)
         for line in s.scene_notes:
             print(f"hic view: {b.name}: {line}", flush=True)
+    start = min(s.timeline.start for s in sources)
     end = max(s.timeline.end for s in sources)
     gui = server.gui
     with gui.add_folder("timeline", order=0.5):

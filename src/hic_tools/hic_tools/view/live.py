@@ -22,7 +22,7 @@ from hic_tools.view.scene import (
 
 __all__ = ["LiveView"]
 
-from hic_tools.view.page import FPS, Frame, ViewPage
+from hic_tools.view.page import FPS, Frame, TankLevel, ViewPage
 
 
 # ---------------------------------------------------------------------- live mode
@@ -190,7 +190,9 @@ class LiveView:
                 self._last_t = ts
                 dXt = self.tracker.step(np.array(st.f_ext), dt if dt > 0 else 1e-3, Me, Be, Ke)
         marks = point_marks(robot, q, point_specs(self.node.values), st)
-        return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts, marks)
+        touching = self.node.latest_contacts()
+        return Frame(arm_pose(robot, q, target, force, tau, tau_add), q, t, Ke, dX, dXt, parts, marks,
+                     TankLevel.of(st), None if touching is None else contacts_arrays(touching))
 
     def run(self, stop: threading.Event | None = None, fps: float = FPS) -> None:
         print(f"hic view: live at http://{self.host}:{self.port}", flush=True)

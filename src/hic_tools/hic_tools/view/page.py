@@ -66,6 +66,32 @@ class Frame:
     dX_target: np.ndarray | None = None
     tau_parts: dict[str, float] = field(default_factory=dict)
     points: list[PointMark] = field(default_factory=list)  # the impedance points (hic_controller.points)
+    tank: TankLevel | None = None  # the passivity tank (None: passivity none, or no status yet)
+    contacts: tuple[np.ndarray, np.ndarray] | None = None  # the arm's contact points [m] and forces on it [N]
+
+
+@dataclass(frozen=True)
+class TankLevel:
+    """The passivity tank in one status: its two energies [J], the two scales, whether it scaled this cycle."""
+
+    energy: float
+    subtask_energy: float
+    scale: float
+    subtask_scale: float
+    acting: bool
+
+    @classmethod
+    def of(cls, status) -> TankLevel | None:
+        """From a HicStatus (None when it has no tank: its energies are NaN, or a bag older than the tank)."""
+        if status is None or not np.isfinite(getattr(status, "tank_energy", np.nan)):
+            return None
+        return cls(float(status.tank_energy), float(status.tank_subtask_energy), float(status.tank_scale),
+                   float(status.tank_subtask_scale), bool(status.tank_acting))
+
+    def text(self) -> str:
+        line = f"T {self.energy:.2f} J, sub-task T_a {self.subtask_energy:.2f} J"
+        return line + (f", SCALING: shaping x{self.scale:.2f}, sub-task x{self.subtask_scale:.2f}" if self.acting
+                       else ", not scaling")
 
 
 class ViewPage:
@@ -116,11 +142,13 @@ class ViewPage:
             sc.add_label(f"{root}/label", label, position=(0.0, -0.12, 0.0))
             for obj in (scenes[i] if scenes else None) or []:
                 self.scene_nodes.append(_add_object(sc, f"{root}/scene/{obj.name}", obj))
+            # the contact points' forces (the MuJoCo engine's contacts): made at the first frame that has any
             self.arms.append(dict(robot=robot, links=links, joints=joints, ee=ee, target=target, force=force,
                                   ell=ell, visuals=visuals, mesh_nodes=mesh_nodes,
                                   mesh_frames=[vm.frame for vm in visuals], root=root, points={}, contacts=None))
         self.state = gui.add_markdown("state: waiting for the first state", order=0)
         self.points_text = None  # a line per arm with impedance points, made at the first one
+        self.tank_text = None  # the passivity tank's levels, made at the first status that has one
         self.plot_dx = None
         self.plot_tau = None
         self._rows_dx: list[list[float]] = []
@@ -142,7 +170,6 @@ class ViewPage:
                 texts.append(f"t = {fr.t:.3f} s, q = [" + ", ".join(f"{x:.4f}" for x in fr.q) + "] rad")
             if texts:
                 self.state.content = "state: " + " | ".join(texts)
-            # the contact points' forces (the MuJoCo engine's contacts): made at the first frame that has any
             marks = [", ".join(f"{m.name} |dx_p| {m.error * 1e3:.2f} mm, |F_p| {np.linalg.norm(m.force):.1f} N"
                                + (f" (rank {m.rank})" if m.rank is not None else "") for m in fr.points)
                      for fr in frames if fr is not None and fr.points]
@@ -150,6 +177,11 @@ class ViewPage:
                 if self.points_text is None:
                     self.points_text = self.server.gui.add_markdown("", order=0.1)
                 self.points_text.content = "points: " + " | ".join(marks)
+            tanks = [fr.tank.text() for fr in frames if fr is not None and fr.tank is not None]
+            if tanks:
+                if self.tank_text is None:
+                    self.tank_text = self.server.gui.add_markdown("", order=0.2)
+                self.tank_text.content = "passivity tank: " + " | ".join(tanks)
             first = next((f for f in frames if f is not None), None)
             if first is not None:
                 self._plot(first)
@@ -185,6 +217,23 @@ class ViewPage:
             arm["ell"].scale = tuple(radii)
         for m in fr.points:
             self._draw_point(arm, m)
+        self._draw_contacts(arm, fr.contacts)
+
+    def _draw_contacts(self, arm: dict, contacts: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """The contact points' forces as orange arrows ending at the points (hidden while nothing touches)."""
+        n = 0 if contacts is None else len(contacts[0])
+        node = arm["contacts"]
+        if n == 0:
+            if node is not None:
+                node.visible = False
+            return
+        arrows = contact_arrows(*contacts)
+        if node is None:
+            arm["contacts"] = self.server.scene.add_arrows(f"{arm['root']}/contacts", arrows, CONTACT_COLOR,
+                                                           shaft_radius=0.003, head_radius=0.008, head_length=0.015)
+            return
+        node.points = arrows
+        node.visible = True
 
     def _draw_point(self, arm: dict, m: PointMark) -> None:
         """An impedance point: a violet sphere where it is, a small blue one at its target, the force on it as
@@ -217,23 +266,6 @@ class ViewPage:
             return
         self._rows_dx = (self._rows_dx + [row])[-PLOT_SAMPLES:]
         parts = fr.tau_parts or {}
-        self._draw_contacts(arm, fr.contacts)
-
-    def _draw_contacts(self, arm: dict, contacts: tuple[np.ndarray, np.ndarray] | None) -> None:
-        """The contact points' forces as orange arrows ending at the points (hidden while nothing touches)."""
-        n = 0 if contacts is None else len(contacts[0])
-        node = arm["contacts"]
-        if n == 0:
-            if node is not None:
-                node.visible = False
-            return
-        arrows = contact_arrows(*contacts)
-        if node is None:
-            arm["contacts"] = self.server.scene.add_arrows(f"{arm['root']}/contacts", arrows, CONTACT_COLOR,
-                                                           shaft_radius=0.003, head_radius=0.008, head_length=0.015)
-            return
-        node.points = arrows
-        node.visible = True
         self._rows_tau = (self._rows_tau + [[fr.t, *parts.values()]])[-PLOT_SAMPLES:]
         now = time.monotonic()
         if self.plot_dx is not None and now - self._plotted < PLOT_PERIOD:
