@@ -598,8 +598,9 @@ if AVAILABLE:
         rest = np.empty(m)
         for i in range(m):
             sub[i] = a_a * tau_sub[i]
-            out[i] = min(max(tau_p[i] + a_s * tau_shape[i] + sub[i], -limits[i]), limits[i])
-            rest[i] = out[i] - tau_p[i] - sub[i]
+            pre = tau_p[i] + a_s * tau_shape[i] + sub[i]
+            out[i] = min(max(pre, -limits[i]), limits[i])
+            rest[i] = a_s * tau_shape[i] + (out[i] - pre)
         beta = min(_tank_largest(_dot(vm, rest), _tank_ramp(rest, rate), h, room_s),
                    _tank_largest(_dot(vm, sub), _tank_ramp(sub, rate), h, room_a))
         if beta < 1.0:

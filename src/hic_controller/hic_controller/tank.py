@@ -310,10 +310,12 @@ def split_numpy(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_do
     if a_a >= 1.0 and a_s >= 1.0:
         return tau, tau_sub - damp, np.array([1.0, 1.0, 0.0])
     sub = a_a * tau_sub
-    out = np.clip(tau_p + a_s * tau_shape + sub, -limits, limits)
+    pre = tau_p + a_s * tau_shape + sub
+    out = np.clip(pre, -limits, limits)
     # the effort limits may have cut the command elsewhere than the scales did: what is sent beyond τ_p is
-    # checked against each tank once more and shrunk towards τ_p until both can pay for it
-    rest = out - tau_p - sub
+    # checked against each tank once more and shrunk towards τ_p until both can pay for it (the rest is the
+    # scaled shaping plus the cut, exactly zero where nothing was cut: no rounding noise to pay for)
+    rest = a_s * tau_shape + (out - pre)
     beta = min(_largest(float(vm @ rest), _ramp(rest, rate), h, room_s),
                _largest(float(vm @ sub), _ramp(sub, rate), h, room_a))
     if beta < 1.0:
