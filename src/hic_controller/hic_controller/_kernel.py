@@ -23,8 +23,8 @@ try:
 except ImportError:  # pragma: no cover - numba is in requirements.lock
     AVAILABLE = False
 
-__all__ = ["AVAILABLE", "cycle", "tank_split", "tank_books", "tank_damper_share", "log3", "eigh", "eigh_from", "OK",
-           "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
+__all__ = ["AVAILABLE", "cycle", "tank_step", "tank_split", "tank_books", "tank_damper_share", "log3", "eigh",
+           "eigh_from", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST",
            "TOO_FAR", "TASK_PLANAR", "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED",
            "ACCEL_NONE", "OPT_HIC", "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR",
            "FOPT_MAX_ERR", "N_FOPT"]
@@ -551,6 +551,10 @@ if AVAILABLE:
     @_jit
     def tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits, s_in):
         """hic_controller.tank.split_numpy, compiled: the same inputs, the same outputs."""
+        return _tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits, s_in)
+
+    @_jit
+    def _tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits, s_in):
         kappa, h, energy, sub_energy, floor = s_in[0], s_in[1], s_in[2], s_in[3], s_in[4]
         prev_s, prev_a, step, refill, refill_sub = s_in[5], s_in[6], s_in[7], s_in[8], s_in[9]
         m = v.shape[0]
@@ -629,6 +633,54 @@ if AVAILABLE:
         return 0.5 * s
 
     @_jit
+    def tank_step(dq, tau_prev, dU, dX, Ke, Kp, st, par, new_ke, v, qdd, tau, tau_add, nle, tau_comp, g, J, Be, Bj,
+                  xd_dot, rate, limits, Mt, V0, out, sub):
+        """hic_controller.tank.step_numpy, compiled: one cycle's books, split, damper share and counts in one
+        call (st, Kp, V0, out and sub in place; indices as tank.ST_*, tank.PAR_*). Mt: M transposed (Pinocchio's
+        F-ordered M as a C array: its lower triangle is M's upper one). Returns whether the tank scaled."""
+        st[8] = st[2]  # this cycle's split starts from the last cycle's scales
+        st[9] = st[3]
+        tank_books(dq, tau_prev, sub, dU, dX, Ke, Kp, st, par, new_ke)
+        h = max(par[4], 1e-6)
+        s_in = np.empty(10)
+        s_in[0] = 1.0
+        s_in[1] = h
+        s_in[2] = st[0]
+        s_in[3] = st[1]
+        s_in[4] = par[0]
+        s_in[5] = st[8]
+        s_in[6] = st[9]
+        s_in[7] = h / par[5]
+        s_in[8] = par[6]
+        s_in[9] = par[7]
+        o, sb, so = _tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits,
+                                s_in)
+        acting = so[2] != 0.0
+        if acting:  # the dampers within what one held step renders, the split again if not
+            n = Mt.shape[0]
+            Mu = np.empty((n, n))
+            for i in range(n):
+                for j in range(n):
+                    Mu[i, j] = Mt[j, i]
+            kappa = tank_damper_share(Mu, J, Be, Bj, h, V0)
+            if kappa < 1.0:
+                s_in[0] = kappa
+                o, sb, so = _tank_split(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate,
+                                        limits, s_in)
+                acting = so[2] != 0.0
+        for i in range(sub.shape[0]):
+            sub[i] = sb[i]
+            out[i] = o[i]
+        st[2] = so[0]
+        st[3] = so[1]
+        st[10] = 1.0 if acting else 0.0
+        st[11] = max(st[11], par[0] - min(st[0], st[1]))  # how far below its floor a tank went
+        if acting:
+            st[12] += 1.0
+            st[13] = min(st[13], so[0], so[1])
+        return acting
+
+    @_jit
     def tank_books(dq, tau_prev, sub_last, dU, dX, Ke, Kp, st, par, new_ke):
         """hic_controller.tank.books_numpy, compiled (st and Kp in place; indices as tank.ST_*, tank.PAR_*)."""
         floor, ceiling, sub_ceiling, fill_power, dt = par[0], par[1], par[2], par[3], par[4]
@@ -689,4 +741,4 @@ if AVAILABLE:
         return 1.0 if lam * h <= 1.0 else 1.0 / (lam * h)
 else:  # pragma: no cover
     cycle = log3 = eigh = eigh_from = task_error = task_inertia = projector = subtask_torque = None
-    clip_effort = tank_split = tank_books = tank_damper_share = None
+    clip_effort = tank_step = tank_split = tank_books = tank_damper_share = None

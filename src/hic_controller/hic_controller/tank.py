@@ -53,8 +53,8 @@ from hic_common.model import RobotModel
 
 from . import _kernel
 
-__all__ = ["PASSIVITY_MODES", "TankOptions", "EnergyTank", "books_numpy", "split_numpy", "damper_share_numpy",
-           "compile_split"]
+__all__ = ["PASSIVITY_MODES", "TankOptions", "EnergyTank", "step_numpy", "books_numpy", "split_numpy",
+           "damper_share_numpy", "compile_split"]
 
 PASSIVITY_MODES = ("none", "tank")
 
@@ -91,17 +91,18 @@ class TankOptions:
 
 
 # the tank's state vector (EnergyTank._st) and its per-cycle settings (EnergyTank._par): one place for the indices
-ST_ENERGY, ST_SUBTASK, ST_ALPHA_S, ST_ALPHA_A, ST_SPRING, ST_DROPPED, ST_SHARE, ST_STARTED = range(8)
-N_ST = 8
-PAR_FLOOR, PAR_CEILING, PAR_SUB_CEILING, PAR_FILL, PAR_DT = range(5)
-N_PAR = 5
+(ST_ENERGY, ST_SUBTASK, ST_ALPHA_S, ST_ALPHA_A, ST_SPRING, ST_DROPPED, ST_SHARE, ST_STARTED, ST_PREV_S, ST_PREV_A,
+ ST_ACTING, ST_OVERDRAWN, ST_CYCLES_SCALED, ST_MIN_ALPHA) = range(14)
+N_ST = 14
+PAR_FLOOR, PAR_CEILING, PAR_SUB_CEILING, PAR_FILL, PAR_DT, PAR_RESTORE, PAR_REFILL, PAR_REFILL_SUB = range(8)
+N_PAR = 8
 
 
 class EnergyTank:
     """One loop's tanks (see the module): :meth:`scale` once per cycle, after the law. ``energy`` [J] is the
     end-effector law's tank, ``subtask_energy`` [J] the sub-task's; ``alpha_shape``, ``alpha_subtask`` the scales
-    of this cycle. ``compiled``: the books and the split in the compiled kernel (``_kernel.tank_books``,
-    ``tank_split``), else their numpy twins here (:func:`books_numpy`, :func:`split_numpy`)."""
+    of this cycle. ``compiled``: the books, the split and the damper share in one call of the compiled kernel
+    (``_kernel.tank_step``), else its numpy twin here (:func:`step_numpy`)."""
 
     def __init__(self, robot: RobotModel, options: TankOptions, gravity_by_robot: bool = False,
                  rate: np.ndarray | None = None, compiled: bool = True) -> None:
@@ -109,27 +110,20 @@ class EnergyTank:
         self.options = options
         self.gravity_by_robot = gravity_by_robot
         self._st = np.zeros(N_ST)
-        self._st[[ST_ENERGY, ST_SUBTASK, ST_ALPHA_S, ST_ALPHA_A, ST_SHARE]] = (options.initial, options.subtask,
-                                                                            1.0, 1.0, 1.0)
+        self._st[[ST_ENERGY, ST_SUBTASK, ST_ALPHA_S, ST_ALPHA_A, ST_SHARE, ST_MIN_ALPHA]] = (
+            options.initial, options.subtask, 1.0, 1.0, 1.0, 1.0)
         self._par = np.zeros(N_PAR)
-        self._s_in = np.zeros(10)
         self._settings()
-        self.acting = False  # a scale < 1 this cycle
-        self.min_alpha = 1.0  # the smallest scale so far
-        self.cycles_scaled = 0  # cycles with a scale < 1
-        self.overdrawn = 0.0  # [J] the deepest a tank went below its floor (one cycle's growth beyond prediction)
         self.Kp: np.ndarray | None = None  # the spring's stiffness, paid for [N/m, N·m/rad]
         self._q_last: np.ndarray | None = None
         self._U_last = 0.0
         self._sub = np.zeros(robot.nv)  # [N·m] the sub-task's share of the last command (α_a τ_sub − Bj θ̇)
+        self._out = np.zeros(robot.nv)  # [N·m] the scaled command (the kernel writes it)
         self._Ke_taken = None  # the Ke matrix K_p equals (the law's object: a new one is a change)
         self._zero_m, self._zero_l, self._zero_v = np.zeros((robot.nv, robot.nv)), np.zeros(robot.dim), np.zeros(
             robot.nv)
         self._rate = np.full(robot.nv, np.inf) if rate is None else np.asarray(rate, dtype=float)
-        fast = compiled and _kernel.AVAILABLE
-        self._books = _kernel.tank_books if fast else books_numpy
-        self._split = _kernel.tank_split if fast else split_numpy
-        self._damper_share = _kernel.tank_damper_share if fast else damper_share_numpy
+        self._step = _kernel.tank_step if compiled and _kernel.AVAILABLE else step_numpy
         self._V = np.eye(robot.nv)  # the damper share's last eigenvectors (its next Jacobi starts there)
 
     energy = property(lambda self: float(self._st[ST_ENERGY]), doc="[J] the end-effector law's tank T")
@@ -140,6 +134,11 @@ class EnergyTank:
     dropped = property(lambda self: float(self._st[ST_DROPPED]), doc="[J] thrown away at the ceilings so far")
     stiffness_share = property(lambda self: float(self._st[ST_SHARE]),
                                doc="how far K_p followed the law's Ke this cycle (1: all the way)")
+    acting = property(lambda self: bool(self._st[ST_ACTING]), doc="a scale < 1 this cycle")
+    min_alpha = property(lambda self: float(self._st[ST_MIN_ALPHA]), doc="the smallest scale so far")
+    cycles_scaled = property(lambda self: int(self._st[ST_CYCLES_SCALED]), doc="cycles with a scale < 1")
+    overdrawn = property(lambda self: float(self._st[ST_OVERDRAWN]),
+                         doc="[J] the deepest a tank went below its floor (one cycle's growth beyond prediction)")
 
     @property
     def alpha(self) -> float:
@@ -162,9 +161,8 @@ class EnergyTank:
     def _settings(self) -> None:
         """The options into the compiled parts' vectors (the per-cycle entries are filled each cycle)."""
         o = self.options
-        self._par[:] = (o.floor, o.ceiling, o.subtask, o.fill_power, 0.0)
-        self._s_in[4] = o.floor
-        self._s_in[8], self._s_in[9] = self._refilled(o.initial), self._refilled(o.subtask)
+        self._par[:] = (o.floor, o.ceiling, o.subtask, o.fill_power, 0.0, o.restore_time, self._refilled(o.initial),
+                        self._refilled(o.subtask))
 
     def _refilled(self, start: float) -> float:
         """[J] the level a tank must be back at before its part's scale may grow again."""
@@ -181,9 +179,8 @@ class EnergyTank:
         law's error ``dX`` [m, rad], the target's rate ``xd_dot`` [m/s, rad/s] (None: at rest), the gains Ke, Be
         (task) and Bj (None: no sub-task), and the θ̈ the law predicts ``qdd`` [rad/s²] (the powers are taken at
         the step's mean velocity θ̇ + ½ dt θ̈): ``tau`` itself while the tanks can pay for it, else
-        τ_p + α_s τ_shape + α_a τ_sub clipped to ``limits`` [N·m] (the module's parts; :func:`split_numpy` or the
-        compiled ``_kernel.tank_split``)."""
-        o = self.options
+        τ_p + α_s τ_shape + α_a τ_sub clipped to ``limits`` [N·m] (the module's parts, in one call of the compiled
+        ``_kernel.tank_step`` or of :func:`step_numpy`)."""
         robot = self.robot
         q = np.asarray(q, dtype=float)
         if self.gravity_by_robot:
@@ -200,43 +197,19 @@ class EnergyTank:
         if self.Kp is None:
             self.Kp = np.array(Ke, dtype=float)
             self._Ke_taken = Ke
-        par, st = self._par, self._st
-        par[PAR_DT] = dt
-        c = np.ascontiguousarray  # (the compiled parts are built for C arrays: a view would make them compile again)
-        dX = c(dX)
+        st = self._st
+        self._par[PAR_DT] = dt
+        c = np.ascontiguousarray  # (the compiled step is built for C arrays: a view would make it compile again)
         new_ke = Ke is not self._Ke_taken  # a new Ke (a live change, a ramp's blend), or one not yet paid in full
-        self._books(dq, c(tau_prev), self._sub, dU, dX, c(Ke), self.Kp, st, par, new_ke)
+        out = self._out
+        acting = self._step(dq, c(tau_prev), dU, c(dX), c(Ke), self.Kp, st, self._par, new_ke, c(v),
+                            self._zero_v if qdd is None else c(qdd), c(tau), c(tau_add), robot.data.nle, c(tau_comp),
+                            g, c(robot.task_jacobian()), c(Be), self._zero_m if Bj is None else c(Bj),
+                            self._zero_l if xd_dot is None else c(xd_dot), self._rate, limits, c(robot.data.M.T),
+                            self._V, out, self._sub)
         if new_ke and st[ST_SHARE] >= 1.0:
             self._Ke_taken = Ke
-        J = c(robot.task_jacobian())
-        h = max(dt, 1e-6)
-        s_in = self._s_in
-        s_in[0], s_in[1] = 1.0, h
-        s_in[2], s_in[3], s_in[5], s_in[6] = st[ST_ENERGY], st[ST_SUBTASK], st[ST_ALPHA_S], st[ST_ALPHA_A]
-        s_in[7] = h / o.restore_time
-        Bj = self._zero_m if Bj is None else c(Bj)
-        xd = self._zero_l if xd_dot is None else c(xd_dot)
-        qdd = self._zero_v if qdd is None else c(qdd)
-        split = self._split
-        v, tau, Be = c(v), c(tau), c(Be)
-        args = (v, qdd, tau, c(tau_add), robot.data.nle, c(tau_comp), g, J, self.Kp, dX, Be, Bj, xd, self._rate,
-                limits, s_in)
-        out, sub, s_out = split(*args)
-        if s_out[2] != 0.0:  # acting: the dampers within what one held step renders, the split again if not
-            kappa = self._damper_share(c(robot.data.M), J, Be, Bj, h, self._V)  # (C order: the one compiled)
-            if kappa < 1.0:
-                s_in[0] = kappa
-                out, sub, s_out = split(*args)
-        st[ST_ALPHA_S], st[ST_ALPHA_A] = s_out[0], s_out[1]
-        self.acting = bool(s_out[2] != 0.0)
-        deficit = o.floor - min(st[ST_ENERGY], st[ST_SUBTASK])
-        if deficit > self.overdrawn:
-            self.overdrawn = float(deficit)
-        self._sub = sub
-        if self.acting:
-            self.cycles_scaled += 1
-            self.min_alpha = min(self.min_alpha, self.alpha_shape, self.alpha_subtask)
-        return out
+        return out.copy() if acting else tau
 
 
 def damper_share_numpy(M: np.ndarray, J: np.ndarray, Be: np.ndarray, Bj: np.ndarray, h: float,
@@ -250,11 +223,41 @@ def damper_share_numpy(M: np.ndarray, J: np.ndarray, Be: np.ndarray, Bj: np.ndar
     return 1.0 if lam * h <= 1.0 else 1.0 / (lam * h)
 
 
+def step_numpy(dq, tau_prev, dU, dX, Ke, Kp, st, par, new_ke, v, qdd, tau, tau_add, nle, tau_comp, g, J, Be, Bj,
+               xd_dot, rate, limits, Mt, V0, out, sub) -> bool:
+    """One cycle of the tank (numpy; ``_kernel.tank_step`` is the same, compiled): the books
+    (:func:`books_numpy`, the last command ``tau_prev`` over ``dq`` with the sub-task's last share ``sub``), the
+    split (:func:`split_numpy`, from the last cycle's scales) and, when it scales, the damper share
+    (:func:`damper_share_numpy`, M given as ``Mt`` = Mᵀ, its lower triangle valid) and the split again at it;
+    the command into ``out``, the sub-task's new share into ``sub``, the scales and counts into ``st`` (in
+    place). Returns whether it scaled."""
+    st[ST_PREV_S], st[ST_PREV_A] = st[ST_ALPHA_S], st[ST_ALPHA_A]
+    books_numpy(dq, tau_prev, sub, dU, dX, Ke, Kp, st, par, new_ke)
+    h = max(par[PAR_DT], 1e-6)
+    s_in = np.array([1.0, h, st[ST_ENERGY], st[ST_SUBTASK], par[PAR_FLOOR], st[ST_PREV_S], st[ST_PREV_A],
+                     h / par[PAR_RESTORE], par[PAR_REFILL], par[PAR_REFILL_SUB]])
+    args = (v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_dot, rate, limits, s_in)
+    o, sb, so = split_numpy(*args)
+    if so[2] != 0.0:
+        kappa = damper_share_numpy(Mt.T, J, Be, Bj, h)
+        if kappa < 1.0:
+            s_in[0] = kappa
+            o, sb, so = split_numpy(*args)
+    acting = bool(so[2] != 0.0)
+    out[:], sub[:] = o, sb
+    st[ST_ALPHA_S], st[ST_ALPHA_A], st[ST_ACTING] = so[0], so[1], float(acting)
+    st[ST_OVERDRAWN] = max(st[ST_OVERDRAWN], par[PAR_FLOOR] - min(st[ST_ENERGY], st[ST_SUBTASK]))
+    if acting:
+        st[ST_CYCLES_SCALED] += 1.0
+        st[ST_MIN_ALPHA] = min(st[ST_MIN_ALPHA], so[0], so[1])
+    return acting
+
+
 def books_numpy(dq, tau_prev, sub_last, dU, dX, Ke, Kp, st, par, new_ke) -> None:
     """One cycle's books (numpy; ``_kernel.tank_books`` is the same, compiled), ``st`` and ``Kp`` in place: the
     last command's work over ``dq`` [rad] beyond the gravity potential's change ``dU`` [J], the sub-task's share
     (``sub_last``·dq) from its tank; the fill; the spring's V at ``dX``; K_p towards ``Ke`` when ``new_ke``."""
-    floor, ceiling, sub_ceiling, fill_power, dt = par
+    floor, ceiling, sub_ceiling, fill_power, dt = par[:5]
     V = 0.5 * float(dX @ Kp @ dX)
     if st[ST_STARTED]:
         work = float(tau_prev @ dq) - dU
@@ -326,17 +329,18 @@ def split_numpy(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_do
 
 
 def compile_split(nv: int, dim: int) -> None:
-    """The compiled books, split and damper share called once on zeros (numba compiles them, or loads them from
-    its cache, now: not in a loop's first cycle)."""
+    """The compiled tank step (books, split, damper share) called once on zeros, idle and scaling (numba
+    compiles it, or loads it from its cache, now: not in a loop's first cycle)."""
     if not _kernel.AVAILABLE:
         return
-    zm, zl, zll, zml = np.zeros(nv), np.zeros(dim), np.zeros((dim, dim)), np.zeros((dim, nv))
-    s_in = np.array([1.0, 1e-3, 1.0, 1.0, 0.0, 1.0, 1.0, 0.01, 0.5, 0.5])
-    _kernel.tank_split(zm, zm, zm, zm, zm, zm, zm, zml, zll, zl, zll, np.zeros((nv, nv)), zl, np.full(nv, np.inf),
-                       np.full(nv, np.inf), s_in)
-    _kernel.tank_books(zm, zm, zm, 0.0, zl, zll, zll.copy(), np.zeros(N_ST), np.zeros(N_PAR), True)
-    _kernel.tank_books(zm, zm, zm, 0.0, zl, zll, zll.copy(), np.zeros(N_ST), np.zeros(N_PAR), False)
-    _kernel.tank_damper_share(np.eye(nv), zml, zll, np.zeros((nv, nv)), 1e-3, np.eye(nv))
+    zm, zl, zll, zml, zmm = np.zeros(nv), np.zeros(dim), np.zeros((dim, dim)), np.zeros((dim, nv)), np.zeros((nv, nv))
+    for energy in (1.0, 0.0):  # a tank that pays, one below its floor (the scaling path, the damper share)
+        st = np.zeros(N_ST)
+        st[[ST_ENERGY, ST_SUBTASK, ST_ALPHA_S, ST_ALPHA_A, ST_MIN_ALPHA]] = energy, energy, 1.0, 1.0, 1.0
+        par = np.array([0.05, 20.0, 10.0, 0.0, 1e-3, 0.1, 0.5, 0.5])
+        _kernel.tank_step(zm, zm, 0.0, zl, zll, zll.copy(), st, par, energy > 0.0, zm, zm, np.ones(nv), zm, zm, zm,
+                          zm, zml, zll, zmm, zl, np.full(nv, np.inf), np.full(nv, np.inf), np.eye(nv), np.eye(nv),
+                          np.zeros(nv), np.zeros(nv))
 
 
 def _ramp(tau: np.ndarray, rate: np.ndarray) -> float:

@@ -87,6 +87,33 @@ def test_the_compiled_split_equals_the_numpy_split(acting):
         assert bool(s_n[2]) is acting
 
 
+def test_the_compiled_tank_step_equals_the_numpy_step_through_a_run_that_scales():
+    """The whole compiled cycle of the tank (``_kernel.tank_step``: books, split, damper share, counts, in one call)
+    against its numpy twin (:func:`hic_controller.tank.step_numpy`) fed the same inputs every cycle of a run that
+    scales (posture A, guard off, the paper's step, 1 s): the same command to 1e-9 N·m and the same energies to
+    1e-9 J at every cycle, the same counts at the end."""
+    from hic_controller.tank import EnergyTank
+
+    ctrl = paper(passivity="tank")
+    tank = ctrl.tank
+    twin = EnergyTank(ctrl.robot, tank.options, tank.gravity_by_robot, None, compiled=False)
+    compiled_scale, worst = tank.scale, [0.0, 0.0]
+
+    def both(*args, **kw):
+        want = twin.scale(*args, **kw)
+        got = compiled_scale(*args, **kw)
+        worst[0] = max(worst[0], float(np.abs(got - want).max()))
+        worst[1] = max(worst[1], abs(tank.energy - twin.energy), abs(tank.subtask_energy - twin.subtask_energy))
+        return got
+    tank.scale = both
+    r = run(ctrl, RUNAWAY["A"], 1.0, step)
+    assert not r.runaway
+    assert tank.cycles_scaled == twin.cycles_scaled > 100, (tank.cycles_scaled, twin.cycles_scaled)
+    assert worst[0] < 1e-9 and worst[1] < 1e-9, worst
+    assert tank.min_alpha == pytest.approx(twin.min_alpha, abs=1e-12)
+    assert tank.overdrawn == pytest.approx(twin.overdrawn, abs=1e-12)
+
+
 def test_the_compiled_damper_share_equals_the_numpy_one():
     """hic_controller._kernel.tank_damper_share against tank.damper_share_numpy: the Panda's M at random postures
     (its upper triangle, as Pinocchio leaves it), random dampers scaled so that h λ_max(M⁻¹D) falls on both
