@@ -332,3 +332,24 @@ def test_with_the_guard_on_the_runaway_postures_settle_and_the_tank_never_scales
     assert not r.runaway
     assert np.abs(r.v[-100:]).max() < 0.05
     assert ctrl.tank.cycles_scaled == 0
+
+
+def test_a_scale_cut_in_a_transient_comes_back_at_rest_without_the_tank_refilling():
+    """Guard and tank on, the paper's step at (π/2, −2.513, −π/4, −π) (a posture where the guard fades the
+    sub-task): the transient empties the end-effector's tank and the shaping is cut to under 0.1. At rest the
+    shaping costs nothing, so it comes back although nothing refills the tank to half its start (no motion, no
+    dissipation): both scales are 1 again by 2 s, the tank still under its refill level, and the hand on the
+    target impedance's steady response within 0.1 mm (the arm keeps the law it was configured with)."""
+    from hic_controller.target import target_response
+
+    ctrl = paper(passivity="tank", stability_guard=True)
+    r = run(ctrl, [np.pi / 2, -2.513272, -np.pi / 4, -np.pi], 2.0, step)
+    tank, g = ctrl.tank, ctrl.law.gains
+    assert not r.runaway
+    assert tank.cycles_scaled > 0 and tank.min_alpha < 0.1, (tank.cycles_scaled, tank.min_alpha)
+    refill = tank.options.floor + 0.5 * (tank.options.initial - tank.options.floor)
+    assert tank.energy < refill, tank.energy  # it was not the tank refilling that brought the shaping back
+    assert tank.alpha_shape == 1.0 and tank.alpha_subtask == 1.0
+    F = np.array([step(t)[:2] for t in r.t])
+    ref = target_response(F, DT, g.Me, g.Be, g.Ke)
+    assert np.linalg.norm(r.dX[-1, :2] - ref[len(r.dX) - 1]) < 1e-4
