@@ -13,8 +13,8 @@ def test_the_tank_brings_a_runaway_posture_to_rest_and_the_status_shows_it(tmp_p
     """hic run from posture C with the stability guard off: without the tank the runaway stop trips (exit 1);
     with ``passivity:=tank`` the run ends ok, the arm at rest (every joint under 0.05 rad/s over the last 0.5 s)
     with the hand where the 15 N step holds it against Ke = 100 N/m (150 mm per axis, within 5 mm), the status
-    showing the tank acting (the sub-task scaled to nearly 0, its tank empty) and what it holds [J]; hic check
-    recomputes every torque of the bag, the tank's included, to 0 N·m."""
+    showing the tank acting (the sub-task scaled to nearly 0, its tank under half its start) and what it holds
+    [J]; hic check recomputes every torque of the bag, the tank's included, to 0 N·m."""
     from hic_common.bag import read_messages
 
     common = ["--duration", "5.0", "--quiet", "-p", f"hic_sim.initial_positions:={POSTURE_C}", "-p",
@@ -37,7 +37,9 @@ def test_the_tank_brings_a_runaway_posture_to_rest_and_the_status_shows_it(tmp_p
     np.testing.assert_allclose(status[-1].ee_error, [-0.15, 0.15], atol=5e-3)
     acting = [s for s in status if s.tank_acting]
     assert len(acting) > len(status) // 2
-    assert status[-1].tank_subtask_scale < 0.01 and status[-1].tank_subtask_energy < 1.0  # the sub-task's tank empty
+    # the sub-task given up: its scale near 0, its tank under half its 10 J start (the level it must be back at
+    # before the sub-task may return)
+    assert status[-1].tank_subtask_scale < 0.01 and status[-1].tank_subtask_energy < 5.0
     assert np.isfinite(status[-1].tank_energy) and status[-1].tank_energy > 0.0
     check = hic_cli("check", str(bag), timeout=300)
     assert check.returncode == 0 and "= 0 N·m" in check.stdout, check.stdout + check.stderr

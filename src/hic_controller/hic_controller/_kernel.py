@@ -584,11 +584,10 @@ if AVAILABLE:
         earned = h * _dot(v, damp)
         room_s = energy - floor + h * gain
         room_a = sub_energy - floor + earned
-        p_a = _dot(vm, tau_sub)
         p_s = _dot(vm, tau_shape)
-        a_a = 0.0 if sub_energy < floor else _tank_largest(p_a, _tank_ramp(tau_sub, rate), h, room_a)
+        a_a = 0.0 if sub_energy < floor else _tank_largest(_dot(vm, tau_sub), _tank_ramp(tau_sub, rate), h, room_a)
         a_s = 0.0 if energy < floor else _tank_largest(p_s, _tank_ramp(tau_shape, rate), h, room_s)
-        a_a = min(a_a, prev_a + (step if sub_energy >= refill_sub or p_a * h <= room_a * step else 0.0))
+        a_a = min(a_a, prev_a + (step if sub_energy >= refill_sub else 0.0))
         a_s = min(a_s, prev_s + (step if energy >= refill or p_s * h <= room_s * step else 0.0))
         s_out = np.empty(3)
         acc = np.empty(m)

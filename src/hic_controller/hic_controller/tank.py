@@ -32,9 +32,9 @@ change is −(Jθ̇)ᵀ Be (Jθ̇) − θ̇ᵀ Bj θ̇ for a fixed target).
 
 Each cycle each scale is the largest its tank can pay for this step and for the cut after it at
 max_effort_rate, the sub-task given up first; after the effort limits the command beyond τ_p is checked once
-more. A scale comes back at most dt / ``restore_time`` per cycle, and only once its tank is half refilled or
-could pay its part at full scale for a whole ``restore_time`` at the part's present power P (P·restore_time ≤
-T − T_min: an arm come to rest, where the part costs nothing and nothing refills the tank). A
+more. A scale comes back at most dt / ``restore_time`` per cycle, and only once its tank is half refilled; the
+shaping's also when T could pay it at full scale for a whole ``restore_time`` at its present power P
+(P·restore_time ≤ T − T_min: an arm come to rest, where the shaping costs nothing and nothing refills T). A
 stiffness increase is the spring's own: K_p follows the law's Ke at once when the tank can pay
 ½ dXᵀ (Ke − K_p) dX, else as far as it can (the rest of the law's pull is in τ_shape). A moving target changes
 V without a torque to scale: its cost is paid too and can take T below its floor (``overdrawn`` [J] says by how
@@ -307,12 +307,13 @@ def split_numpy(v, qdd, tau, tau_add, nle, tau_comp, g, J, Kp, dX, Be, Bj, xd_do
     tau_shape = tau - tau_p - tau_sub
     room_s = energy - floor + h * gain
     room_a = sub_energy - floor + earned
-    p_a, p_s = float(vm @ tau_sub), float(vm @ tau_shape)  # [W] what each part would put in at full scale
-    a_a = 0.0 if sub_energy < floor else _largest(p_a, _ramp(tau_sub, rate), h, room_a)
+    p_s = float(vm @ tau_shape)  # [W] what the shaping would put in at full scale
+    a_a = 0.0 if sub_energy < floor else _largest(float(vm @ tau_sub), _ramp(tau_sub, rate), h, room_a)
     a_s = 0.0 if energy < floor else _largest(p_s, _ramp(tau_shape, rate), h, room_s)
     # a scale comes back no faster than the restore step, and only from a tank refilled to half its start
-    # (or from a tank that could pay the part at full scale for a whole restore time: an arm come to rest)
-    a_a = min(a_a, prev_a + (step if sub_energy >= refill_sub or p_a * h <= room_a * step else 0.0))
+    # (the shaping also from a tank that could pay it at full scale for a whole restore time: an arm come to rest;
+    # the sub-task, refilled by its own damper, waits for its tank)
+    a_a = min(a_a, prev_a + (step if sub_energy >= refill_sub else 0.0))
     a_s = min(a_s, prev_s + (step if energy >= refill or p_s * h <= room_s * step else 0.0))
     if a_a >= 1.0 and a_s >= 1.0:
         return tau, tau_sub - damp, np.array([1.0, 1.0, 0.0])
