@@ -32,7 +32,7 @@ from hic_common.model import build_robot
 from hic_common.msgutil import contacts_msg, f64, fill_wrench, time_msg, wrench_to_array
 from hic_common.node import run_node
 from hic_common.qos import DEEP_RELIABLE, LATCHED, STATUS, VIEW
-from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, description_of, resolve_robot, resolve_uri
+from hic_common.robot_source import ROBOT_DESCRIPTION_TOPIC, ROBOT_SCHEMA, description_of, resolve_robot
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_values
 from hic_controller.controller import HicController, SafetyOptions
 from hic_controller.cycle import ControlCycle, InputAges
@@ -167,15 +167,9 @@ class HicRobotNode(ParameterizedNode, Node):
     def _mujoco(self, v, desc, plant, q0: np.ndarray):
         """hic_sim's MuJoCo engine for the description, with the scene (ConfigError: an arm that starts inside an
         object, a scene entry the simulator would refuse)."""
-        from hic_sim.mujoco_engine import MujocoPlant
-        from hic_sim.scene import parse_scene
+        from hic_sim.mujoco_engine import scene_plant
 
-        mj = MujocoPlant(desc, plant, v.mujoco_integrator, parse_scene(v.scene_objects, v.dt), v.self_collision,
-                         resolve_uri(v.scene_file) if v.scene_file else "")
-        inside = mj.overlaps(q0)
-        if inside:
-            raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
-                              + " (move the object or the initial_positions)")
+        mj = scene_plant(desc, plant, v, q0)
         self.get_logger().info(f"interface mujoco: MuJoCo {v.mujoco_integrator}, {len(v.scene_objects)} scene "
                                "objects")
         return mj

@@ -37,8 +37,8 @@ from hic_common.model import RobotDescription, RobotModel
 from .dynamics import SimState
 from .scene import SceneObject, parse_scene, rpy_matrix
 
-__all__ = ["MUJOCO_INTEGRATORS", "SCENE_PREFIX", "Contact", "MujocoPlant", "mujoco_urdf", "scene_file_spec",
-           "scene_file_objects", "scene_of"]
+__all__ = ["MUJOCO_INTEGRATORS", "SCENE_PREFIX", "Contact", "MujocoPlant", "mujoco_urdf", "scene_plant",
+           "scene_file_spec", "scene_file_objects", "scene_of"]
 
 MUJOCO_INTEGRATORS = ("rk4", "euler", "implicitfast")
 SCENE_PREFIX = "scene/"  # the names a scene_file's bodies and geoms take in the robot's model
@@ -394,6 +394,22 @@ def scene_file_objects(path: str) -> tuple[list[SceneObject], list[str]]:
         out.append(SceneObject(name, kind, tuple(float(x) for x in d.geom_xpos[i]), rpy, dims,
                                float(m.geom_friction[i][0])))
     return out, skipped
+
+
+def scene_plant(desc: RobotDescription, robot: RobotModel, values, q0: np.ndarray) -> MujocoPlant:
+    """The MuJoCo engine for ``desc`` with the scene its parameters describe (``values``: the simulator's or the
+    one-process loop's, their ``mujoco_integrator``, ``scene_objects`` checked against ``dt``, ``self_collision``,
+    ``scene_file`` as a path or package:// URI). ConfigError when the arm at ``q0`` [rad] starts inside the scene,
+    naming the objects and by how much."""
+    from hic_common.robot_source import resolve_uri
+
+    plant = MujocoPlant(desc, robot, values.mujoco_integrator, parse_scene(values.scene_objects, values.dt),
+                        values.self_collision, resolve_uri(values.scene_file) if values.scene_file else "")
+    inside = plant.overlaps(q0)
+    if inside:
+        raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
+                          + " (move the object or the initial_positions)")
+    return plant
 
 
 def scene_of(sim_values: dict) -> tuple[list[SceneObject], list[str]]:

@@ -59,14 +59,13 @@ from hic_common.robot_source import (
     ROBOT_SCHEMA,
     needs_topic,
     node_description,
-    resolve_uri,
 )
 from hic_common.ros_params import NodeParameters, ParameterizedNode, early_value, early_values
 
 from .dynamics import SimState, step
-from .mujoco_engine import MujocoPlant
+from .mujoco_engine import MujocoPlant, scene_plant
 from .parameters import SIM_SCHEMA
-from .scene import SCENE_PARAMS, parse_scene
+from .scene import SCENE_PARAMS
 
 SCHEMA = SIM_SCHEMA
 
@@ -282,13 +281,7 @@ class HicSimNode(ParameterizedNode, Node):
                 if getattr(v, key):
                     raise ConfigError(key, "the scene needs engine: mujoco (the pinocchio engine has no contact)")
             return None
-        plant = MujocoPlant(self._desc, self.robot, v.mujoco_integrator, parse_scene(v.scene_objects, v.dt),
-                            v.self_collision, resolve_uri(v.scene_file) if v.scene_file else "")
-        inside = plant.overlaps(self.state.q)
-        if inside:
-            raise ConfigError("scene_objects", "the arm starts inside the scene: " + "; ".join(inside)
-                              + " (move the object or the initial_positions)")
-        return plant
+        return scene_plant(self._desc, self.robot, v, self.state.q)
 
     def _setup_realtime(self, v) -> None:
         """Realtime mode's machine knobs (hic_common.realtime): SCHED_FIFO, the CPU wake-up latency; each
