@@ -5,7 +5,7 @@ from __future__ import annotations
 from hic_common.schema import Param, PType, Schema
 
 __all__ = ["HIC_TOPICS", "RECORDER_SCHEMA", "topic_type", "optional", "split_key", "prefix", "status_topic",
-           "point_input_topics"]
+           "contacts_topics", "point_input_topics"]
 
 HIC_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -80,6 +80,12 @@ def prefix(key: str) -> str:
 def status_topic(key: str) -> str:
     """The HicStatus topic of a controller (``/hic_controller/status``, ``/left_arm/hic_controller/status``)."""
     return f"/{key.strip('/')}/status"
+
+
+def contacts_topics(key: str) -> list[str]:
+    """Where a controller's MuJoCo contact points come on (hic_msgs/Contacts): the one-process loop's, in the
+    controller's namespace, then the simulator node's ``/contacts`` (one topic when the controller has none)."""
+    return list(dict.fromkeys([f"{prefix(key)}/contacts", "/contacts"]))
 
 
 def point_input_topics(key: str, values: dict) -> list[str]:

@@ -72,10 +72,10 @@ class BagSource:
         in its namespace): their stamps [s] and (points [m], forces [N]) each; none in a Pinocchio run."""
         from hic_common.bag import read_messages
         from hic_common.msgutil import contacts_arrays, seconds
-        from hic_tools.topics import prefix
+        from hic_tools.topics import contacts_topics
 
-        topics = list(dict.fromkeys([f"{prefix(self.key)}/contacts", "/contacts"]))
-        got = sorted(((seconds(m.header.stamp), contacts_arrays(m)) for *_rest, m in read_messages(bag, topics)),
+        got = sorted(((seconds(m.header.stamp), contacts_arrays(m))
+                      for *_rest, m in read_messages(bag, contacts_topics(self.key))),
                      key=lambda item: item[0])
         return np.array([t for t, _ in got]), [c for _, c in got]
 

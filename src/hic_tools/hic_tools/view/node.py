@@ -48,10 +48,10 @@ class HicViewNode(Node):
         self._gains_key: tuple | None = None
         self._types = (JointState, HicStatus)
         from hic_msgs.msg import Contacts
-        from hic_tools.topics import prefix
+        from hic_tools.topics import contacts_topics
 
         # the contact points: the simulator's (/contacts) or the one-process loop's, in its namespace
-        for topic in dict.fromkeys([f"{prefix(self.controller)}/contacts", "/contacts"]):
+        for topic in contacts_topics(self.controller):
             self.create_subscription(Contacts, topic, self._on_contacts, VIEW_QOS)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_event, 100)
         self._get = self.create_client(GetParameters, f"/{self.controller}/get_parameters")
