@@ -214,12 +214,11 @@ class EnergyTank:
         return out.copy() if acting else tau
 
 
-def damper_share_numpy(M: np.ndarray, J: np.ndarray, Be: np.ndarray, Bj: np.ndarray, h: float,
-                       _V0: np.ndarray | None = None) -> float:
+def damper_share_numpy(M: np.ndarray, J: np.ndarray, Be: np.ndarray, Bj: np.ndarray, h: float) -> float:
     """κ ≤ 1 such that the passive part's dampers D = κ (JᵀBeJ + Bj), held over a step of h [s], still only take
     energy out: h λ_max(M⁻¹D) ≤ 1 (a sampled damper injects energy beyond 2: a light joint, a stiff damper). M
-    [kg·m²] by its upper triangle (Pinocchio's); ``_kernel.tank_damper_share`` is the same, compiled (its last
-    argument, the eigenvectors it starts from, is not needed here)."""
+    [kg·m²] by its upper triangle (Pinocchio's); ``_kernel.tank_damper_share`` is the same, compiled (it also
+    takes the eigenvectors its Jacobi starts from)."""
     M = np.triu(M) + np.triu(M, 1).T
     lam = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, J.T @ Be @ J + Bj)))))
     return 1.0 if lam * h <= 1.0 else 1.0 / (lam * h)
@@ -230,7 +229,8 @@ def step_numpy(dq, tau_prev, dU, dX, Ke, Kp, st, par, new_ke, v, qdd, tau, tau_a
     """One cycle of the tank (numpy; ``_kernel.tank_step`` is the same, compiled): the books
     (:func:`books_numpy`, the last command ``tau_prev`` over ``dq`` with the sub-task's last share ``sub``), the
     split (:func:`split_numpy`, from the last cycle's scales) and, when it scales, the damper share
-    (:func:`damper_share_numpy`, M given as ``Mt`` = Mᵀ, its lower triangle valid) and the split again at it;
+    (:func:`damper_share_numpy`, M given as ``Mt`` = Mᵀ, its lower triangle valid; ``V0``, the compiled Jacobi's
+    warm start, is not used here) and the split again at it;
     the command into ``out``, the sub-task's new share into ``sub``, the scales and counts into ``st`` (in
     place). Returns whether it scaled."""
     st[ST_PREV_S], st[ST_PREV_A] = st[ST_ALPHA_S], st[ST_ALPHA_A]
