@@ -372,7 +372,7 @@ def robot_late(tmp, spawn) -> Outcome:
              timeout=90, what="the loop connected to the simulated robot")
     mcap = rig.bag / "bag_0.mcap"
     wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
-    pid = rig.pid("hic_robot")
+    pid = loop_pid(rig)
     os.kill(pid, signal.SIGSTOP)  # the robot's clock goes on in its own process
     time.sleep(0.5)  # the fault itself: half a second without a command (not a wait for anything)
     os.kill(pid, signal.SIGCONT)
@@ -387,6 +387,15 @@ def robot_late(tmp, spawn) -> Outcome:
     last = [m for _t, _ty, _lt, m in read_messages(out.bag, ["/hic_robot/status"])][-1]
     assert "communication_constraints_violation" in last.fault_message and "robot error" in last.faults_seen
     return out
+
+
+def loop_pid(rig: Rig) -> int:
+    """The pid of hic_robot's loop process (its node names it in its log)."""
+    import re
+
+    found = wait_for(lambda: re.search(r"the loop's process: pid (\d+)", (rig.logs / "hic_robot.log").read_text()),
+                     timeout=30, what="the loop's process named")
+    return int(found.group(1))
 
 
 def _sim(key: str, value):

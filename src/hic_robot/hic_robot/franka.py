@@ -19,11 +19,10 @@ the loop stops (the robot has stopped already). Error recovery runs only when as
 own on a free loopback address and connects to it exactly as to an arm.
 
 libfranka puts whichever thread constructs a ``Robot`` or starts its control on SCHED_FIFO 99 (whatever the
-``RealtimeConfig``; checked with pylibfranka 0.21.3). Here ``connect`` runs in the node's thread (the ROS
-executor) and ``start`` in the loop's: both calls keep the calling thread's own scheduling
-(:func:`kept_scheduling`). An executor at FIFO 99 starves DDS's own threads, and the loop's next publish waits
-for them (a ~0.3 s stall of the loop was measured so, under load); the loop's priority is the node's
-``realtime_priority``, one setting.
+``RealtimeConfig``; checked with pylibfranka 0.21.3). Here ``connect`` runs in the loop process's main thread
+and ``start`` in the loop's: both calls keep the calling thread's own scheduling (:func:`kept_scheduling`).
+(When the loop shared a process with the ROS executor, an executor at FIFO 99 starved DDS's own threads and
+stalled the loop ~0.3 s under load.) The loop's priority is the node's ``realtime_priority``, one setting.
 """
 
 from __future__ import annotations

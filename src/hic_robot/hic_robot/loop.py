@@ -1,4 +1,5 @@
-"""One loop, one process: every cycle reads the robot, runs the controller's cycle, writes the torque.
+"""The loop: every cycle reads the robot, runs the controller's cycle, writes the torque (in a process of its
+own: :mod:`hic_robot.loop_process`).
 
 ::
 
@@ -7,12 +8,12 @@
                out   = ControlCycle.run(state)          (every protection, the guard, impedance points)
                robot.write(out.tau)                      ── read → write is the cycle's latency ──
                ControlCycle.finish()                     (the guard's probe, statistics)
-               a record of the cycle to the outputs     (a deque: the ROS side and the bag take them)
+               a record of the cycle to the outputs     (a deque: sent to the ROS side in the quiet window)
 
-Nothing in a cycle waits for ROS: the ROS side hands commands in through a deque and takes records out of
-another (both thread-safe under the GIL without a lock). The loop runs in its own thread; Python's switch
-interval is set to ``SWITCH_INTERVAL`` so that a thread holding the GIL (the ROS side, the bag's writer)
-gives it back within that long (the default 5 ms would cost five cycles). Pacing: ``realtime`` sleeps to
+Nothing in a cycle waits for ROS: commands come in through a deque and records go out through another (both
+thread-safe under the GIL without a lock). The loop runs in its own thread; Python's switch interval is set to
+``SWITCH_INTERVAL`` so that another thread holding the GIL (the loop's process's command thread) gives it back
+within that long (the default 5 ms would cost five cycles). Pacing: ``realtime`` sleeps to
 each deadline t0 + k·dt (a cycle that starts more than one period late is a miss and the schedule restarts
 from then), ``fast`` runs the cycles back to back (a simulator's as-fast-as-it-goes run), ``robot`` lets the
 interface's ``read`` block until its next state (a real arm paces the loop; the quiet window is then the wait
@@ -97,7 +98,6 @@ class RobotLoop:
         self.priority_note = ""  # why it was refused, if it was
         self.commands: collections.deque[Callable[[], None]] = collections.deque()
         self.records: collections.deque[CycleRecord] = collections.deque(maxlen=keep)
-        self.taps: list[collections.deque[CycleRecord]] = []  # more readers of every record (the bag's writer)
         self.stats = LoopStats()
         self.dropped = 0
         self.quiet_until = 0.0  # [s, monotonic] realtime: the loop needs no GIL before this (helpers work then)
@@ -114,12 +114,6 @@ class RobotLoop:
         """Run ``command`` in the loop before its next cycle (a parameter change, a target): never mid-cycle."""
         self.commands.append(command)
 
-    def tap(self) -> collections.deque[CycleRecord]:
-        """A deque that gets every record from now on (unbounded: its reader must keep up)."""
-        d: collections.deque[CycleRecord] = collections.deque()
-        self.taps.append(d)
-        return d
-
     def start(self) -> None:
         sys.setswitchinterval(SWITCH_INTERVAL)
         # what exists now lives until exit: out of the collector's sight; the loop's garbage is freed by reference
@@ -133,6 +127,10 @@ class RobotLoop:
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
+        self.join(timeout)
+
+    def join(self, timeout: float | None = None) -> None:
+        """Wait (at most ``timeout`` [s]; None: for ever) for the loop's thread to end (not from inside it)."""
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout)
 
@@ -140,7 +138,7 @@ class RobotLoop:
     def run(self) -> None:
         """The loop itself (in the calling thread); returns when the robot ends, on stop() or on an error."""
         robot, cycle, stats = self.robot, self.cycle, self.stats
-        commands, records, taps = self.commands, self.records, self.taps
+        commands, records = self.commands, self.records
         dt = robot.dt
         perf = time.perf_counter
         if self.priority > 0:
@@ -168,8 +166,6 @@ class RobotLoop:
                 if len(records) == records.maxlen:
                     self.dropped += 1
                 records.append(rec)
-                for d in taps:
-                    d.append(rec)
                 stats.cycles += 1
                 stats.latencies.append(latency)
                 if getattr(robot, "finished", False):

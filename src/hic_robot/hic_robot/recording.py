@@ -1,12 +1,12 @@
-"""In-process recording: every cycle of the loop into a rosbag2/MCAP bag, from a writer thread.
+"""Recording every cycle of the loop into a rosbag2/MCAP bag, from a writer thread of the node.
 
-The loop hands each cycle's record to a deque (:meth:`RobotLoop.tap <hic_robot.loop.RobotLoop.tap>`); this
-thread turns them into the messages ``hic_recorder`` would have recorded over DDS (``/joint_states``, the
-efforts, the measured and the applied wrench, ``/clock``, the status) and writes them with
-:class:`hic_common.bag.BagWriter`, stamped with the robot's clock. Nothing is lost: the deque is
-unbounded, the writer drains it until the loop has ended, and :attr:`written` counts what it wrote against the
-loop's own count. The controller's parameters go into the bag's metadata (``ros_parameters/<node>``) before
-the first cycle and each accepted change as a ``/parameter_events`` message, so ``hic check`` replays it.
+The node hands each cycle's messages, serialised by the loop's process (:mod:`hic_robot.loop_process`), to a
+deque; this thread writes them with :class:`hic_common.bag.BagWriter` as ``hic_recorder`` would have recorded
+them over DDS (``/joint_states``, the efforts, the measured and the applied wrench, ``/clock``, the status),
+stamped with the robot's clock. Nothing is lost: the deque is unbounded, the writer drains it until the loop
+has ended, and :attr:`written` counts what it wrote against the loop's own count. The controller's
+parameters go into the bag's metadata (``ros_parameters/<node>``) before the first cycle and each accepted
+change as a ``/parameter_events`` message, so ``hic check`` replays it.
 """
 
 from __future__ import annotations
@@ -19,33 +19,29 @@ import time
 
 from hic_common.bag import DEFAULT_QOS, BagWriter
 
-from .loop import WorkCost
-
 __all__ = ["CycleBag"]
 
-POLL = 1e-4  # [s] the writer's sleep when there is nothing to do and no loop to wait for
-IDLE = 0.005  # [s] the longest the writer waits for the loop's next quiet window (then it looks again)
+POLL = 1e-4  # [s] the writer's sleep when there is nothing to do and nothing to wait on
+IDLE = 0.005  # [s] the longest the writer waits for the next cycle's arrival (then it looks again)
 
 
 class CycleBag:
-    """Writes ``records`` (a loop's tap) into ``path`` until :meth:`close`; ``messages(record)`` turns a record
-    into (topic, message, stamp [ns]) tuples. ``topics``: name → type (``pkg/msg/Type``)."""
+    """Writes ``records`` (a deque, one item per cycle) into ``path`` until :meth:`close`; ``messages(item)``
+    turns an item into (topic, message or its serialised bytes, stamp [ns]) tuples. ``topics``: name → type
+    (``pkg/msg/Type``). ``wait(n, timeout)`` blocks until the n-th item after start has arrived (or
+    ``timeout`` [s]) and returns how many have."""
 
     def __init__(self, path: pathlib.Path, records: collections.deque, topics: dict[str, str], messages,
-                 compression: str = "zstd", may_work=None, wait=None, priority: int = 0) -> None:
+                 compression: str = "zstd", wait=None, priority: int = 0) -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
         self.path = pathlib.Path(path)
         self.records = records
         self.messages = messages
-        self.may_work = may_work or (lambda _margin=0.0: True)  # the loop's quiet window (with this long left)
-        # wait(n, timeout): block until the loop's quiet window after the n-th opens (RobotLoop.wait_window)
         self.wait = wait or (lambda _n, timeout: time.sleep(min(timeout, POLL)) or 0)
         self.extra: collections.deque = collections.deque()  # (topic, message, stamp ns): parameter events
         self.writer = BagWriter(self.path, compression=compression)
-        # SCHED_FIFO of the writer's thread (0: normal): just below the loop's, so that a loaded machine does not
-        # starve it; it works only in the loop's quiet windows, so it never delays a cycle
         self.priority = priority
         for name, type_name in topics.items():
             self.writer.add_topic(name, type_name, DEFAULT_QOS)
@@ -64,7 +60,8 @@ class CycleBag:
         self._thread.start()
 
     def _write(self, topic: str, msg, stamp_ns: int) -> None:
-        self.writer.write(topic, self._serialize(msg), stamp_ns)
+        """One message (or its serialised bytes, as the loop's process sends them)."""
+        self.writer.write(topic, msg if isinstance(msg, bytes) else self._serialize(msg), stamp_ns)
 
     def _run(self) -> None:
         if self.priority > 0:
@@ -73,23 +70,16 @@ class CycleBag:
             thread_fifo(self.priority)  # refused without CAP_SYS_NICE: the writer then runs as it is
         records, extra = self.records, self.extra
         window = 0
-        cost = WorkCost()  # one piece of the writer's work [s]: begun only while the window has that long left
-        pending: collections.deque = collections.deque()  # the messages of the record being written
         try:
             while True:
                 while extra:
                     self._write(*extra.popleft())
-                if (pending or records) and (self.may_work(cost.margin) or self._closing.is_set()):
-                    begin = time.perf_counter()
-                    if not pending:  # one message at a time: the window is looked at between any two
-                        pending.extend(self.messages(records.popleft()))
-                    else:
-                        self._write(*pending.popleft())
-                        if not pending:
-                            self.written += 1
-                    cost.took(time.perf_counter() - begin)
+                if records:
+                    for item in self.messages(records.popleft()):
+                        self._write(*item)
+                    self.written += 1
                     continue
-                if self._closing.is_set() and not records and not pending:
+                if self._closing.is_set():
                     break
                 window = self.wait(window, IDLE)
         except Exception as exc:  # noqa: BLE001 - said by close(): the recording stopped, the loop goes on

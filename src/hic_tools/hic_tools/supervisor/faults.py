@@ -98,7 +98,7 @@ FAULTS: tuple[Fault, ...] = (
           "since), the robot's words on the console and in a last `~/status`, the bag up to then",
           "robot error (sim): libfranka: UDP receive: Timeout", "hic_robot", 1),
     Fault("robot_late", "the loop leaves the robot more than 20 periods in a row without a command (its machine "
-          "overloaded, its process stopped; provoked by stopping hic_robot for 0.5 s)",
+          "overloaded, its process stopped; provoked by stopping hic_robot's loop process for 0.5 s)",
           "what a Franka does then (`communication_constraints_violation`; the simulated robot does not check it, "
           "hic does for it): the loop stops, no torque sent since, the words on the console and in a last "
           "`~/status`, the bag up to then",
