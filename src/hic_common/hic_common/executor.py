@@ -22,14 +22,13 @@ class LeanExecutor:
     (QoS event callbacks run then too). Plain-function callbacks only (no coroutines).
     """
 
-    def __init__(self, node, gate=None) -> None:
+    def __init__(self, node) -> None:
         import rclpy.executors
         from rclpy.impl.implementation_singleton import rclpy_implementation
         from rclpy.signals import SignalHandlerGuardCondition
 
         self._rclpy = rclpy_implementation
         self.node = node
-        self.gate = gate  # called once work is ready, before any of it runs: it may wait (a loop's quiet window)
         self.context = node.context
         self.fallback = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.fallback.add_node(node)
@@ -102,8 +101,6 @@ class LeanExecutor:
             prof.add("wait", t2 - t1, c2 - c1)
         if not self.context.ok():
             raise self._shutdown_exc()
-        if self.gate is not None:
-            self.gate()
         for ptr in ws.get_ready_entities("subscription"):
             sub = self._by_ptr.get(ptr)
             if sub is None:

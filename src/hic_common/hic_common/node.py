@@ -42,7 +42,7 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
         print(f"{prog}: {exc}", flush=True)
         rclpy.try_shutdown()
         return 2
-    executor = LeanExecutor(node, getattr(node, "executor_gate", None))  # a node's gate: when its work may run
+    executor = LeanExecutor(node)
     # Everything built so far (modules, the model, the node) lives until exit: take it out of the
     # garbage collector's sight, so that a full collection in the loop costs microseconds, not
     # the milliseconds that make a 1 kHz node miss its deadlines.

@@ -50,19 +50,3 @@ def test_lean_executor_delivers_messages_runs_timers_and_answers_services(rclpy_
     future = client.call_async(GetParameters.Request(names=["gain"]))
     wait_for(future.done, spin=spin, what="the parameter service to answer")
     assert future.result().values[0].double_value == 2.5
-
-
-def test_the_gate_runs_before_any_ready_work_and_the_work_waits_for_it(rclpy_context):
-    """A node's gate (the one-process loop's quiet window) is called once work is ready and before any of it
-    runs: a message is handed to its callback only after the gate returned."""
-    node = Node("lean_gated", context=rclpy_context)
-    order: list[str] = []
-    node.create_subscription(Float64MultiArray, "/lean_gate/a", lambda m: order.append("callback"), 10)
-    lean = LeanExecutor(node, gate=lambda: order.append("gate"))
-    peer = Node("lean_gate_peer", context=rclpy_context)
-    pub = peer.create_publisher(Float64MultiArray, "/lean_gate/a", 10)
-    wait_for(lambda: pub.get_subscription_count() > 0, spin=lambda: lean.spin_once(0.01), what="the match")
-    order.clear()
-    pub.publish(Float64MultiArray(data=[1.0]))
-    wait_for(lambda: "callback" in order, spin=lambda: lean.spin_once(0.05), what="the message")
-    assert order.index("gate") < order.index("callback")
