@@ -398,6 +398,34 @@ def loop_pid(rig: Rig) -> int:
     return int(found.group(1))
 
 
+def ros_side_stalled(tmp, spawn) -> Outcome:
+    """Beyond the row: the node's process stopped half a second mid-run costs the robot no period and the bag
+    no cycle."""
+    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "3")
+    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
+             timeout=90, what="the loop connected to the simulated robot")
+    mcap = rig.bag / "bag_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    pid = rig.pid("hic_robot")
+    os.kill(pid, signal.SIGSTOP)  # the node: the loop's process goes on
+    time.sleep(0.5)  # the fault itself: half a second of a ROS side that does nothing (not a wait for anything)
+    os.kill(pid, signal.SIGCONT)
+    out = rig.finish()
+    assert "robot error" not in out.texts["hic_robot"], out.texts["hic_robot"]
+    return out
+
+
+def loop_lost(tmp, spawn) -> Outcome:
+    """Beyond the row: what reached the node before the kill is in the bag, readable."""
+    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
+    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
+             timeout=90, what="the loop connected to the simulated robot")
+    mcap = rig.bag / "bag_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    os.kill(loop_pid(rig), signal.SIGKILL)
+    return rig.finish()
+
+
 def _sim(key: str, value):
     return lambda c: c["hic_sim"]["ros__parameters"].update({key: value})
 
@@ -425,6 +453,8 @@ PROVOKE = {
     "robot_unreachable": robot_unreachable,
     "robot_lost": robot_lost,
     "robot_late": robot_late,
+    "ros_side_stalled": ros_side_stalled,
+    "loop_lost": loop_lost,
     "runaway": runaway,
     "tank_empty": tank_empty,
     "disk_full": disk_full,

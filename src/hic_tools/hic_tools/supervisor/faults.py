@@ -103,6 +103,15 @@ FAULTS: tuple[Fault, ...] = (
           "hic does for it): the loop stops, no torque sent since, the words on the console and in a last "
           "`~/status`, the bag up to then",
           "robot error (sim): communication_constraints_violation, as a real arm would stop", "hic_robot", 1),
+    Fault("ros_side_stalled", "the ROS side of the robot's loop stops for a while (hic_robot's node held up: an "
+          "overloaded executor, a DDS stall; provoked by stopping the node's process for 0.5 s)",
+          "the loop goes on in its own process and the robot gets its commands (no robot error: exit 0); the "
+          "records wait in the loop's process and reach the topics and the bag when the node runs again: every "
+          "cycle in the bag", "every cycle written", "hic_robot", 0),
+    Fault("loop_lost", "the loop's process dies (killed, or a crash in the law's compiled code)",
+          "the robot gets no command from then on (a Franka stops itself after 20 periods); the node says so, "
+          "closes the bag with every cycle that reached it, exits 1",
+          "the loop's process ended (exit -9) without its summary", "hic_robot", 1),
     Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
           "`max_task_error`)", "the controller latches its safe stop (`runaway_stopped`, `safe_stop`): `brake` "
           "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
