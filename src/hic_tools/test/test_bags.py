@@ -128,9 +128,9 @@ def test_sigkilled_recorder_leaves_a_readable_prefix(spawn, tmp_path, rclpy_cont
         for _ in range(50):
             pub.publish(JointState(name=["a"], position=[float(i)]))
             i += 1
-        return mcap.stat().st_size > 20000 and any(x >= 0 for x in recorded())
+        return mcap.stat().st_size > 20000 and sum(x >= 0 for x in recorded()) > 50
 
-    wait_for(publish_until_chunks, timeout=60, what="some chunks on disk")
+    wait_for(publish_until_chunks, timeout=60, what="more than 50 of the numbered samples on disk")
     os.kill(rec.pid, signal.SIGKILL)
     rec.wait()
     got = [x for x in recorded() if x >= 0]
