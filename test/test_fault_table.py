@@ -346,16 +346,22 @@ def robot_unreachable(tmp, spawn) -> Outcome:
     return out
 
 
-def robot_lost(tmp, spawn) -> Outcome:
-    """Beyond the row: the last status in the bag carries the robot's words."""
-    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
+def fr3_recording(tmp, spawn, duration: float = 1000.0) -> Rig:
+    """config FR3 running against the simulated robot, its loop connected and its bag past 100 kB."""
+    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", str(duration))
     wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
              timeout=90, what="the loop connected to the simulated robot")
+    mcap = rig.bag / "bag_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    return rig
+
+
+def robot_lost(tmp, spawn) -> Outcome:
+    """Beyond the row: the last status in the bag carries the robot's words."""
+    rig = fr3_recording(tmp, spawn)
     import re
 
     pid = int(re.search(r"pid (\d+)", (rig.logs / "hic_robot.log").read_text()).group(1))
-    mcap = rig.bag / "bag_0.mcap"
-    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
     os.kill(pid, signal.SIGKILL)
     out = rig.finish()
     from hic_common.bag import read_messages
@@ -367,11 +373,7 @@ def robot_lost(tmp, spawn) -> Outcome:
 
 def robot_late(tmp, spawn) -> Outcome:
     """Beyond the row: the count of periods is the robot clock's, and the last status carries it."""
-    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
-    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
-             timeout=90, what="the loop connected to the simulated robot")
-    mcap = rig.bag / "bag_0.mcap"
-    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    rig = fr3_recording(tmp, spawn)
     pid = loop_pid(rig)
     os.kill(pid, signal.SIGSTOP)  # the robot's clock goes on in its own process
     time.sleep(0.5)  # the fault itself: half a second without a command (not a wait for anything)
@@ -401,11 +403,7 @@ def loop_pid(rig: Rig) -> int:
 def ros_side_stalled(tmp, spawn) -> Outcome:
     """Beyond the row: the node's process stopped half a second mid-run costs the robot no period and the bag
     no cycle."""
-    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "3")
-    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
-             timeout=90, what="the loop connected to the simulated robot")
-    mcap = rig.bag / "bag_0.mcap"
-    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    rig = fr3_recording(tmp, spawn, duration=3.0)
     pid = rig.pid("hic_robot")
     os.kill(pid, signal.SIGSTOP)  # the node: the loop's process goes on
     time.sleep(0.5)  # the fault itself: half a second of a ROS side that does nothing (not a wait for anything)
@@ -417,11 +415,7 @@ def ros_side_stalled(tmp, spawn) -> Outcome:
 
 def loop_lost(tmp, spawn) -> Outcome:
     """Beyond the row: what reached the node before the kill is in the bag, readable."""
-    rig = Rig(tmp, spawn, cfg_text=FR3).start("--duration", "1000")
-    wait_for(lambda: rig.log_has("hic_robot", "torque control at 1 kHz") or rig.run.poll() is not None,
-             timeout=90, what="the loop connected to the simulated robot")
-    mcap = rig.bag / "bag_0.mcap"
-    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 100_000, timeout=60, what="the bag filling")
+    rig = fr3_recording(tmp, spawn)
     os.kill(loop_pid(rig), signal.SIGKILL)
     return rig.finish()
 
