@@ -366,9 +366,9 @@ class HicRobotNode(ParameterizedNode, Node):
                             f"since the last; the read waited {waited * 1e3:.1f} ms, called {since * 1e3:.1f} ms "
                             "after the last write")
         if s["dropped"]:
-            log.error(f"{s['dropped']} cycles' records were dropped before the ROS side published them (it fell "
-                      "behind; the bag has every cycle)")
-        self.exit_code = 1 if s["error"] or (self.bag is not None and (self.bag.error or
+            log.error(f"{s['dropped']} cycles' records were dropped in the loop's process: this node did not read "
+                      "them for too long (held up), so neither the topics nor the bag have them")
+        self.exit_code = 1 if s["error"] or s["dropped"] or (self.bag is not None and (self.bag.error or
                                                                          self.bag.written != s["cycles"])) else 0
 
     def _stop_children(self) -> None:
