@@ -15,34 +15,30 @@ import collections
 import json
 import pathlib
 import threading
-import time
+from collections.abc import Callable
 
 from hic_common.bag import DEFAULT_QOS, BagWriter
 
 __all__ = ["CycleBag"]
 
-POLL = 1e-4  # [s] the writer's sleep when there is nothing to do and nothing to wait on
 IDLE = 0.005  # [s] the longest the writer waits for the next cycle's arrival (then it looks again)
 
 
 class CycleBag:
-    """Writes ``records`` (a deque, one item per cycle) into ``path`` until :meth:`close`; ``messages(item)``
-    turns an item into (topic, message or its serialised bytes, stamp [ns]) tuples. ``topics``: name → type
-    (``pkg/msg/Type``). ``wait(n, timeout)`` blocks until the n-th item after start has arrived (or
-    ``timeout`` [s]) and returns how many have."""
+    """Writes ``records`` (a deque, one item per cycle: its (topic, serialised message, stamp [ns]) tuples) into
+    ``path`` until :meth:`close`. ``topics``: name → type (``pkg/msg/Type``). ``wait(n, timeout)`` blocks until
+    more than n items have arrived since start (or ``timeout`` [s]) and returns how many have."""
 
-    def __init__(self, path: pathlib.Path, records: collections.deque, topics: dict[str, str], messages,
-                 compression: str = "zstd", wait=None, priority: int = 0) -> None:
+    def __init__(self, path: pathlib.Path, records: collections.deque, topics: dict[str, str],
+                 wait: Callable[[int, float], int], compression: str = "zstd") -> None:
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
         self.path = pathlib.Path(path)
         self.records = records
-        self.messages = messages
-        self.wait = wait or (lambda _n, timeout: time.sleep(min(timeout, POLL)) or 0)
+        self.wait = wait
         self.extra: collections.deque = collections.deque()  # (topic, message, stamp ns): parameter events
         self.writer = BagWriter(self.path, compression=compression)
-        self.priority = priority
         for name, type_name in topics.items():
             self.writer.add_topic(name, type_name, DEFAULT_QOS)
         self.written = 0  # cycles written
@@ -60,14 +56,10 @@ class CycleBag:
         self._thread.start()
 
     def _write(self, topic: str, msg, stamp_ns: int) -> None:
-        """One message (or its serialised bytes, as the loop's process sends them)."""
+        """One message (or its serialised bytes, as the loop's process sends them: every cycle's are)."""
         self.writer.write(topic, msg if isinstance(msg, bytes) else self._serialize(msg), stamp_ns)
 
     def _run(self) -> None:
-        if self.priority > 0:
-            from .loop import thread_fifo
-
-            thread_fifo(self.priority)  # refused without CAP_SYS_NICE: the writer then runs as it is
         records, extra = self.records, self.extra
         window = 0
         try:
@@ -75,7 +67,7 @@ class CycleBag:
                 while extra:
                     self._write(*extra.popleft())
                 if records:
-                    for item in self.messages(records.popleft()):
+                    for item in records.popleft():
                         self._write(*item)
                     self.written += 1
                     continue

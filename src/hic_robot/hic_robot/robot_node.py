@@ -243,7 +243,7 @@ class HicRobotNode(ParameterizedNode, Node):
         topics = {self._bag_topics[k]: t for k, t in types.items()}
         topics.update({"/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                        ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"})
-        bag = CycleBag(path, self._bag_queue, topics, lambda cycle: cycle, wait=self.arrivals.wait)
+        bag = CycleBag(path, self._bag_queue, topics, self.arrivals.wait)
         names = [n for n in self.list_parameters([], 0).names]
         bag.add_parameters(self.get_fully_qualified_name().strip("/"),
                            {p.name: p.value for p in self.get_parameters(names)})
