@@ -58,6 +58,11 @@ LOG_AT = {"debug": lambda log, text: log.debug(text), "info": lambda log, text: 
           "warning": lambda log, text: log.warning(text), "error": lambda log, text: log.error(text)}
 
 
+def type_name(msg_type: type) -> str:
+    """A message class's ROS type name, ``pkg/msg/Type`` (a bag's topic type)."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
 class _Arrivals:
     """Counts the loop's records as they arrive; the bag's writer waits on it (no polling)."""
 
@@ -99,6 +104,7 @@ class HicRobotNode(ParameterizedNode, Node):
         self.exit_code: int | None = None
         self._summary: dict | None = None
         self._t_ns = 0  # the robot's time of the newest record [ns]
+        self._bag_topics: dict[str, str] = {}  # a record's key -> the bag's topic for it
         address = self._check_interface(v)
         self.status_pub = self.create_publisher(HicStatus, "~/status", STATUS)
         self.status_topic = self.status_pub.topic_name
@@ -228,18 +234,13 @@ class HicRobotNode(ParameterizedNode, Node):
                 return
 
     def _open_bag(self, path: pathlib.Path, urdf: str) -> CycleBag:
-        ns = self.get_namespace().rstrip("/")
-        self._bag_topics = {"effort": f"{ns}/effort_controller/commands", "ft": f"{ns}/ft_sensor/wrench",
-                            "status": self.status_topic, "clock": "/clock", "applied": f"{ns}/external_wrench",
-                            "contacts": f"{ns}/contacts", "joint_states": "/joint_states"}
-        v = self.values
-        types = {"joint_states": "sensor_msgs/msg/JointState", "effort": "std_msgs/msg/Float64MultiArray",
-                 "ft": "geometry_msgs/msg/WrenchStamped", "status": "hic_msgs/msg/HicStatus",
-                 "clock": "rosgraph_msgs/msg/Clock"}
-        if v.interface != "franka":  # a robot's applied wrench is known to nobody
-            types["applied"] = "geometry_msgs/msg/WrenchStamped"
-        if "contacts" in self.pubs:
-            types["contacts"] = "hic_msgs/msg/Contacts"
+        """The bag: each published message at its publisher's topic (the view's status excepted), and what the
+        disturbance applied at ``external_wrench`` (a simulated arm's: a robot's is known to nobody)."""
+        self._bag_topics = {k: pub.topic_name for k, pub in self.pubs.items() if k != "view"}
+        types = {k: type_name(self.pubs[k].msg_type) for k in self._bag_topics}
+        if self.values.interface != "franka":
+            ns = self.get_namespace().rstrip("/")
+            self._bag_topics["applied"], types["applied"] = f"{ns}/external_wrench", type_name(WrenchStamped)
         topics = {self._bag_topics[k]: t for k, t in types.items()}
         topics.update({"/parameter_events": "rcl_interfaces/msg/ParameterEvent",
                        ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String"})
@@ -285,8 +286,7 @@ class HicRobotNode(ParameterizedNode, Node):
         """The records' reader (a thread): each record's messages published and handed to the bag, the loop's
         log lines logged, until its summary (or its process's end, said)."""
         log, pubs, rx = self.get_logger(), self.pubs, self.rx
-        topics = getattr(self, "_bag_topics", {})
-        bag = self.bag
+        topics, bag = self._bag_topics, self.bag
         try:
             while True:
                 msg = rx.get()
