@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -53,10 +54,9 @@ from .interface import MujocoInterface, PinocchioInterface
 from .loop import CycleRecord, RobotLoop, WorkCost
 from .parameters import SCHEMA
 
-__all__ = ["LoopSide", "loop_period", "plain", "status_keep", "main", "TOPIC_KEYS"]
+__all__ = ["LoopSide", "loop_period", "plain", "status_keep", "main"]
 
-# what a record's messages are, by key: the ROS side's publishers and bag topics have the same keys
-TOPIC_KEYS = ("clock", "ft", "joint_states", "effort", "applied", "contacts", "status", "view")
+Item = tuple[str, bytes, tuple[str, ...], bool]  # (key, serialised message, the keys it is published on, recorded)
 COLLECT_EVERY = 50  # quiet windows between two young-generation collections (the collector is off in the loop)
 MAX_PENDING = 64 << 20  # [bytes] queued for a ROS side that does not read: beyond it records wait in the loop's
 #                        deque, whose bound drops the oldest, counted (RobotLoop.dropped)
@@ -156,8 +156,6 @@ class LoopSide:
         self._cost = WorkCost()  # one record's messages serialised and queued [s]
         self._windows = 0
         self._told_priority = False
-        from rclpy.serialization import serialize_message
-
         from hic_msgs.msg import Contacts, HicStatus
 
         self._serialize = serialize_message
@@ -171,8 +169,6 @@ class LoopSide:
             desc = self.description
             plant = build_robot(desc)  # the plant: its own model and data
             q0 = np.array(v.initial_positions, dtype=float) if v.initial_positions else robot.default_q.copy()
-            if q0.shape != (robot.nv,):
-                raise ConfigError("initial_positions", f"expected {robot.nv} values, got {q0.size}")
             common = dict(frame_wrench=v.disturbance_apply_frame, point_frames=self.ctrl.law.point_frame_names,
                           point_source=v.point_force_source)
             if v.interface == "pinocchio":
@@ -259,14 +255,14 @@ class LoopSide:
             st.point_dims = [p.dim for p in law.points]
         return st
 
-    def _messages(self, rec: CycleRecord, final: bool = False) -> list[tuple[str, bytes, tuple[str, ...], bool]]:
-        """One record as (key, serialised message, the keys it is published on, whether the bag records it):
-        every ``publish_every``-th cycle's messages (``final``: the loop's very last, whole) over DDS; with
-        ``bag``, every cycle's. Keys: :data:`TOPIC_KEYS`."""
+    def _messages(self, rec: CycleRecord, ns: int, final: bool = False) -> list[Item]:
+        """One record, stamped ``ns`` [ns], as (key, serialised message, the keys it is published on, whether the
+        bag records it): every ``publish_every``-th cycle's messages (``final``: the loop's very last, whole) over
+        DDS; with ``bag``, every cycle's. Keys: the node's publishers' (:class:`hic_robot.robot_node.HicRobotNode`
+        ``pubs``), and ``applied`` (recorded only)."""
         v, ser, bag = self.values, self._serialize, self.bag
-        items: list[tuple[str, bytes, tuple[str, ...], bool]] = []
+        items: list[Item] = []
         publish = rec.k % v.publish_every == 0 or final
-        ns = int(round(rec.state.t * 1e9))
         stamp = time_msg(ns)
 
         def add(key: str, msg, published: bool, recorded: bool = bag, also: tuple[str, ...] = ()) -> None:
@@ -320,8 +316,8 @@ class LoopSide:
     def _queue(self, rec: CycleRecord) -> None:
         self._recent.append(rec)
         final = self.loop.done.is_set() and not self.loop.records
-        out = self.out
-        out.put(("rec", int(round(rec.state.t * 1e9)), self._messages(rec, final)))
+        ns = int(round(rec.state.t * 1e9))
+        self.out.put(("rec", ns, self._messages(rec, ns, final)))
 
     def _send_fast(self) -> None:
         """pacing fast (no quiet windows): this thread sends what the loop did, blocking on the pipe, until the
@@ -349,8 +345,6 @@ class LoopSide:
         if what == "params":
             self._params(msg[1], msg[2])
         elif what == "target":
-            from rclpy.serialization import deserialize_message
-
             msg_type, callback = self.handlers.by_topic[msg[1]]
             callback(deserialize_message(msg[2], msg_type))
         elif what == "stop":
@@ -403,7 +397,7 @@ class LoopSide:
                           worst_gap=robot.worst_gap, late=list(robot.late))
         return dict(error=loop.error, stop_reason=self.interface.stop_reason, cycles=st.cycles, missed=st.missed,
                     p50=st.latency_percentile(50), p99=st.latency_percentile(99), wall=st.wall, dropped=loop.dropped,
-                    priority_note=loop.priority_note, franka=franka, last_status=last,
+                    franka=franka, last_status=last,
                     t_ns=int(round(loop.t * 1e9)))
 
     def _robot_error(self, text: str) -> bytes:
