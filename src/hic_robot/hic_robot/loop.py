@@ -81,8 +81,8 @@ class RobotLoop:
     time); its result is kept in the record (``extra``). ``idle(until)`` runs in the loop's thread at the start
     of each quiet window and must return by ``until`` [s, monotonic]: the owner's own work (publishing) done
     in the loop's spare time, where no thread has to wake and no GIL has to change hands. ``keep`` bounds the
-    records waiting for the ROS side (the oldest dropped first, counted in :attr:`dropped`); the bag takes its
-    own copy of each."""
+    records waiting for the ROS side (the oldest dropped first, counted in :attr:`dropped`); the bag gets them
+    from the ROS side too."""
 
     def __init__(self, robot: RobotInterface, cycle: ControlCycle, pacing: str = "realtime",
                  on_cycle: Callable[[CycleRecord], object] | None = None, keep: int = 100_000,
@@ -246,10 +246,10 @@ class RobotLoop:
             gc.collect(0)
 
     def quiet(self, margin: float = 0.0) -> bool:
-        """Whether a helper thread (the bag's writer) may use the GIL now without delaying the loop: always when
-        the loop runs as fast as it goes, else only inside its quiet window before the next deadline (realtime)
-        or the robot's next state (robot), with ``margin`` [s] still left in it (a piece of work that long, a
-        publish or a serialisation, cannot be interrupted once begun)."""
+        """Whether other work (a young collection) may use the GIL now without delaying the loop: always when the
+        loop runs as fast as it goes, else only inside its quiet window before the next deadline (realtime) or
+        the robot's next state (robot), with ``margin`` [s] still left in it (a piece of work that long, a
+        serialisation, cannot be interrupted once begun)."""
         return self.pacing == "fast" or time.monotonic() + margin < self.quiet_until
 
 
