@@ -420,15 +420,19 @@ def _commands(side: LoopSide, rx: Receiver) -> None:
     try:
         while True:
             msg = rx.get()
-            try:
-                side.command(msg)
-            except Exception as exc:  # noqa: BLE001 - checked by the ROS side already: said, the loop goes on
-                side.log.error(f"command '{msg[0]}' refused in the loop's process ({type(exc).__name__}: {exc}); "
-                               "the loop goes on as it was")
+            _command(side, msg)
             if msg[0] == "stop":
                 return
     except ChannelClosed:
         side.loop.stop(timeout=0.0)  # the ROS side has gone: nobody to report to, the robot stops
+
+
+def _command(side: LoopSide, msg: tuple) -> None:
+    try:
+        side.command(msg)
+    except Exception as exc:  # noqa: BLE001 - checked by the ROS side already: said, the loop goes on
+        side.log.error(f"command '{msg[0]}' refused in the loop's process ({type(exc).__name__}: {exc}); "
+                       "the loop goes on as it was")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -452,9 +456,10 @@ def main(argv: list[str] | None = None) -> int:
             return _closed(out, 2)
         out.put(("ready", [(topic, msg_type) for topic, (msg_type, _cb) in side.handlers.by_topic.items()]))
         out.flush_all()
-        go = rx.get()
-        if go[0] != "go":
-            return _closed(out, 0)
+        while (msg := rx.get())[0] != "go":  # the ROS side subscribed its targets when it read "ready"
+            if msg[0] == "stop":
+                return _closed(out, 0)
+            _command(side, msg)  # a target or a parameter change before the start: applied before the first cycle
         threading.Thread(target=_commands, args=(side, rx), name="hic_robot_commands", daemon=True).start()
         side.run()
         return _closed(out, 0)
