@@ -102,8 +102,12 @@ class Receiver:
         os.set_blocking(fd, True)
         self._buf = bytearray()
 
-    def _fill(self, n: int) -> None:
+    def _fill(self, n: int, end: float) -> None:
         while len(self._buf) < n:
+            if end < float("inf"):
+                left = end - time.monotonic()
+                if left <= 0.0 or not select.select([self.fd], [], [], left)[0]:
+                    raise TimeoutError("nothing came from the other side in time")
             try:
                 chunk = os.read(self.fd, max(65536, n - len(self._buf)))
             except OSError as exc:
@@ -114,11 +118,13 @@ class Receiver:
                 raise ChannelClosed("the other side closed the channel")
             self._buf += chunk
 
-    def get(self) -> object:
-        """The next object; :class:`ChannelClosed` when the writer has gone."""
-        self._fill(_LEN.size)
+    def get(self, timeout: float | None = None) -> object:
+        """The next object; :class:`ChannelClosed` when the writer has gone, :class:`TimeoutError` when it has not
+        come whole within ``timeout`` [s] (None: wait for ever; a frame begun stays buffered for the next call)."""
+        end = float("inf") if timeout is None else time.monotonic() + timeout
+        self._fill(_LEN.size, end)
         (n,) = _LEN.unpack_from(self._buf)
-        self._fill(_LEN.size + n)
+        self._fill(_LEN.size + n, end)
         data = bytes(self._buf[_LEN.size:_LEN.size + n])
         del self._buf[:_LEN.size + n]
         return pickle.loads(data)

@@ -213,10 +213,12 @@ class HicRobotNode(ParameterizedNode, Node):
         end = time.monotonic() + READY_TIMEOUT
         log = self.get_logger()
         while True:
-            if time.monotonic() > end:
-                raise HicError(f"the loop's process was not ready within {READY_TIMEOUT:g} s")
             try:
-                msg = self.rx.get()
+                msg = self.rx.get(timeout=end - time.monotonic())
+            except TimeoutError:
+                self.loop_proc.kill()
+                raise HicError(f"the loop's process was not ready within {READY_TIMEOUT:g} s (killed): building the "
+                               "model or connecting the robot hung; its output is above") from None
             except ChannelClosed:
                 raise HicError(f"the loop's process ended ({self.loop_proc.wait()}) before it was ready (its "
                                "output is above)") from None
