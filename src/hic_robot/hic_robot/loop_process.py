@@ -26,6 +26,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,7 @@ from hic_controller.fault_log import FaultLog, report_cycle
 from hic_controller.parameters import build_safety, checked_law, schedule_of, sizes_of, warm_up
 from hic_controller.status import fill_status
 from hic_controller.target_inputs import TargetInputs
+from hic_msgs.msg import Contacts, HicStatus
 from hic_sim.disturbance import Disturbance
 
 from .channel import ChannelClosed, Receiver, Sender, SharedWrench
@@ -64,8 +66,6 @@ MAX_PENDING = 64 << 20  # [bytes] queued for a ROS side that does not read: beyo
 
 def plain(values) -> dict:
     """A parameter set as plain data (what crosses to the loop's process): its maps as dicts."""
-    from collections.abc import Mapping
-
     return {k: dict(x) if isinstance(x, Mapping) else x for k, x in values.as_dict().items()}
 
 
@@ -156,8 +156,6 @@ class LoopSide:
         self._cost = WorkCost()  # one record's messages serialised and queued [s]
         self._windows = 0
         self._told_priority = False
-        from hic_msgs.msg import Contacts, HicStatus
-
         self._serialize = serialize_message
         for msg in (JointState(), WrenchStamped(), ClockMsg(), Float64MultiArray(), HicStatus(), Contacts()):
             serialize_message(msg)  # each type's support loaded now, not in the loop's first window
@@ -245,9 +243,7 @@ class LoopSide:
         """A target message refused: flagged (input_rejected, logged once) by the loop's next cycle."""
         self.loop.submit(lambda: self.faults.set("input rejected", True, reason))
 
-    def _status_template(self):
-        from hic_msgs.msg import HicStatus
-
+    def _status_template(self) -> HicStatus:
         law = self.ctrl.law
         st = HicStatus(task=self.robot.task.value, joint_names=list(self.robot.joint_names))
         if law.points:
