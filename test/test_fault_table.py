@@ -359,10 +359,7 @@ def fr3_recording(tmp, spawn, duration: float = 1000.0) -> Rig:
 def robot_lost(tmp, spawn) -> Outcome:
     """Beyond the row: the last status in the bag carries the robot's words."""
     rig = fr3_recording(tmp, spawn)
-    import re
-
-    pid = int(re.search(r"pid (\d+)", (rig.logs / "hic_robot.log").read_text()).group(1))
-    os.kill(pid, signal.SIGKILL)
+    os.kill(logged_pid(rig, r"\(franky-sim\) at \S+, pid (\d+)", "the simulated robot"), signal.SIGKILL)
     out = rig.finish()
     from hic_common.bag import read_messages
 
@@ -391,13 +388,18 @@ def robot_late(tmp, spawn) -> Outcome:
     return out
 
 
-def loop_pid(rig: Rig) -> int:
-    """The pid of hic_robot's loop process (its node names it in its log)."""
+def logged_pid(rig: Rig, pattern: str, what: str) -> int:
+    """The pid of a process hic_robot started, as its log names it (``pattern``'s group)."""
     import re
 
-    found = wait_for(lambda: re.search(r"the loop's process: pid (\d+)", (rig.logs / "hic_robot.log").read_text()),
-                     timeout=30, what="the loop's process named")
+    found = wait_for(lambda: re.search(pattern, (rig.logs / "hic_robot.log").read_text()), timeout=30,
+                     what=f"{what} named in hic_robot's log")
     return int(found.group(1))
+
+
+def loop_pid(rig: Rig) -> int:
+    """The pid of hic_robot's loop process."""
+    return logged_pid(rig, r"the loop's process: pid (\d+)", "the loop's process")
 
 
 def ros_side_stalled(tmp, spawn) -> Outcome:
