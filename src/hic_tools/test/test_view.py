@@ -124,6 +124,21 @@ def wait_answer(page, pattern: str, spin, log: pathlib.Path) -> None:
         raise AssertionError(f"{exc}; the panel says: {said!r}; the view's log: {log.read_text()[-3000:]}") from None
 
 
+def click_apply(page, log: pathlib.Path) -> None:
+    """Click the tuning panel's "apply changes"; if the page will not take the click, say why: viser makes its
+    panel click-through while its websocket to the view is not connected (its DisconnectedGate), and the
+    view's log is the other half."""
+    from playwright.sync_api import Error as PlaywrightError
+
+    try:
+        page.get_by_text("apply changes").click()
+    except PlaywrightError as exc:
+        frozen = page.evaluate("""() => [...document.querySelectorAll('div')].some(
+            d => d.style.pointerEvents === 'none' && d.style.opacity === '0.5')""")
+        raise AssertionError(f"the panel took no click ({str(exc).splitlines()[0]}); viser's panel frozen as "
+                             f"disconnected: {frozen}; the view's log: {log.read_text()[-3000:]}") from None
+
+
 def open_page(browser, url: str):
     page = browser.new_page(viewport={"width": 1000, "height": 640})
     page.goto(url)
@@ -209,15 +224,15 @@ def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_pa
         assert page.get_by_text("ee_stiffness [N/m]").count() >= 1
         box = field(page, "ee_stiffness [N/m]")
         box.fill("[150, 150]")
-        page.get_by_text("apply changes").click()
         log = next(tmp_path.glob("view*.log"))
+        click_apply(page, log)
         wait_answer(page, "ee_stiffness set", spin, log)
         r = subprocess.run([*HIC, "param", "get", "hic_controller", "ee_stiffness"], capture_output=True, text=True,
                            timeout=60)
         assert r.returncode == 0 and "[150.0, 150.0]" in r.stdout, r.stdout + r.stderr
         # a refused value shows the controller's reason on the page, and the value stays
         box.fill("[-5, 100]")
-        page.get_by_text("apply changes").click()
+        click_apply(page, log)
         wait_answer(page, "ee_stiffness refused", spin, log)
         text = page.evaluate("""() => { for (const e of document.querySelectorAll('p')) {
             if ((e.textContent || '').includes('ee_stiffness refused')) return e.textContent; } return ''; }""")
@@ -305,8 +320,9 @@ def test_live_page_follows_and_tunes_the_one_process_loop(browser, tmp_path):
                  and np.abs(s[1] - q0).max() > 0.05, timeout=90, spin=spin, what="the page's arm moving under the push")
         box = field(page, "ee_stiffness [N/m]")
         box.fill("[150, 150]")
-        page.get_by_text("apply changes").click()
-        wait_answer(page, "ee_stiffness set", spin, next(tmp_path.glob("view*.log")))
+        log = next(tmp_path.glob("view*.log"))
+        click_apply(page, log)
+        wait_answer(page, "ee_stiffness set", spin, log)
         r = subprocess.run([*HIC, "param", "get", "hic_robot", "ee_stiffness"], capture_output=True, text=True,
                            timeout=60)
         assert r.returncode == 0 and "[150.0, 150.0]" in r.stdout, r.stdout + r.stderr
