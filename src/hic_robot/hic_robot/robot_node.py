@@ -53,9 +53,28 @@ DRAIN_PERIOD = 0.005  # [s] wall clock: how often the node looks whether the loo
 READY_TIMEOUT = 120.0  # [s] the loop's process built (the model, the kernel loaded) and its robot connected
 END_TIMEOUT = 10.0  # [s] at shutdown: the loop's process sends what is left and its summary within this
 SIM_HAND_FRAME = "fr3_hand"  # the simulated FR3's hand frame (franky-sim's hand body)
-# the loop's log lines by level, each level its own call site (rclpy refuses one site logging at two levels)
-LOG_AT = {"debug": lambda log, text: log.debug(text), "info": lambda log, text: log.info(text),
-          "warning": lambda log, text: log.warning(text), "error": lambda log, text: log.error(text)}
+
+
+# The loop's log lines by level, each level its own call site: rclpy refuses one site logging at two levels
+# ("Logger severity cannot be changed between calls"), and it tells sites apart by function name, file, line
+# and bytecode offset only — two lambdas on one line are one site to it. One function per level, one line each.
+def _log_debug(log, text: str) -> None:
+    log.debug(text)
+
+
+def _log_info(log, text: str) -> None:
+    log.info(text)
+
+
+def _log_warning(log, text: str) -> None:
+    log.warning(text)
+
+
+def _log_error(log, text: str) -> None:
+    log.error(text)
+
+
+LOG_AT = {"debug": _log_debug, "info": _log_info, "warning": _log_warning, "error": _log_error}
 
 
 def type_name(msg_type: type) -> str:
@@ -124,6 +143,8 @@ class HicRobotNode(ParameterizedNode, Node):
             self.shared = SharedWrench()
             self.create_subscription(WrenchStamped, "external_wrench", self._on_wrench, DEEP_RELIABLE)
         self.arrivals = _Arrivals()
+        self.handoff_failures = 0  # the loop's frames this side could not hand on (said once per cause)
+        self._handoff_causes: set[str] = set()
         self.bag: CycleBag | None = None
         self._bag_queue: collections.deque = collections.deque()  # each cycle's (topic, bytes, stamp) for the bag
         try:
@@ -286,32 +307,20 @@ class HicRobotNode(ParameterizedNode, Node):
 
     def _read_records(self) -> None:
         """The records' reader (a thread): each record's messages published and handed to the bag, the loop's
-        log lines logged, until its summary (or its process's end, said)."""
-        log, pubs, rx = self.get_logger(), self.pubs, self.rx
-        topics, bag = self._bag_topics, self.bag
+        log lines logged, until its summary (or its process's end, said). A record or line that cannot be handed
+        on is said (once per cause), counted and passed over: the loop never waits for this side, and a failure
+        here is never a reason for it to stop braking or commanding."""
+        log, rx = self.get_logger(), self.rx
         try:
             while True:
                 msg = rx.get()
-                what = msg[0]
-                if what == "rec":
-                    ns = msg[1]
-                    self._t_ns = ns
-                    cycle = []
-                    for key, data, keys, recorded in msg[2]:
-                        for k in keys:
-                            pub = pubs.get(k)
-                            if pub is not None:
-                                pub.publish(data)
-                        if recorded and bag is not None:
-                            cycle.append((topics[key], data, ns))
-                    if bag is not None:
-                        self._bag_queue.append(cycle)
-                        self.arrivals.arrived()
-                elif what == "log":
-                    LOG_AT[msg[1]](log, msg[2])
-                elif what == "end":
+                if msg[0] == "end":
                     self._summary = msg[1]
                     return
+                try:
+                    self._hand_on(msg, log)
+                except Exception as exc:  # noqa: BLE001 - said and counted; the loop goes on regardless
+                    self._handoff_failed(msg[0], exc, log)
         except ChannelClosed:
             try:
                 code = self.loop_proc.wait(END_TIMEOUT)
@@ -320,12 +329,40 @@ class HicRobotNode(ParameterizedNode, Node):
                 code = self.loop_proc.wait()
             log.error(f"the loop's process ended (exit {code}) without its summary: the loop stopped, the robot has "
                       "no command since")
-        except Exception as exc:  # noqa: BLE001 - never silently: the loop is stopped (nobody would read it)
-            log.error(f"the loop's records could not be handed on ({type(exc).__name__}: {exc}): the loop is "
-                      "stopped")
+        except Exception as exc:  # noqa: BLE001 - the pipe itself unreadable: nothing more can come through it
+            log.error(f"the loop's pipe could not be read ({type(exc).__name__}: {exc}): the loop is stopped")
             self._send(("stop",))
         finally:
             self.arrivals.arrived()  # the bag's writer looks once more
+
+    def _hand_on(self, msg: tuple, log) -> None:
+        """One frame of the loop's: a record (its messages published, the recorded ones queued for the bag; the
+        bag first, so that a publisher's failure loses the topic's copy only) or a log line."""
+        if msg[0] == "rec":
+            ns = msg[1]
+            self._t_ns = ns
+            if self.bag is not None:
+                topics = self._bag_topics
+                self._bag_queue.append([(topics[key], data, ns) for key, data, _keys, recorded in msg[2] if recorded])
+                self.arrivals.arrived()
+            pubs = self.pubs
+            for _key, data, keys, _recorded in msg[2]:
+                for k in keys:
+                    pub = pubs.get(k)
+                    if pub is not None:
+                        pub.publish(data)
+        elif msg[0] == "log":
+            LOG_AT[msg[1]](log, msg[2])
+
+    def _handoff_failed(self, what: str, exc: Exception, log) -> None:
+        """A frame not handed on: counted; said the first time for each cause (the count goes into the end's line)."""
+        self.handoff_failures += 1
+        cause = f"{type(exc).__name__}: {exc}"
+        if cause in self._handoff_causes:
+            return
+        self._handoff_causes.add(cause)
+        kind = "a record" if what == "rec" else f"a '{what}' frame"
+        log.error(f"{kind} of the loop could not be handed on ({cause}); passed over and counted, the loop goes on")
 
     def _drain(self) -> None:
         """Start the loop (first call); end the node once the loop has ended and every record is handed on."""
@@ -370,8 +407,11 @@ class HicRobotNode(ParameterizedNode, Node):
         if s["dropped"]:
             log.error(f"{s['dropped']} cycles' records were dropped in the loop's process: this node did not read "
                       "them for too long (held up), so neither the topics nor the bag have them")
-        self.exit_code = 1 if s["error"] or s["dropped"] or (self.bag is not None and (self.bag.error or
-                                                                         self.bag.written != s["cycles"])) else 0
+        if self.handoff_failures:
+            log.error(f"{self.handoff_failures} of the loop's frames could not be handed on by this node (said above "
+                      "by cause): their topics' messages or log lines are missing")
+        self.exit_code = 1 if s["error"] or s["dropped"] or self.handoff_failures or (
+            self.bag is not None and (self.bag.error or self.bag.written != s["cycles"])) else 0
 
     def _stop_children(self) -> None:
         """The loop's process told to stop, waited for (its last records and summary read), then the simulated
