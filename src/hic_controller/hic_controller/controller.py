@@ -34,7 +34,15 @@ from hic_common.model import RobotModel, Task
 
 from .law import HicLaw, HicResult, Mode, Reference
 from .points import PointGains, point_forces_from_wrenches
-from .safety import GainRamp, JointLimitGuard, MotionLimiter, OrientationLimiter, WrenchConditioner, limit_rate
+from .safety import (
+    GainRamp,
+    JointLimitGuard,
+    MotionLimiter,
+    OrientationLimiter,
+    WrenchConditioner,
+    limit_rate,
+    limit_rate_along,
+)
 from .schedule import TargetSchedule, goal_of
 from .stability import StabilityGuard, subtask_scaled
 from .tank import EnergyTank, TankOptions
@@ -368,16 +376,18 @@ class HicController:
                        if sg is not None and not r.runaway else None)
         return Cycle(r, tau, f_task, extra is not None, clamped)
 
-    def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False) -> np.ndarray:
+    def command(self, tau: np.ndarray, dt: float | None = None, immediate: bool = False,
+                along: bool = False) -> np.ndarray:
         """The effort to send for a wanted ``tau`` [N·m]: within max_effort_rate·dt of the last one
         (``dt`` [s]: since the last command; None: the last cycle's). ``immediate``: no ramp (a
-        runaway stop)."""
+        runaway stop). ``along``: the step keeps its direction (:func:`~.safety.limit_rate_along`: the brake's
+        coupled feedback), else each joint is clipped on its own."""
         rate = self.options.max_effort_rate
         tau = np.asarray(tau, dtype=float)
         self.rate_limited = False
         if rate is not None and not immediate:
             step = rate * (FIRST_CYCLE_DT if dt is None else max(dt, 0.0))
-            tau, self.rate_limited = limit_rate(tau, self.tau_prev, step)
+            tau, self.rate_limited = (limit_rate_along if along else limit_rate)(tau, self.tau_prev, step)
         self.tau_prev = np.array(tau, dtype=float)
         return tau
 

@@ -273,8 +273,9 @@ class HicControllerNode(ParameterizedNode, Node):
         q, v = mapped
         if not self._ramp_timer.is_canceled():
             self._ramp_timer.cancel()  # a cycle again: the ramp to zero ends, the rate limit goes on
-        out = cycle.run(_stamp(msg.header.stamp), q, v, self.wrench, self.point_wrenches, self.tau_ext,
-                        stale=self._input_stale())
+        t = _stamp(msg.header.stamp)
+        out = cycle.run(t, q, v, self.wrench, self.point_wrenches, self.tau_ext, stale=self._input_stale(),
+                        age=self._age(t))
         if out.tau is None or out.failure:  # the input refused (nothing sent), or the law failed: said
             self._guard_acting = report_cycle(self.faults, out, self.ctrl.guard, self._guard_acting, self.ctrl.tank)
         if out.tau is None:
@@ -347,6 +348,13 @@ class HicControllerNode(ParameterizedNode, Node):
 
     def _now_wall(self) -> float:
         return self._wall.now().nanoseconds * 1e-9
+
+    def _age(self, stamp: float) -> float:
+        """How old a state stamped ``stamp`` [s] is now on the node's clock [s] (the brake is set for the loop's
+        lag): 0 where the two clocks cannot be compared (an age beyond input_timeout: a state stamped on another
+        clock than this node's, say the simulator's time with use_sim_time off)."""
+        age = self._now_node() - stamp
+        return age if 0.0 < age <= self.values.input_timeout else 0.0
 
     def _now_node(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -9,7 +9,8 @@ each cycle its inputs and send what comes back; what happens in between is decid
               HicError (an input the law refuses)         → no command this cycle (``CycleOutcome.rejected``)
               any other exception                         → stopped (a law failure)
     runaway → stopped: safe_stop zero: τ = 0 at once (never ramped); brake: damped to rest, then held
-              (:mod:`hic_controller.brake`), through the rate limit
+              (:mod:`hic_controller.brake`: its time constant at least 4× the loop's measured lag), through
+              the rate limit
     stale   → τ = 0 (``stale_action`` zero), τ_{k−1} (hold), or the brake (brake: the joints brought to rest
               and held where they came to rest while the input is stale; the law again once it is fresh)
     τ       = HicController.command(τ, t_k − t_{k−1 commanded})   (max_effort_rate, after every other term)
@@ -17,7 +18,9 @@ each cycle its inputs and send what comes back; what happens in between is decid
     finish  : the stability guard's probe (its fade acts from the next cycle); the running statistics
 
 Whether an input is stale is the loop's to measure on its own clock (:class:`InputAges` does it for a loop
-that timestamps arrivals); the cycle takes the answer. Everything here is rclpy-free.
+that timestamps arrivals); the cycle takes the answer. So is the state's ``age`` when its cycle runs [s] (a
+loop over DDS measures it; 0 where the state is fresh): with the interval between commands it is the loop's
+lag (:class:`~hic_controller.brake.LoopLag`), which the brake is set for. Everything here is rclpy-free.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 from hic_common.errors import HicError
 from hic_common.model import Task
 
-from .brake import SafeStopBrake
+from .brake import LoopLag, SafeStopBrake
 from .controller import HicController
 from .law import AccelSource, HicResult
 
@@ -70,6 +73,8 @@ class ControlCycle:
         self.stop_time: float | None = None  # [s] when it stopped
         self.brake: SafeStopBrake | None = None  # safe_stop brake: acting since the stop
         self.stale_brake: SafeStopBrake | None = None  # stale_action brake: acting while an input is stale
+        self.lag = LoopLag()  # how late this loop's commands act [s]: the brake's time constant is set for it
+        self.age = 0.0  # [s] the last cycle's state age (the loop's measure)
         self.stopped_error: np.ndarray | None = None  # after the stop: the arm's dX from the model [m, rad]
         self.max_speed_after_stop = 0.0  # [rad/s] the largest |θ̇_i| since the stop
         self.cycles = 0  # cycles commanded (finish() counts them)
@@ -83,11 +88,12 @@ class ControlCycle:
 
     def run(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
             point_wrenches: list[np.ndarray] | None = None, tau_ext: np.ndarray | None = None,
-            stale: bool = False, tau_prev: np.ndarray | None = None) -> CycleOutcome:
+            stale: bool = False, tau_prev: np.ndarray | None = None, age: float = 0.0) -> CycleOutcome:
         """One cycle at t [s] with θ [rad], θ̇ [rad/s], the measured wrench [N, N·m] (world), the impedance
         points' inputs (see :meth:`HicController.cycle`) and whether an input is stale; ``tau_prev`` [N·m]
-        replaces the last command the rate limit starts from (``hic check``: what was recorded). The loop
-        sends ``tau`` (when not None), then calls :meth:`finish`."""
+        replaces the last command the rate limit starts from (``hic check``: what was recorded); ``age`` [s]
+        how old the state is as this cycle runs (the loop's measure; see the module). The loop sends ``tau``
+        (when not None), then calls :meth:`finish`."""
         ctrl = self.ctrl
         qdd = None  # only the measured-acceleration law reads it (the others would pay for packing it)
         if ctrl.law.options.accel_source is AccelSource.MEASURED:
@@ -105,7 +111,7 @@ class ControlCycle:
                 out.rejected = str(exc)
                 return out
             except Exception as exc:  # noqa: BLE001 - never die in the loop: stop safely instead
-                self._stop(f"control law failed ({type(exc).__name__}: {exc})", t, q)
+                self._stop(f"control law failed ({type(exc).__name__}: {exc})", t, q, v)
                 out.failure = self.stop_reason
                 out.tau = self._stopped_command(t, q, v)
                 self._t_command = t
@@ -113,7 +119,7 @@ class ControlCycle:
             out.result, out.joint_limit_active, out.joint_limit_clamped = (c.result, c.joint_limit_active,
                                                                            c.joint_limit_clamped)
             if c.result.runaway:
-                self._stop(c.result.runaway_reason, t, q)
+                self._stop(c.result.runaway_reason, t, q, v)
                 out.runaway = c.result.runaway_reason
             else:
                 tau = c.tau
@@ -127,10 +133,14 @@ class ControlCycle:
             self.stale_brake = None
         dt = None if self._t_command is None else t - self._t_command
         self._t_command = t
+        self.age = age
+        if dt is not None:
+            self.lag.observe(dt, age)
         if self.stopped:
             out.tau = self._stopped_command(t, q, v, dt)
         else:
-            out.tau = ctrl.command(np.zeros(ctrl.robot.nv) if tau is None else tau, dt)
+            out.tau = ctrl.command(np.zeros(ctrl.robot.nv) if tau is None else tau, dt,
+                                   along=self.stale_brake is not None)  # the brake's step keeps its direction
         out.rate_limited = ctrl.rate_limited
         self._pending = (q, out.result)
         if self.stopped:
@@ -165,9 +175,9 @@ class ControlCycle:
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, wrench6: np.ndarray,
              point_wrenches: list[np.ndarray] | None = None, tau_ext: np.ndarray | None = None,
-             stale: bool = False, tau_prev: np.ndarray | None = None) -> CycleOutcome:
+             stale: bool = False, tau_prev: np.ndarray | None = None, age: float = 0.0) -> CycleOutcome:
         """:meth:`run` then :meth:`finish`: a loop that sends nothing in between (the offline loop, hic check)."""
-        out = self.run(t, q, v, wrench6, point_wrenches, tau_ext, stale, tau_prev)
+        out = self.run(t, q, v, wrench6, point_wrenches, tau_ext, stale, tau_prev, age)
         self.finish()
         return out
 
@@ -191,21 +201,26 @@ class ControlCycle:
             return np.concatenate([p - ref.x_d[:3], pin.log3(R @ ref.R_d.T)])
         return p[:robot.dim] - ref.x_d[:robot.dim]
 
-    def _stop(self, reason: str, t: float, q: np.ndarray) -> None:
+    def _stop(self, reason: str, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.stopped = True
         self.stop_reason = reason
         self.stop_time = t
+        if self.ctrl.options.safe_stop == "brake":
+            self.brake = self._brake(t, q, v)
+
+    def _brake(self, t: float, q: np.ndarray, v: np.ndarray) -> SafeStopBrake:
+        """A brake started at t [s] from θ [rad], θ̇ [rad/s]: set for this loop's lag and rate limit."""
         o = self.ctrl.options
-        if o.safe_stop == "brake":
-            self.brake = SafeStopBrake(self.ctrl.robot, o.safe_stop_time, o.safe_stop_rest_velocity,
-                                       o.gravity_by_robot, self.ctrl.law.torque_limits)
-            self.brake.start(t, q)
+        brake = SafeStopBrake(self.ctrl.robot, o.safe_stop_time, o.safe_stop_rest_velocity, o.gravity_by_robot,
+                              self.ctrl.law.torque_limits, o.max_effort_rate)
+        brake.start(t, q, self.lag.estimate(), v)
+        return brake
 
     def _stopped_command(self, t: float, q: np.ndarray, v: np.ndarray, dt: float | None = None) -> np.ndarray:
         """After a stop: zero at once (safe_stop zero), or the brake's torque through the rate limit."""
         if self.brake is None:
             return self.ctrl.command(np.zeros(self.ctrl.robot.nv), immediate=True)
-        return self.ctrl.command(self.brake.torque(t, q, v), dt)
+        return self.ctrl.command(self.brake.torque(t, q, v), dt, along=True)
 
     def _stale_command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
         """The torque [N·m] while an input is stale, before the rate limit (None: zero)."""
@@ -214,11 +229,14 @@ class ControlCycle:
         if self.stale_action == "hold":
             return self.ctrl.tau_prev
         if self.stale_brake is None:  # from the posture where the input went stale
-            o = self.ctrl.options
-            self.stale_brake = SafeStopBrake(self.ctrl.robot, o.safe_stop_time, o.safe_stop_rest_velocity,
-                                             o.gravity_by_robot, self.ctrl.law.torque_limits)
-            self.stale_brake.start(t, q)
+            self.stale_brake = self._brake(t, q, v)
         return self.stale_brake.torque(t, q, v)
+
+    @property
+    def brake_time_constant(self) -> float:
+        """T [s] of the brake acting (the safe stop's, else the stale input's); NaN when none acts."""
+        brake = self.brake if self.brake is not None else self.stale_brake
+        return math.nan if brake is None else brake.T
 
     @property
     def stop_phase(self) -> str:

@@ -201,8 +201,10 @@ SCHEMA = Schema("hic_controller", (
           "every joint damped to rest (plus the gravity torque, so an arm under gravity does not fall), then "
           "held where it came to rest, through max_effort_rate (docs/safety.md); zero = zero efforts at once "
           "(before: the only stop)", choices=SAFE_STOPS),
-    Param("safe_stop_time", PType.DOUBLE, 0.02, "s", "brake: each joint's velocity decays with this time constant "
-          "(damping M_ii/T at the stop's inertia; the hold critically damped on it)", min=1e-3, max=10.0),
+    Param("safe_stop_time", PType.DOUBLE, 0.02, "s", "brake: every joint's velocity decays as exp(-t/T) with this "
+          "time constant T (the full joint-space inertia, critically damped, anchored one T ahead of the stop), or "
+          "a longer T where the loop's measured lag or max_effort_rate needs it (docs/safety.md)", min=1e-3,
+          max=10.0),
     Param("safe_stop_rest_velocity", PType.DOUBLE, 0.01, "rad/s", "brake: the arm is at rest (and held there) "
           "once every joint is slower than this", min=1e-6, max=10.0),
     Param("gravity_by_robot", PType.BOOL, False, "", "The robot adds the gravity torque g(theta) to every command "

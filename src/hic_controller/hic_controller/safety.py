@@ -37,6 +37,23 @@ def limit_rate(tau: np.ndarray, prev: np.ndarray, max_step: np.ndarray) -> tuple
     return out, bool((out != tau).any())
 
 
+def limit_rate_along(tau: np.ndarray, prev: np.ndarray, max_step: np.ndarray) -> tuple[np.ndarray, bool]:
+    """τ moved from prev by at most max_step per joint [N·m], every joint by the same fraction α of its step
+    (τ_out = prev + α (τ − prev), α ≤ 1 the largest within every bound); and whether α < 1.
+
+    :func:`limit_rate` clips each joint on its own, which turns the step's direction: harmless for a law
+    whose step is small, destabilising for a coupled feedback (a brake ``M(θ) θ̇ / T``) whose wanted step is
+    many times the bound — the joints it cuts lag behind the others it does not. Here the step keeps the
+    wanted direction, so the command moves along what the feedback asks for."""
+    d = np.asarray(tau, dtype=float) - prev
+    need = np.abs(d)
+    over = need > max_step
+    if not over.any():
+        return np.array(tau, dtype=float), False
+    alpha = float(np.min(np.asarray(max_step, dtype=float)[over] / need[over]))
+    return prev + alpha * d, True
+
+
 def _braking_speed(dist: np.ndarray | float, amax: np.ndarray | float, dt: float) -> np.ndarray | float:
     """The fastest speed [unit/s] from which decelerating by amax·dt per cycle (position advanced
     with the new speed, x += v·dt) stops within ``dist``: s²/(2a) + s·dt/2 = dist."""

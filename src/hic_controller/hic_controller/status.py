@@ -83,6 +83,8 @@ def fill_status(s: HicStatus, stamp, r: HicResult | None, tau: np.ndarray | None
     s.safe_stop = cycle.stop_phase
     s.safe_stop_since = math.nan if cycle.stop_time is None else cycle.stop_time
     s.safe_stop_max_speed = cycle.max_speed_after_stop
+    s.safe_stop_time_constant = cycle.brake_time_constant
+    s.state_age = cycle.age
     if r is None and cycle.stopped_error is not None:
         s.ee_error = f64(cycle.stopped_error)  # what the arm does after the stop, not the last good cycle's
     s.fault_message = faults.reason()

@@ -34,6 +34,8 @@ bool runaway_stopped            # runaway detected: controller in safe stop
 string safe_stop                # the stop acting: "" (none), "zero", or the brake's "braking" / "holding" (safe_stop)
 float64 safe_stop_since         # [s] the stopped cycle's time (the header's clock); NaN while running
 float64 safe_stop_max_speed     # [rad/s] the largest |joint velocity| since the stop (0 while running)
+float64 safe_stop_time_constant # [s] the brake's time constant T in force (set for the loop's lag and rate limit); NaN: no brake
+float64 state_age               # [s] how old the joint state was when its cycle ran, on the loop's clock (0: not measured)
 string fault_message            # human-readable reason of the most recently raised active fault, "" if none
 
 # Protections acting this cycle (not faults: the controller works as configured; see the README's safety section)

@@ -10,6 +10,7 @@ the simulator and disturbance nodes depend on hic_common only.
 
 from __future__ import annotations
 
+import collections
 import inspect
 import math
 from collections.abc import Callable, Sequence
@@ -55,7 +56,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
                     v0: np.ndarray | None = None,
                     frame_wrenches: Callable[[float], Sequence[tuple[str, np.ndarray]]] | None = None,
                     point_source: str = "wrench", stale: Callable[[float], bool] | None = None,
-                    stale_action: str = "zero", stop_on_runaway: bool = True) -> ClosedLoopResult:
+                    stale_action: str = "zero", stop_on_runaway: bool = True, delay: int = 0) -> ClosedLoopResult:
     """Simulate ``duration`` [s] at control period ``dt`` [s]; stop early on a runaway.
 
     ``law``: the bare law, or a :class:`HicController` (the law with its protections, as the
@@ -78,7 +79,14 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     ``stale(t)``: whether an input is stale at t (the node measures it on its clock; here it is given), acted on
     by ``stale_action`` (zero | hold | brake). ``stop_on_runaway`` False: the run goes on after a runaway stop with
     the latched zero efforts, as the node does (rows without a law result carry NaN in dX, tau_add, leak).
+
+    ``delay``: the command computed from the state at t_k acts on the plant from t_{k+delay} (a loop whose
+    transport makes a command ``delay`` periods old; the first command acts from the start). The cycle is told
+    the state's age, ``delay``·dt, as a loop that measures it would (the safe stop's brake is set for it).
+    ``tau`` rows are the commands as computed, not as they act.
     """
+    if delay < 0:
+        raise ValueError(f"delay {delay} must be ≥ 0 periods")
     ctrl = law if isinstance(law, HicController) else HicController(law.robot, law)
     robot = ctrl.robot
     if plant is robot or plant.data is robot.data:
@@ -99,6 +107,7 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
     result = ClosedLoopResult(*(np.empty(0) for _ in range(10)))
     extra_rows: dict[str, list] = {}
     nan_v, nan_d = np.full(robot.nv, math.nan), np.full(robot.dim, math.nan)
+    in_flight: collections.deque[np.ndarray] = collections.deque()  # commands on their way (``delay``)
     for k in range(n):
         t = k * dt
         wrench = np.asarray(disturbance(t, state.q, state.v) if stateful else disturbance(t), dtype=float)
@@ -109,7 +118,8 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
         sensed: dict = {}
         if points or at:
             sensed = point_inputs(plant, state.q, wrench, at, point_frames, point_source)
-        out = cycle.step(t, state.q, state.v, wrench, stale=stale is not None and stale(t), **sensed)
+        out = cycle.step(t, state.q, state.v, wrench, stale=stale is not None and stale(t), age=delay * dt,
+                         **sensed)
         if out.tau is None:
             raise InputError(f"t = {t:.4f} s: {out.rejected}")
         r = out.result
@@ -134,6 +144,11 @@ def run_closed_loop(law: HicLaw | HicController, plant: RobotModel, q0: np.ndarr
         rows["singular"].append(False if r is None else r.singular)
         if k == n - 1:
             break
+        if delay:
+            if not in_flight:
+                in_flight.extend([tau] * delay)
+            in_flight.append(tau)
+            tau = in_flight.popleft()
         nxt = step(plant, state, tau, wrench, dt, method=method, substeps=substeps, wrenches=at)
         if not math.isfinite(nxt.q.sum() + nxt.v.sum()):  # (NaN or inf in any element)
             result.runaway, result.runaway_time = True, nxt.t

@@ -124,9 +124,10 @@ def check_bag(bag: pathlib.Path, overrides: dict[str, object] | None = None,
             m = torques[key]
             ti = {n: i for i, n in enumerate(m.name)}
             te = np.array([m.effort[ti[n]] for n in robot.joint_names])
-        # the node's cycle (hic_controller.cycle): its stale flag as it measured it, the rate limit from what was
-        # commanded (not from a recomputation)
-        out = cycle.step(t, q, v, wrenches.get(key, zero), pw, te, stale=s.input_stale, tau_prev=tau_prev)
+        # the node's cycle (hic_controller.cycle): its stale flag and the state's age as it measured them, the rate
+        # limit from what was commanded (not from a recomputation)
+        out = cycle.step(t, q, v, wrenches.get(key, zero), pw, te, stale=s.input_stale, tau_prev=tau_prev,
+                         age=s.state_age)  # the age the node measured: the brake is set for the loop's lag
         tau_prev = np.array(s.tau)
         if out.tau is None:
             skipped += 1
