@@ -298,6 +298,63 @@ def tank_empty(tmp, spawn) -> Outcome:
 
 
 FR3 = (ROOT / "config" / "fr3.yaml").read_text()
+PANDA = (ROOT / "config" / "panda.yaml").read_text()
+FAR_GOAL = "['{t: 0.01, offset: [0.7, 0.0, 0.3]}']"  # 76 cm from the hand: out of the Panda's and the FR3's reach
+REST = 0.01  # [rad/s] the brake's rest velocity
+
+
+def braked_to_rest(out: Outcome, status_topic: str) -> None:
+    """After the run's safe stop, against the brake's target (θ̇ decaying as e^(−t/T) from the stop): the fastest
+    joint peaks within 50 ms of the stop and at most 10 % above its speed there (what the law's last command adds
+    while the torque-rate limit unwinds it: the law was accelerating the arm), then slows without rising again
+    by more than 5 REST (a plant's dry friction letting go near rest), every joint at rest (|θ̇| < REST) from 1 s
+    after the stop to the end; the stop named in the summary, nothing lost on the way."""
+    from hic_common.bag import read_messages
+
+    def stamp(m) -> float:
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+    run = out.texts["hic run"]
+    assert "faults seen           runaway stopped" in run and "holding at the end" in run, run
+    assert "could not be handed on" not in "".join(out.texts.values()), out.texts
+    stop = next(m.safe_stop_since for *_, m in read_messages(out.bag, [status_topic]) if m.runaway_stopped)
+    js = [(stamp(m), np.abs(m.velocity).max()) for *_, m in read_messages(out.bag, ["/joint_states"])]
+    t, speed = np.array([a for a, _ in js]), np.array([b for _, b in js])
+    assert t[-1] >= stop + 1.5, f"the run ended {t[-1] - stop:.2f} s after the stop: too soon to see the hold"
+    after = t >= stop
+    t, speed = t[after], speed[after]
+    k = int(np.argmax(speed))
+    assert speed[k] <= 1.10 * speed[0] and t[k] - stop <= 0.05, (speed[k], speed[0], t[k] - stop)
+    rise = speed[k:] - np.minimum.accumulate(speed[k:])
+    assert rise.max() <= 5 * REST, f"sped up again by {rise.max():.4f} rad/s at t = {t[k + int(np.argmax(rise))]:.3f} s"
+    late = t >= stop + 1.0
+    assert speed[late].max() < REST, f"{speed[late].max():.4f} rad/s 1 s after the stop at t = {stop:.3f} s"
+
+
+def runaway_realtime(tmp, spawn) -> Outcome:
+    out = Rig(tmp, spawn, cfg_text=PANDA).start(
+        "--duration", "3", "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none",
+        "-p", f"hic_controller.target_schedule:={FAR_GOAL}").finish()
+    braked_to_rest(out, "/hic_controller/status")
+    return out
+
+
+def runaway_robot_loop(tmp, spawn) -> Outcome:
+    out = Rig(tmp, spawn, cfg_text=PANDA).start(
+        "--one-process", "--duration", "3", "-p", "hic_disturbance.profile:=none",
+        "-p", f"hic_controller.target_schedule:={FAR_GOAL}").finish()
+    braked_to_rest(out, "/hic_robot/status")
+    assert "every cycle written" in out.texts["hic_robot"], out.texts["hic_robot"]
+    return out
+
+
+def runaway_fr3(tmp, spawn) -> Outcome:
+    out = Rig(tmp, spawn, cfg_text=FR3).start(
+        "--duration", "2.5", "-p", "hic_disturbance.profile:=none",
+        "-p", f"hic_robot.target_schedule:={FAR_GOAL}").finish()
+    braked_to_rest(out, "/hic_robot/status")
+    assert "every cycle written" in out.texts["hic_robot"], out.texts["hic_robot"]
+    return out
 
 
 def disk_full(tmp, spawn) -> Outcome:
@@ -452,6 +509,9 @@ PROVOKE = {
     "ros_side_stalled": ros_side_stalled,
     "loop_lost": loop_lost,
     "runaway": runaway,
+    "runaway_realtime": runaway_realtime,
+    "runaway_robot_loop": runaway_robot_loop,
+    "runaway_fr3": runaway_fr3,
     "tank_empty": tank_empty,
     "disk_full": disk_full,
     "data_lost": data_lost,

@@ -117,6 +117,19 @@ FAULTS: tuple[Fault, ...] = (
           "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
           "`zero`: zero efforts at once",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
+    Fault("runaway_realtime", "a runaway in realtime over DDS (a goal out of reach: `target_schedule` 76 cm "
+          "away; the simulator's `clock_mode: realtime`, so a command is several periods old when it acts)",
+          "the same safe stop, its brake set for the loop's measured lag (`safe_stop_time_constant`, `state_age` in "
+          "the status: the time constant at least 8 lags) and for the torque-rate limit: the arm at rest and held",
+          "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
+    Fault("runaway_robot_loop", "a runaway inside the robot's loop (`hic run --one-process`: hic_robot, its "
+          "Pinocchio plant in realtime; a goal out of reach)", "the same safe stop in the loop's process: braked "
+          "to rest and held, every cycle through the stop and the hold in the bag, the stop in the summary",
+          "hic run: controller 'hic_robot' detected a runaway and stopped safely", "hic run", 1),
+    Fault("runaway_fr3", "a runaway on the FR3 through libfranka (tested against franky-sim; a goal out of reach)",
+          "the same safe stop on the robot's 1 kHz clock, gravity left to the robot: braked to rest and held, "
+          "every cycle in the bag, the stop in the summary",
+          "hic run: controller 'hic_robot' detected a runaway and stopped safely", "hic run", 1),
     Fault("tank_empty", "the passivity tank cannot pay for what the law puts in (`passivity: tank`; provoked with "
           "the paper's W at a posture where it runs away, the stability guard off)",
           "the part the tank cannot pay for is scaled down, the sub-task first, then the end-effector law's "
