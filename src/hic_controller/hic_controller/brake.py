@@ -5,7 +5,7 @@ instead brings every joint to rest and holds it there::
 
     τ = g(θ) + s · M(θ) [ ω² (θ_a − θ) − 2ζω θ̇ ]                  (M the full joint-space inertia [kg·m²])
     braking: ζ = 2, ω = 1 / ((2 + √3) T),  θ_a = θ_stop + T θ̇_stop (within the joint limits)
-    settled: ζ = 1, ω = 1 / (2T),          θ_a = θ where every |θ̇_i| first fell below 10 · rest_velocity
+    settled: ζ = 1, ω = 1 / T,   θ_a = θ + T θ̇ where every |θ̇_i| first fell below 10 · rest_velocity
     T = max(time_constant, LAG_FACTOR · lag, RATE_FACTOR · √(max_i |M θ̇_stop|_i / rate_i))       [s]
     s = the largest in [0, 1] that keeps every |τ_i| within its limit   (the brake's direction kept)
 
@@ -17,7 +17,8 @@ at once. Its poles are −1/T and −(2 − √3)²/T; the anchor one T ahead le
 swings back. Overdamped (ζ = 2) because the plant is not the model: a heavier one (a rotor inertia the URDF
 leaves out, a payload) lowers the damping ratio by √(M/M_plant) and stays damped up to 4 × the model's
 inertia, coming to rest without swinging back, only with a slow creep onto θ_a. Near rest the critically
-damped hold takes over where the arm is (the creep, a plant's friction that stopped it short, left alone).
+damped hold takes over, anchored one T ahead of where the arm is then (the same e^(−t/T) on the model; the
+overdamped loop's slow creep, which a push, a limit or a heavier plant excite, left behind).
 The spring acts from the stop on: a pure damper would let a sustained push drive the arm at F/D forever.
 
 Why the full M: gains from M's diagonal alone (``D_i = M_ii / T``) give rates of the eigenvalues of
@@ -26,9 +27,10 @@ M⁻¹ diag(M) / T, which grow without bound where two joint axes line up (the P
 cycle's θ: near such a posture the small mode's inertia changes fast with θ.
 
 Why T grows with the loop: a rate r in a loop whose command acts τ_L late is damped only while r·τ_L < 1/e
-(ẋ = −r x(t − τ_L)); past π/2 it grows. The brake's fastest rate is 2ζω ≈ 1.07/T, so T ≥ ``LAG_FACTOR`` (8) ·
-lag keeps r·τ_L below 1/7, with the lag measured by the loop (:class:`LoopLag`: the interval between commands
-plus the state's age when its cycle ran; over DDS in realtime a command can be several periods old). The
+(ẋ = −r x(t − τ_L)); past π/2 it grows. The brake's fastest rate is the hold's 2/T, so T ≥ ``LAG_FACTOR`` (8)
+· lag keeps r·τ_L ≤ 1/4, with the lag measured by the loop (:class:`LoopLag`: the state's age when its cycle
+ran plus half the interval between commands, a zero-order hold's delay; over DDS in realtime a command can be
+several periods old). The
 torque-rate limit (``max_effort_rate`` [N·m/s]; a Franka's own limiter clips at 1000 N·m/s too) is a lag of
 its own: a brake that asks for more than it lets through gets its torque late, and a late damper pumps. At
 the stop the brake asks for a jump of |M θ̇|/T, then a rate of |M θ̇|/T² (decaying as e^(−t/T)): with
@@ -63,8 +65,8 @@ RESTART_GROWTH = 1.25  # a push that needs a T this much longer than the brake's
 
 
 class LoopLag:
-    """How old a loop's command is when it acts, measured over its recent cycles [s]: each sample is the interval
-    since the last command (the hold of a zero-order hold) plus the state's age when its cycle ran (what the
+    """How old a loop's command is when it acts, measured over its recent cycles [s]: each sample is half the
+    interval since the last command (a zero-order hold's delay) plus the state's age when its cycle ran (what the
     loop measured: transport and waiting; 0 where it does not know). :meth:`estimate` is the ``quantile`` of the
     last ``keep`` samples: a rare long pause (a collector, a missed period) does not soften the brake for good,
     a loop that is often late does."""
@@ -78,7 +80,8 @@ class LoopLag:
         """One command's ``interval`` since the last [s] and its state's ``age`` [s] (negative ages count as 0)."""
         if not (interval > 0.0 and math.isfinite(interval)):
             return
-        self._samples[self._n % len(self._samples)] = interval + (age if age > 0.0 and math.isfinite(age) else 0.0)
+        self._samples[self._n % len(self._samples)] = 0.5 * interval + (age if age > 0.0 and math.isfinite(age)
+                                                                         else 0.0)
         self._n += 1
 
     @property
@@ -178,8 +181,9 @@ class SafeStopBrake:
         v = np.asarray(v, dtype=float)
         speed = float(np.max(np.abs(v)))
         if not self.settled and speed < SETTLE_FACTOR * self.rest_velocity:
-            self.settled = True  # the fast mode's work is done: the hold takes over from here
-            self.anchor = np.array(q, dtype=float)  # where the arm is (a plant's friction may stop it short)
+            self.settled = True  # the fast mode's work is done: the critically damped hold takes over from here,
+            inside = (q >= self._lower) & (q <= self._upper)  # anchored one T ahead (θ̇ goes on as e^(−t/T))
+            self.anchor = np.where(inside, np.clip(q + self.T * v, self._lower, self._upper), q)
         if self.phase == "braking" and speed < self.rest_velocity:
             self.phase = "holding"
         M = self.inertia(q)
@@ -189,7 +193,7 @@ class SafeStopBrake:
                 self._set(need, q, v)
                 self.restarts += 1
         zeta = 1.0 if self.settled else BRAKING_ZETA
-        omega = 0.5 / self.T if self.settled else 1.0 / ((zeta + math.sqrt(zeta * zeta - 1.0)) * self.T)
+        omega = 1.0 / ((zeta + math.sqrt(zeta * zeta - 1.0)) * self.T)  # the fast pole at 1/T
         brake = M @ (omega * omega * (self.anchor - q) - 2.0 * zeta * omega * v)
         g = self.robot.gravity_torque(q)
         self.scale = limit_scale(g, brake, self.torque_limits)

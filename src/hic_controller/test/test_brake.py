@@ -202,7 +202,7 @@ def test_the_diagonal_brake_of_before_spins_the_aligned_panda_up_and_the_full_in
 
 
 def test_a_loop_whose_commands_act_late_gets_a_slower_brake():
-    """T ≥ 8 × the measured lag (interval + the state's age): 5 periods of delay at 1 ms make T ≥ 48 ms."""
+    """T ≥ 8 × the measured lag (the state's age + half the interval): 5 periods of delay at 1 ms make T ≥ 44 ms."""
     r = braked_from("panda", *PANDA_FAILED, delay=5, duration=0.05)
     assert r.runaway
     from hic_controller.brake import LAG_FACTOR, SafeStopBrake
@@ -239,7 +239,7 @@ def test_the_step_limit_along_the_direction_keeps_the_direction():
     assert abs(apart @ want / np.linalg.norm(apart) / np.linalg.norm(want)) < 0.99
 
 
-def test_the_loops_lag_is_a_high_quantile_of_interval_plus_age_not_its_rare_pause():
+def test_the_loops_lag_is_a_high_quantile_of_age_plus_half_the_interval_not_its_rare_pause():
     from hic_controller.brake import LoopLag
 
     lag = LoopLag(keep=100)
@@ -247,7 +247,7 @@ def test_the_loops_lag_is_a_high_quantile_of_interval_plus_age_not_its_rare_paus
     for k in range(100):
         lag.observe(1e-3, 2e-3 if k % 2 else 0.0)
     lag.observe(0.5)  # one long pause among the last 100
-    assert lag.estimate() == pytest.approx(3e-3)
+    assert lag.estimate() == pytest.approx(2.5e-3)  # age 2 ms + half of 1 ms
     lag.observe(float("nan"))
     lag.observe(-1.0)  # not an interval: not counted
     assert lag.count == 100
