@@ -213,7 +213,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             overrides.setdefault("hic_recorder", []).append(f"output:={bag}")
             extra = ("hic_recorder",)
-    logdir = pathlib.Path(args.logdir or (pathlib.Path.cwd() / "log" / "run" / time.strftime("%Y%m%d-%H%M%S")))
+    logdir = pathlib.Path(args.logdir) if args.logdir else fresh_logdir(pathlib.Path.cwd() / "log" / "run")
     try:
         if args.one_process:
             config, overrides = one_process(config, overrides, args.bag, logdir)
@@ -233,6 +233,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 2
     print_summary(summary, code)
     return code
+
+
+def fresh_logdir(root: pathlib.Path) -> pathlib.Path:
+    """A new folder under ``root`` named by the time (``20261225-013000``; ``-2``, ``-3``, ... for a second run
+    started within the same second: two runs never write into each other's logs)."""
+    root.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for n in range(1, 1000):
+        path = root / (stamp if n == 1 else f"{stamp}-{n}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise HicError(f"hic run: 999 log folders for {stamp} under {root} already: pass --logdir")
 
 
 def start_view(args: argparse.Namespace, logdir: pathlib.Path, controller: str) -> Proc:
