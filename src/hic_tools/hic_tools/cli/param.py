@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 import yaml
 
@@ -33,14 +34,27 @@ def cmd_param(args: argparse.Namespace) -> int:
     node = Node("hic_param_client")
     try:
         def call(srv_type, name, request):
+            """The service's answer. The request goes out again (every call here is idempotent) when no answer
+            came within a growing wait (0.5 s, 1 s, 2 s, ...): a request sent before DDS has matched the
+            server's answer to this client's reader is answered into the void, which wait_for_service does not
+            rule out (seen under a loaded machine: 'did not answer' after 10 s, the server well)."""
             client = node.create_client(srv_type, f"/{target}/{name}")
+            deadline = time.monotonic() + args.timeout
             if not client.wait_for_service(timeout_sec=args.timeout):
                 raise SystemExit(f"hic param: node '/{target}' is not running (no /{target}/{name} service)")
-            future = client.call_async(request)
-            rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-            if future.result() is None:
-                raise SystemExit(f"hic param: /{target}/{name} did not answer")
-            return future.result()
+            futures, wait = [], 0.5
+            while True:
+                futures.append(client.call_async(request))
+                end = min(time.monotonic() + wait, deadline)
+                while time.monotonic() < end:
+                    done = next((f for f in futures if f.done() and f.result() is not None), None)
+                    if done is not None:
+                        return done.result()
+                    rclpy.spin_once(node, timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
+                if time.monotonic() >= deadline:
+                    raise SystemExit(f"hic param: /{target}/{name} did not answer {len(futures)} requests within "
+                                     f"{args.timeout:g} s (--timeout): is the node's executor held up?")
+                wait *= 2
 
         if args.action == "list":
             res = call(ListParameters, "list_parameters", ListParameters.Request())
