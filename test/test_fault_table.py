@@ -533,7 +533,17 @@ def test_every_row_is_provoked():
     assert sorted(PROVOKE) == sorted(f.key for f in FAULTS)
 
 
-@pytest.mark.parametrize("fault", FAULTS, ids=[f.key for f in FAULTS])
+# rows that need the machine to themselves: realtime clocks, the FR3 against franky-sim, wall-clock timeouts
+SOLO = {"stale_input", "data_lost", "runaway_realtime", "runaway_robot_loop", "runaway_fr3", "robot_unreachable",
+        "robot_lost", "robot_late", "ros_side_stalled", "loop_lost"}
+
+
+def test_every_solo_row_is_a_row():
+    assert SOLO <= {f.key for f in FAULTS}
+
+
+@pytest.mark.parametrize("fault", [pytest.param(f, id=f.key, marks=[pytest.mark.solo] if f.key in SOLO else [])
+                                   for f in FAULTS])
 def test_fault(fault: Fault, tmp_path, spawn, own_domain):
     from hic_common.bag import read_messages
 

@@ -11,6 +11,8 @@ import pytest
 
 from hic_common.testing import PYTHON, wait_for
 
+pytestmark = pytest.mark.solo  # realtime runs of the robot's loop, and the wall-clock stall test
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
 

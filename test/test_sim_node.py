@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import time
 
+import pytest
 import yaml
 
 from hic_common.testing import PYTHON
@@ -36,6 +37,7 @@ def test_sim_rejects_bad_command_and_stops_on_runaway(spawn, listener, tmp_path)
     assert "command rejected" in out and out.count("command rejected") == 1
 
 
+@pytest.mark.solo  # realtime on the wall clock
 def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_path):
     r = subprocess.run([PYTHON, "-m", "hic_tools.cli", "run", str(CONFIG), "--duration", "1.0", "--quiet",
                         "-p", "hic_sim.clock_mode:=realtime", "-p", "hic_disturbance.profile:=none",
@@ -52,6 +54,7 @@ def test_realtime_mode_runs_on_the_wall_clock_and_reports_deadline_misses(tmp_pa
     assert "end-effector error" in r.stdout  # the controller answered
 
 
+@pytest.mark.solo  # realtime on the wall clock
 def test_paused_realtime_simulation_stops_sim_time_and_resumes(spawn, latest, tmp_path):
     """hic_sim.paused, set live in a realtime run: the states' sim time stops (the clock holds) for as long
     as it is set, then runs on."""

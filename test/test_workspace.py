@@ -7,7 +7,11 @@ import pathlib
 import subprocess
 import textwrap
 
+import pytest
+
 from hic_common.testing import PYTHON, wait_for
+
+pytestmark = pytest.mark.solo  # it rebuilds the workspace the other tests import from
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]  # the repository
 

@@ -14,7 +14,8 @@ from typing import TypeVar
 
 import pytest
 
-__all__ = ["wait_for", "spawn", "rclpy_context", "own_domain", "PYTHON", "share", "small_arm_urdf"]
+__all__ = ["wait_for", "spawn", "rclpy_context", "own_domain", "worker_domains", "PYTHON", "share",
+           "small_arm_urdf"]
 
 T = TypeVar("T")
 PYTHON = sys.executable
@@ -67,6 +68,19 @@ TEST_DOMAINS = (102, 232)
 """The ROS_DOMAIN_IDs tests take theirs from (``hic run --domain auto`` picks in 1..101)."""
 
 
+def worker_domains(worker: str | None = os.environ.get("PYTEST_XDIST_WORKER"),
+                   count: int | None = None) -> tuple[int, int]:
+    """The part of :data:`TEST_DOMAINS` one pytest-xdist worker takes its domains from (``gw0``, ``gw1``, ...: one
+    slice each, so that two workers never pick the same domain at once); the whole range outside xdist."""
+    first, last = TEST_DOMAINS
+    if not worker or not worker.startswith("gw"):
+        return first, last
+    n = count or int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    i = int(worker[2:])
+    size = (last - first + 1) // max(n, 1)
+    return first + i * size, first + (i + 1) * size - 1
+
+
 @pytest.fixture(autouse=True)
 def own_domain(monkeypatch) -> int:
     """Every test on a ROS_DOMAIN_ID of its own, one no process on this machine uses when it starts
@@ -76,7 +90,7 @@ def own_domain(monkeypatch) -> int:
     from hic_common.domain import free_domain
 
     pinned = os.environ.get("HIC_TEST_DOMAIN_ID")
-    domain = int(pinned) if pinned else free_domain(*TEST_DOMAINS)
+    domain = int(pinned) if pinned else free_domain(*worker_domains())
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     return domain
 

@@ -16,6 +16,8 @@ import pytest
 
 from hic_common.testing import PYTHON, TEST_DOMAINS, share, wait_for
 
+pytestmark = pytest.mark.solo  # the FR3 against franky-sim: a 1 kHz robot clock that misses periods under load
+
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config" / "fr3.yaml"
 HIC = [PYTHON, "-m", "hic_tools.cli"]

@@ -79,6 +79,7 @@ def test_a_robot_that_fails_stops_the_loop_with_its_reason_and_zero_torque():
     assert robot.finished and loop.done.is_set()
 
 
+@pytest.mark.solo  # its periods on the wall clock
 def test_realtime_pacing_keeps_the_period_and_counts_what_it_misses():
     ctrl = build_controller(load_robot("planar4"), PAPER)
     loop = RobotLoop(PinocchioInterface(load_robot("planar4"), Q0, 1e-3, PUSH, duration=0.2), ControlCycle(ctrl),

@@ -15,6 +15,8 @@ import pytest
 
 from hic_common.testing import PYTHON, wait_for
 
+pytestmark = pytest.mark.solo  # a real browser and live realtime runs
+
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
 CHROMIUM = "/usr/bin/chromium"
