@@ -30,11 +30,10 @@ Why T grows with the loop: a rate r in a loop whose command acts τ_L late is da
 (ẋ = −r x(t − τ_L)); past π/2 it grows. The brake's fastest rate is the hold's 2/T, so T ≥ ``LAG_FACTOR`` (8)
 · lag keeps r·τ_L ≤ 1/4, with the lag measured by the loop (:class:`LoopLag`: the state's age when its cycle
 ran plus half the interval between commands, a zero-order hold's delay; over DDS in realtime a command can be
-several periods old). The
-torque-rate limit (``max_effort_rate`` [N·m/s]; a Franka's own limiter clips at 1000 N·m/s too) is a lag of
-its own: a brake that asks for more than it lets through gets its torque late, and a late damper pumps. At
-the stop the brake asks for a jump of |M θ̇|/T, then a rate of |M θ̇|/T² (decaying as e^(−t/T)): with
-T ≥ ``RATE_FACTOR`` (1) · √(|M θ̇|_i/rate_i) for every joint the rate it asks for is within the limit, so the
+several periods old). The torque-rate limit (``max_effort_rate`` [N·m/s]; a Franka's own limiter clips at
+1000 N·m/s too) is a lag of its own: a brake that asks for more than it lets through gets its torque late,
+and a late damper pumps. At the stop the brake asks for a jump of |M θ̇|/T, then a rate of |M θ̇|/T² (decaying
+as e^(−t/T)): with T ≥ ``RATE_FACTOR`` (1) · √(|M θ̇|_i/rate_i) for every joint the rate it asks for is within the limit, so the
 limit only delays its first jump (by at most T), never the feedback that follows. The loop limits the
 brake's steps along their direction (:func:`~hic_controller.safety.limit_rate_along`), not joint by joint. A
 push that speeds the arm up while it brakes raises |M θ̇|: past ``RESTART_GROWTH`` times T's need the brake
@@ -60,7 +59,7 @@ SAFE_STOPS = ("brake", "zero")
 LAG_FACTOR = 8.0  # T ≥ LAG_FACTOR · lag: the brake's fastest rate 2/T times the loop's lag stays ≤ 1/4 (< 1/e)
 RATE_FACTOR = 1.0  # T ≥ RATE_FACTOR · √(|M θ̇|/rate): the brake's torque changes at most at the rate limit
 BRAKING_ZETA = 2.0  # the braking loop's damping ratio on the model (overdamped: a heavier plant stays damped)
-SETTLE_FACTOR = 10.0  # below this many rest velocities the arm is held where it is (critically damped at 1/(2T))
+SETTLE_FACTOR = 10.0  # below this many rest velocities the critically damped hold (at 1/T) takes over
 RESTART_GROWTH = 1.25  # a push that needs a T this much longer than the brake's starts it afresh with that T
 
 
@@ -132,10 +131,7 @@ class SafeStopBrake:
         self.q_stop = np.zeros(robot.nv)  # θ at the stop [rad]
         self.anchor = np.zeros(robot.nv)  # θ_a [rad]: the spring's anchor, where the arm comes to rest
         self.T = time_constant
-        self.lag = 0.0  # [s] the loop's lag the brake was set for
-        self.scale = 1.0  # the last cycle's s (1: within every limit)
-        self.restarts = 0  # times a push made the brake start afresh with a longer T
-        self.settled = False  # the arm slowed below SETTLE_FACTOR · rest_velocity: held where it was then
+        self.settled = False  # the arm slowed below SETTLE_FACTOR · rest_velocity: the hold acts
         self._data = robot.model.createData()  # its own: the law's data may hold a failed cycle's partial terms
         lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
         bounded = robot.nq == robot.nv  # (continuous joints have no position limit to keep the anchor within)
@@ -147,11 +143,12 @@ class SafeStopBrake:
         ``lag`` [s] late: T and the anchor for them (see the module)."""
         q = np.array(q, dtype=float)
         v = np.zeros(self.robot.nv) if v is None or not np.all(np.isfinite(v)) else np.asarray(v, dtype=float)
-        self.lag = max(float(lag), 0.0) if math.isfinite(lag) else 0.0
+        lag = max(float(lag), 0.0) if math.isfinite(lag) else 0.0
         self.phase, self.since = "braking", t
         self.settled = False
         self.q_stop = q
-        self._set(max(self.time_constant, LAG_FACTOR * self.lag, self._rate_time(self.inertia(q), v)), q, v)
+        self.T = max(self.time_constant, LAG_FACTOR * lag, self._rate_time(self.inertia(q), v))
+        self.anchor = self._ahead(q, v)
 
     def _rate_time(self, M: np.ndarray, v: np.ndarray) -> float:
         """RATE_FACTOR · √(max_i |M θ̇|_i / rate_i) [s]: the shortest T the rate limit renders from θ̇ (0: no limit)."""
@@ -159,11 +156,10 @@ class SafeStopBrake:
             return 0.0
         return RATE_FACTOR * math.sqrt(float(np.max(np.abs(M @ v) / self.torque_rate)))
 
-    def _set(self, T: float, q: np.ndarray, v: np.ndarray) -> None:
-        """T [s], and the anchor one T ahead of θ [rad] at θ̇ [rad/s] (a joint past a limit: where it is)."""
-        self.T = T
+    def _ahead(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The anchor one T ahead of θ [rad] at θ̇ [rad/s], within the joint limits (a joint past one: where it is)."""
         inside = (q >= self._lower) & (q <= self._upper)
-        self.anchor = np.where(inside, np.clip(q + T * v, self._lower, self._upper), q)
+        return np.where(inside, np.clip(q + self.T * v, self._lower, self._upper), q)
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """M(θ) [kg·m²], symmetric, from this brake's own Pinocchio data."""
@@ -182,22 +178,20 @@ class SafeStopBrake:
         speed = float(np.max(np.abs(v)))
         if not self.settled and speed < SETTLE_FACTOR * self.rest_velocity:
             self.settled = True  # the fast mode's work is done: the critically damped hold takes over from here,
-            inside = (q >= self._lower) & (q <= self._upper)  # anchored one T ahead (θ̇ goes on as e^(−t/T))
-            self.anchor = np.where(inside, np.clip(q + self.T * v, self._lower, self._upper), q)
+            self.anchor = self._ahead(q, v)  # anchored one T ahead (θ̇ goes on as e^(−t/T))
         if self.phase == "braking" and speed < self.rest_velocity:
             self.phase = "holding"
         M = self.inertia(q)
         if not self.settled:
             need = self._rate_time(M, v)
             if need > RESTART_GROWTH * self.T:
-                self._set(need, q, v)
-                self.restarts += 1
+                self.T = need
+                self.anchor = self._ahead(q, v)
         zeta = 1.0 if self.settled else BRAKING_ZETA
         omega = 1.0 / ((zeta + math.sqrt(zeta * zeta - 1.0)) * self.T)  # the fast pole at 1/T
         brake = M @ (omega * omega * (self.anchor - q) - 2.0 * zeta * omega * v)
         g = self.robot.gravity_torque(q)
-        self.scale = limit_scale(g, brake, self.torque_limits)
-        tau = g + self.scale * brake
+        tau = g + limit_scale(g, brake, self.torque_limits) * brake
         if self.torque_limits is not None:
             tau = np.clip(tau, -self.torque_limits, self.torque_limits)
         return tau - g if self.gravity_by_robot else tau

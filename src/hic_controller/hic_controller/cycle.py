@@ -9,7 +9,7 @@ each cycle its inputs and send what comes back; what happens in between is decid
               HicError (an input the law refuses)         → no command this cycle (``CycleOutcome.rejected``)
               any other exception                         → stopped (a law failure)
     runaway → stopped: safe_stop zero: τ = 0 at once (never ramped); brake: damped to rest, then held
-              (:mod:`hic_controller.brake`: its time constant at least 4× the loop's measured lag), through
+              (:mod:`hic_controller.brake`: its time constant at least 8× the loop's measured lag), through
               the rate limit
     stale   → τ = 0 (``stale_action`` zero), τ_{k−1} (hold), or the brake (brake: the joints brought to rest
               and held where they came to rest while the input is stale; the law again once it is fresh)

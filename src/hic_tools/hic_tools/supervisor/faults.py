@@ -114,7 +114,7 @@ FAULTS: tuple[Fault, ...] = (
           "the loop's process ended (exit -9) without its summary", "hic_robot", 1),
     Fault("runaway", "a runaway (a joint faster than `max_joint_velocity` or its URDF limit, or ‖dX‖ above "
           "`max_task_error`)", "the controller latches its safe stop (`runaway_stopped`, `safe_stop`): `brake` "
-          "(default) brings every joint to rest at the stop's posture, gravity held, through `max_effort_rate`; "
+          "(default) brings every joint to rest and holds it, gravity held, through `max_effort_rate`; "
           "`zero`: zero efforts at once",
           "hic run: controller 'hic_controller' detected a runaway and stopped safely", "hic run", 1),
     Fault("runaway_realtime", "a runaway in realtime over DDS (a goal out of reach: `target_schedule` 76 cm "
