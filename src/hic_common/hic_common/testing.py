@@ -68,11 +68,12 @@ TEST_DOMAINS = (102, 232)
 """The ROS_DOMAIN_IDs tests take theirs from (``hic run --domain auto`` picks in 1..101)."""
 
 
-def worker_domains(worker: str | None = os.environ.get("PYTEST_XDIST_WORKER"),
-                   count: int | None = None) -> tuple[int, int]:
+def worker_domains(worker: str | None = None, count: int | None = None) -> tuple[int, int]:
     """The part of :data:`TEST_DOMAINS` one pytest-xdist worker takes its domains from (``gw0``, ``gw1``, ...: one
-    slice each, so that two workers never pick the same domain at once); the whole range outside xdist."""
+    slice each, so that two workers never pick the same domain at once); the whole range outside xdist. ``worker``
+    and ``count`` default to xdist's PYTEST_XDIST_WORKER and PYTEST_XDIST_WORKER_COUNT."""
     first, last = TEST_DOMAINS
+    worker = worker or os.environ.get("PYTEST_XDIST_WORKER")
     if not worker or not worker.startswith("gw"):
         return first, last
     n = count or int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
