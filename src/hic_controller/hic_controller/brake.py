@@ -33,8 +33,8 @@ ran plus half the interval between commands, a zero-order hold's delay; over DDS
 several periods old). The torque-rate limit (``max_effort_rate`` [N·m/s]; a Franka's own limiter clips at
 1000 N·m/s too) is a lag of its own: a brake that asks for more than it lets through gets its torque late,
 and a late damper pumps. At the stop the brake asks for a jump of |M θ̇|/T, then a rate of |M θ̇|/T² (decaying
-as e^(−t/T)): with T ≥ ``RATE_FACTOR`` (1) · √(|M θ̇|_i/rate_i) for every joint the rate it asks for is within the limit, so the
-limit only delays its first jump (by at most T), never the feedback that follows. The loop limits the
+as e^(−t/T)): with T ≥ ``RATE_FACTOR`` (1) · √(|M θ̇|_i/rate_i) for every joint the rate it asks for is within
+the limit, so the limit only delays its first jump (by at most T), never the feedback that follows. The loop limits the
 brake's steps along their direction (:func:`~hic_controller.safety.limit_rate_along`), not joint by joint. A
 push that speeds the arm up while it brakes raises |M θ̇|: past ``RESTART_GROWTH`` times T's need the brake
 starts afresh from where the arm is, with the longer T.
