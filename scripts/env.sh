@@ -24,6 +24,9 @@ _hic_prepend PYTHONPATH "$HIC_INSTALL/lib/$_hic_pyver/site-packages"
 unset _hic_pyver
 unset -f _hic_prepend
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS's heartbeat and announcement periods for processes that start and end together (the file says why);
+# a profile file of your own is kept.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then export FASTRTPS_DEFAULT_PROFILES_FILE="$HIC_ROOT/config/fastdds.xml"; fi
 # This machine allows loopback traffic only; keep DDS discovery there.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export PYTHONUNBUFFERED=1

@@ -11,7 +11,7 @@ import random
 
 from .errors import HicError
 
-__all__ = ["bound_udp_ports", "domain_in_use", "free_domain", "NoFreeDomain"]
+__all__ = ["bound_udp_ports", "domain_in_use", "local_participants", "free_domain", "NoFreeDomain"]
 
 
 class NoFreeDomain(HicError):
@@ -35,6 +35,14 @@ def domain_in_use(domain: int, bound: set[int] | None = None) -> bool:
     """Whether any process binds a port of ``domain``'s RTPS range."""
     bound = bound_udp_ports() if bound is None else bound
     return any(7400 + 250 * domain <= port < 7400 + 250 * (domain + 1) for port in bound)
+
+
+def local_participants(domain: int, bound: set[int] | None = None) -> int:
+    """How many DDS participants of this machine are on ``domain``: each binds its metatraffic unicast port
+    7400 + 250 d + 10 + 2 i (participant index i, the RTPS port mapping's d1 = 10, PG = 2)."""
+    bound = bound_udp_ports() if bound is None else bound
+    base = 7400 + 250 * domain + 10
+    return sum(1 for port in bound if base <= port < 7400 + 250 * (domain + 1) and (port - base) % 2 == 0)
 
 
 def free_domain(first: int = 1, last: int = 101) -> int:

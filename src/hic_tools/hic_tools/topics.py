@@ -42,6 +42,9 @@ RECORDER_SCHEMA = Schema("hic_recorder", (
           "/parameter_events", read_only=True),
     Param("snapshot_timeout", PType.DOUBLE, 10.0, "s", "Give up waiting for a snapshot node after this long", min=0.0,
           max=600.0, read_only=True),
+    Param("from_first_topics", PType.STRING_ARRAY, [], "", "Recorded topics whose publisher starts publishing after "
+          "the recorder is there (hic run: the simulator's and the controllers' outputs): a first sample received "
+          "later than the publisher's first (its sequence number 1) counts as lost, and says so", read_only=True),
 ))
 
 

@@ -35,7 +35,8 @@ DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots 
 SNAPSHOT_RETRY = 1.0  # [s] a parameter request unanswered this long is sent again (a lost response)
 GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
 SPIN_TIMEOUT = 0.05  # [s]
-DRAIN_QUIET = 0.5  # [s] at the end: drain until nothing new came for this long ...
+DRAIN_QUIET = 0.2  # [s] at the end: drain until nothing new came for this long (the writers wait for this reader's
+#                   acknowledgement of their last samples before they exit) ...
 DRAIN_MAX = 3.0  # [s] ... but at most this long (a topic that keeps flowing must not hold the bag open
 #                   past hic run's SIGKILL, 5 s after its SIGINT: the last chunk would be lost)
 
@@ -55,6 +56,7 @@ class HicRecorderNode(Node):
         self.sequences: dict[str, list[int]] = {}  # topic -> [first, last publication sequence number, received]
         self.mixed: set[str] = set()  # topics whose samples come from several publishers: gaps not counted
         self.wanted = list(v.topics or HIC_TOPICS)
+        self.from_first = set(v.from_first_topics)  # their publisher's sample 1 must be in the bag
         self.qos = RECORDER
         self.subscribed: set[str] = set()
         self.subs: dict[str, Any] = {}
@@ -186,10 +188,13 @@ class HicRecorderNode(Node):
 
     def lost(self) -> dict[str, tuple[int, int]]:
         """Per topic with a gap: (samples never received, samples the publisher sent from the first received
-        to the last), by the publisher's sequence numbers (one publisher per topic)."""
+        to the last), by the publisher's sequence numbers (one publisher per topic). On a ``from_first_topics``
+        topic the count starts at the publisher's first sample (sequence number 1): samples it sent before its
+        writer had matched this recorder are lost too."""
         out = {}
         for topic, (first, last, received) in self.sequences.items():
-            sent = last - first + 1
+            start = 1 if topic in self.from_first else first
+            sent = last - start + 1
             if topic not in self.mixed and received < sent:
                 out[topic] = (sent - received, sent)
         return out

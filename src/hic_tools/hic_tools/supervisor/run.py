@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from hic_common.domain import domain_in_use, free_domain
+from hic_common.domain import free_domain, local_participants
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
 from hic_tools.supervisor.config_check import check_config, check_overrides, config_file, load_config, normalised
@@ -31,15 +31,16 @@ __all__ = ["NODES", "RunSummary", "parse_overrides", "configured_nodes", "start_
 MONITOR_PERIOD = 0.05  # [s] how often the supervisor looks at its processes and the newest status
 PROGRESS_TTY = 0.5  # [s] progress line period on a terminal
 PROGRESS_LOG = 5.0  # [s] ... and into a log (stdout not a terminal)
-DRAIN = 0.3  # [s] after the simulator ended: what is still in flight reaches the monitor
-DRAIN_RECORDING = 1.0  # [s] ... longer with a recorder: the last command and status must reach the bag
+DRAIN = 0.3  # [s] after the simulator ended: what is still in flight reaches the monitor (a recorder needs no more:
+#              every node waits at exit until its readers acknowledged its last samples, and the recorder drains)
 DRAIN_UNMATCHED = 10.0  # [s] ... when discovery has not matched the controller's status yet
-RECORDER_START_DELAY = 2.0  # [s] the sim waits this long once a recorder listens (its writers match late)
+RECORDER_START_DELAY = 0.2  # [s] the sim waits this long once a recorder listens: a writer of another process may
+#                             match the recorder's reader a moment after the reader matched it (the recorder's
+#                             from_first_topics says so if a first sample was lost all the same)
 STOP_TIMEOUT = 5.0  # [s] SIGINT to SIGKILL
-ISOLATION_PROBE = 0.5  # [s] discovery time given to find another hic system on the domain on other hosts, when no
-#                       process of this machine is on it
-ISOLATION_PROBE_LOCAL = 6.0  # [s] ... when a process of this machine is on the domain (a busy run on a loaded 2-core
-#                       machine answered discovery after more than 2 s): until it is named, or this long
+ISOLATION_PROBE = 0.5  # [s] discovery time given to find another hic system on the domain on other hosts
+ISOLATION_PROBE_LOCAL = 6.0  # [s] ... and at most this long for this machine's participants on the domain to be
+#                       named (a busy run on a loaded 2-core machine answered discovery after more than 2 s)
 
 NODES = {  # node name -> (package, executable)
     "hic_sim": ("hic_sim", "hic_sim"),
@@ -271,12 +272,21 @@ def domain_id() -> int:
     return int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
 
 
-def other_system(node, wait: float = None) -> str:
+def other_system(node, wait: float = None, local: int = 0) -> str:
     """What of another hic system ``node`` discovers on its domain ('' when nothing): a simulator or
-    controller node (any namespace), or publishers on the topics a simulator owns."""
+    controller node (any namespace), or publishers on the topics a simulator owns. It looks for ``wait`` [s]
+    (ISOLATION_PROBE), and longer (up to ISOLATION_PROBE_LOCAL) until it has named at least ``local`` other
+    nodes: this machine's other participants on the domain, each holding a node or more."""
     wait = ISOLATION_PROBE if wait is None else wait
-    deadline = time.monotonic() + wait
+    start = time.monotonic()
     me = node.get_fully_qualified_name()
+
+    def named() -> int:
+        return sum(1 for name, ns in node.get_node_names_and_namespaces() if f"{ns.rstrip('/')}/{name}" != me)
+
+    def searching() -> bool:
+        elapsed = time.monotonic() - start
+        return elapsed < wait or (elapsed < max(wait, ISOLATION_PROBE_LOCAL) and named() < local)
 
     def look() -> list[str]:
         found = [f"node {ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()
@@ -291,7 +301,7 @@ def other_system(node, wait: float = None) -> str:
         return found
 
     found: list[str] = []
-    while time.monotonic() < deadline and not found:
+    while searching() and not found:
         time.sleep(0.1)
         found = look()
     if found:  # a moment more for discovery to name what it found
@@ -322,6 +332,8 @@ def start_order(cfg: dict, keys: list[str], overrides: dict[str, list[str]]) -> 
         mujoco = sim_cfg.get("engine") == "mujoco" or "engine:=mujoco" in sim
         if "topics" not in own:  # (the MuJoCo engine's contact points too: hic view draws them)
             rec.insert(0, recorder_topics(ctrls, disturbances, sensor_topics(cfg) + (["/contacts"] if mujoco else [])))
+        if "from_first_topics" not in own:  # published from step 0 only, once the recorder is there
+            rec.insert(0, "from_first_topics:=" + repr(first_sample_topics(ctrls)))
         if "snapshot_nodes" not in own:
             # the MuJoCo engine's scene goes into the bag with the simulator's parameters (hic view draws it)
             rec.insert(0, "snapshot_nodes:=" + repr(list(ctrls) + (["hic_sim"] if mujoco else [])))
@@ -348,16 +360,16 @@ def robot_start_order(keys: list[str], overrides: dict[str, list[str]]) -> dict[
 def join_domain(check_domain: bool):
     """This process's monitor node on the domain (rclpy initialised without its signal handlers); DomainBusy when
     another hic system already runs there (the check first asks whether a local process holds the domain's DDS
-    ports: then discovery gets the time a loaded machine needs to name it)."""
+    ports: then discovery gets the time a loaded machine needs to name them)."""
     import rclpy
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    local = domain_in_use(domain_id())
+    local = local_participants(domain_id())  # (before this process's own)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("hic_run_monitor")
     try:
-        if check_domain and (other := other_system(node, ISOLATION_PROBE_LOCAL if local else ISOLATION_PROBE)):
+        if check_domain and (other := other_system(node, ISOLATION_PROBE, local)):
             raise DomainBusy(f"another hic system is running on ROS_DOMAIN_ID={domain_id()} ({other}): its "
                              "messages would mix with this run's. Stop it, or run this one on a domain of its "
                              "own: --domain auto (or --domain N, or export ROS_DOMAIN_ID=N)")
@@ -408,11 +420,10 @@ def watch(procs: list[Proc], summary: RunSummary, executor, timeout: float | Non
             print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
 
 
-def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str], recording: bool) -> None:
-    """Take what is still in flight from the simulator's last step (longer when recording: the last command
-    and status must reach the recorder before their writers go away; longer still while discovery has not
-    matched a controller's status yet)."""
-    end = time.monotonic() + (DRAIN_RECORDING if recording else DRAIN)
+def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str]) -> None:
+    """Take what is still in flight from the simulator's last step (longer while discovery has not matched a
+    controller's status yet)."""
+    end = time.monotonic() + DRAIN
     if any(s.get_publisher_count() == 0 for s in status_subs):
         end = time.monotonic() + DRAIN_UNMATCHED
     unseen = [k for k in ctrls if summary.controllers[k].cycles == 0]
@@ -477,7 +488,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
             signal.signal(sig, signal.SIG_IGN)
     finally:
         if not interrupted:
-            drain(executor, status_subs, summary, ctrls, "hic_recorder" in keys)
+            drain(executor, status_subs, summary, ctrls)
         leave_domain(node)
         stop_all(procs)
         for sig, handler in previous.items():
@@ -638,6 +649,17 @@ def recorder_topics(ctrls: list[str], disturbances: list[str], extra: list[str] 
         else:
             topics.append(f"{pre}/external_wrench")
     return "topics:=" + repr(list(dict.fromkeys(topics)))
+
+
+def first_sample_topics(ctrls: list[str]) -> list[str]:
+    """The topics of a lockstep run that nobody publishes before the simulator's step 0 (which waits for the
+    recorder): the simulator's clock and state, each arm's measured wrench, commands and status. (A disturbance
+    on the wall clock publishes before step 0: not one of them.)"""
+    topics = ["/clock", "/joint_states"]
+    for key in ctrls:
+        pre = prefix(key)
+        topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench", f"{pre}/hic_controller/status"]
+    return list(dict.fromkeys(topics))
 
 
 def print_summary(s: RunSummary, code: int) -> None:
