@@ -329,3 +329,61 @@ def test_samples_that_never_reach_the_recorder_are_counted_named_and_fail_its_ex
 
     assert json.loads(read_metadata(bag)["hic_recording"]["lost"]) == {"/joint_states": lost}
     node.destroy_node()
+
+
+@pytest.mark.parametrize("from_first", [True, False], ids=["from_first", "joined_late"])
+def test_samples_published_before_the_recorder_matched_are_lost_on_a_from_first_topic(tmp_path, spawn, rclpy_context,
+                                                                                      from_first):
+    """A publisher that starts before the recorder: on a ``from_first_topics`` topic its samples 1..n-1 (before
+    the first the recorder got, sample n) are what the bag lacks, said and exit 4; on any other topic the
+    recorder joined late and counts from its first sample: nothing lost, exit 0."""
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from hic_common.bag import read_messages
+    from hic_tools.topics import RECORDER_LOST_EXIT
+
+    node = Node("early_pub", context=rclpy_context)
+    pub = node.create_publisher(JointState, "/joint_states",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    k = 0
+
+    def publish() -> None:
+        nonlocal k
+        msg = JointState(name=["a"], position=[float(k)])
+        msg.header.stamp.nanosec = k  # distinct stamps: no sample is a lockstep re-send
+        pub.publish(msg)
+        k += 1
+
+    for _ in range(5):  # nobody listens yet
+        publish()
+    bag = tmp_path / "late"
+    rec = spawn([executable("hic_tools", "hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+                 "-p", "chunk_size:=1024", "-p", "topics:=['/joint_states']"]
+                + (["-p", "from_first_topics:=['/joint_states']"] if from_first else []))
+
+    def recording() -> bool:
+        publish()
+        time.sleep(0.05)
+        return rec.poll() is not None or (bag.is_dir() and any(bag.glob("*.mcap")) and any(
+            True for _ in read_messages(bag, decode=False)))
+
+    wait_for(recording, timeout=60, what="the recorder to write what it receives")
+    for _ in range(20):
+        publish()
+    from rclpy.duration import Duration
+
+    assert pub.wait_for_all_acked(Duration(seconds=30))
+    rec.send_signal(signal.SIGINT)
+    out, _ = rec.communicate(timeout=60)
+    got = [m.position[0] for _t, _ty, _lt, m in read_messages(bag)]
+    assert got == [float(i) for i in range(int(got[0]), k)], got  # every sample from the first it got
+    assert got[0] >= 5  # the first five went out before the recorder existed
+    if from_first:
+        assert rec.returncode == RECORDER_LOST_EXIT, out
+        line = [ln for ln in out.splitlines() if "DATA LOST" in ln]
+        assert len(line) == 1 and f"/joint_states {int(got[0])} of {k} samples" in line[0], out
+    else:
+        assert rec.returncode == 0 and "DATA LOST" not in out, out
+    node.destroy_node()
