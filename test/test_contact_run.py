@@ -51,17 +51,26 @@ def test_the_table_stops_the_pushed_hand_and_its_sensor_reads_the_springs_force(
     assert np.linalg.norm(F[:2]) < 0.05 * abs(F[2]), F
 
 
-def _slide(tmp_path, mode: str) -> dict:
-    """config/panda_table.yaml in ``mode`` (a real lockstep run with its bag): the hand's displacement from
-    its start [m] and the sensor's force [N] against time, the joints at the slide's start and end."""
+@pytest.fixture(scope="module")
+def table_demo(tmp_path_factory) -> tuple[pathlib.Path, subprocess.CompletedProcess]:
+    """``hic demo --contact`` once, for the config's whole 8 s: config/panda_table.yaml as ``hic run`` with a bag in
+    each mode (table_impedance, table_hic), and the figure; the slide test reads the same bags. Lockstep is
+    deterministic step for step, so these are the runs each test would start on its own."""
+    out = tmp_path_factory.mktemp("table_demo")
+    r = subprocess.run([*HIC, "demo", "--contact", "--out", str(out)], capture_output=True, text=True, timeout=900,
+                       cwd=ROOT)
+    return out, r
+
+
+def _slide(table_demo, mode: str) -> dict:
+    """config/panda_table.yaml in ``mode`` (a real lockstep run with its bag, the demo's): the hand's displacement
+    from its start [m] and the sensor's force [N] against time, the joints at the slide's start and end."""
     from hic_common.bag import read_messages
     from hic_common.model import load_robot
 
-    bag = tmp_path / mode
-    r = subprocess.run([*HIC, "run", str(SLIDE), "--quiet", "--bag", str(bag), "--logdir",
-                        str(tmp_path / f"{mode}_logs"), "-p", f"hic_controller.mode:={mode}"],
-                       capture_output=True, text=True, timeout=300)
+    out, r = table_demo
     assert r.returncode == 0, r.stdout + r.stderr
+    bag = out / f"table_{mode}"
     q = [(stamp(m), np.array(m.position)) for *_, m in read_messages(bag, ["/joint_states"])]
     ft = [(stamp(m), np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]))
           for *_, m in read_messages(bag, ["/ft_sensor/wrench"])]
@@ -75,7 +84,7 @@ def _slide(tmp_path, mode: str) -> dict:
                 null_path=nullspace_path(load_run(bag)))
 
 
-def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surface(tmp_path):
+def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surface(table_demo):
     """The scripted target (target_schedule), the table a soft pad (contact_impedance): at rest the sensor reads
     Ke_z x (target depth - the hand's penetration) within 5 %, no lateral force; sliding, its 20 ms mean stays
     within 10 % of that, the hand on the surface within 2 mm, dragging friction (mu x the normal force) behind it
@@ -87,7 +96,7 @@ def test_pressed_2_cm_into_the_table_and_slid_20_cm_the_hand_keeps_to_the_surfac
     ctrl = cfg["hic_controller"]["ros__parameters"]
     Kz = ctrl["ee_stiffness"][2]
     target_z = float(ctrl["target_schedule"][0].split("offset: [")[1].split("]")[0].split(",")[2])  # -0.03 m
-    runs = {mode: _slide(tmp_path, mode) for mode in ("hic", "impedance")}
+    runs = {mode: _slide(table_demo, mode) for mode in ("hic", "impedance")}
     for mode, r in runs.items():
         t, p, tf, f = r["t"], r["p"], r["tf"], r["f"]
         rest, moving = (t > 1.5) & (t < 2.0), (t > 2.2) & (t < 6.0)
@@ -159,14 +168,13 @@ def test_a_wall_stops_the_paper_arms_hand_and_takes_all_of_the_push_but_the_spri
     assert dX[1] > 0.1, dX  # and the hand goes on along it, towards push / K = 0.15 m
 
 
-def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force(tmp_path):
+def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force(table_demo, tmp_path):
     from hic_tools.bags.plot import load_run, plot_runs
 
-    r = subprocess.run([*HIC, "demo", "--contact", "--duration", "2.5", "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    out, r = table_demo
     assert r.returncode == 0, r.stdout + r.stderr
     assert "the Panda pressing 2 cm into a table" in r.stdout
-    runs = [load_run(tmp_path / name) for name in ("table_impedance", "table_hic")]
+    runs = [load_run(out / name) for name in ("table_impedance", "table_hic")]
     assert [run.mode for run in runs] == ["impedance", "hic"]
     assert all([o.name for o in run.scene] == ["table"] for run in runs)
     for run in runs:  # pressed: the sensor reads the spring's Ke_z x (depth - penetration) by 1.5 s, both modes
@@ -174,7 +182,7 @@ def test_demo_contact_writes_both_bags_and_a_figure_with_the_hands_contact_force
         z0 = run.robot.frame_pose(run.q[0])[0][2]
         dz = np.mean([run.robot.frame_pose(q)[0][2] - z0 for q in run.q[rest]])  # [m] below the start
         np.testing.assert_allclose(run.sensed[rest, 2].mean(), 400.0 * (dz + 0.03), rtol=0.01)
-    assert (tmp_path / "table_figures.png").stat().st_size > 10_000
+    assert (out / "table_figures.png").stat().st_size > 10_000
     titles = plot_runs(runs, tmp_path / "again.png")
     assert "(e) the hand's F/T sensor: contact with table" in titles
 

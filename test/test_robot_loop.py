@@ -11,8 +11,6 @@ import pytest
 
 from hic_common.testing import PYTHON, wait_for
 
-pytestmark = pytest.mark.solo  # realtime runs of the robot's loop, and the wall-clock stall test
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
 
@@ -75,6 +73,7 @@ def test_the_mujoco_engine_in_the_loop_presses_the_table_as_the_dds_lockstep_run
     assert 5.0 < fz_one[-1] < 40.0, fz_one[-1]  # pressing: Ke_z 400 N/m × (the 2 cm depth − the pad's give)
 
 
+@pytest.mark.solo  # a realtime run of the loop
 def test_the_loops_bag_holds_every_cycle_checks_to_zero_and_plots(tmp_path):
     bag = tmp_path / "bag"
     r = hic("run", str(ROOT / "config" / "paper_4link.yaml"), "--duration", "1.0", "--quiet", "--one-process",
@@ -96,6 +95,7 @@ def test_the_loops_bag_holds_every_cycle_checks_to_zero_and_plots(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 10_000
 
 
+@pytest.mark.solo  # a realtime run of the loop
 def test_hic_param_set_on_the_loops_node_is_taken_ramped_and_moves_the_compliance(tmp_path, spawn):
     """Realtime, 6 s: once the node is up, ee_stiffness 100 -> 200 N/m (ramped over 0.5 s): the hand settles at
     F/K = 75 mm per axis instead of 150, and the bag's statuses say the change was in force."""
@@ -119,6 +119,7 @@ def test_hic_param_set_on_the_loops_node_is_taken_ramped_and_moves_the_complianc
     assert chk.returncode == 0 and "checked 6001 cycles" in chk.stdout, chk.stdout + chk.stderr
 
 
+@pytest.mark.solo  # a realtime run of the loop
 def test_targets_reach_the_loop_between_cycles_and_a_bad_one_is_refused(tmp_path, spawn, rclpy_context):
     """The controller's target topics on the loop's node: a pose 5 cm away moves X_d through the limiter (the
     hand follows), a NaN pose is refused (input_rejected in the bag's statuses) and changes nothing."""
@@ -183,6 +184,7 @@ def test_hic_view_plays_the_loops_bag_as_it_plays_a_dds_runs(tmp_path):
     np.testing.assert_allclose(m.force, [10.0, -10.0, 0.0], atol=1e-9)
 
 
+@pytest.mark.solo  # a realtime run of the loop
 def test_a_wrench_topic_that_stops_is_a_stale_input_on_the_loop(tmp_path, spawn, rclpy_context):
     """wrench_source topic: one /external_wrench, then none: after input_timeout (0.2 s) the loop's cycles are
     stale (input_stale in the bag's statuses, said once) and their efforts zero (stale_action zero; the default
@@ -256,6 +258,7 @@ def test_two_arms_run_one_loop_each_equal_to_the_dds_lockstep_run(tmp_path):
         assert np.abs(q_one[-1] - q_one[0]).max() > 1e-4, ns  # each arm's push moved it
 
 
+@pytest.mark.solo  # a realtime run of the loop, and a wall-clock stall
 def test_a_stall_on_the_ros_side_does_not_delay_the_loop(tmp_path, spawn, rclpy_context):
     """Realtime, 4 s: from another node, a flood on ~/target_twist (zero twists) and a parameter request every
     10 ms while the loop runs. The loop runs every one of its cycles to the end and counts its late starts in its

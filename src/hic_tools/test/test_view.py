@@ -15,8 +15,6 @@ import pytest
 
 from hic_common.testing import PYTHON, wait_for
 
-pytestmark = pytest.mark.solo  # a real browser and live realtime runs
-
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
 CHROMIUM = "/usr/bin/chromium"
@@ -165,6 +163,7 @@ def make_bag(tmp: pathlib.Path, config: str = "paper_4link.yaml", duration: floa
     return bag
 
 
+@pytest.mark.solo  # a real browser rendering in software
 def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path):
     from hic_common.bag import read_messages
     from hic_common.msgutil import seconds
@@ -193,6 +192,7 @@ def test_bag_mode_scrubbing_shows_the_bags_state_at_that_time(browser, tmp_path)
         stop(proc)
 
 
+@pytest.mark.solo  # a real browser rendering in software
 def test_live_page_shows_the_arm_moving_and_tunes_the_controller(browser, tmp_path):
     # lockstep (a realtime loop beside a software-rendering browser on 2 cores can miss enough cycles to run
     # away before the page is up); the push waits (start_time far ahead) until the page is up
@@ -301,6 +301,7 @@ def test_a_bag_with_impedance_points_shows_each_point_as_it_was(tmp_path):
     np.testing.assert_allclose(m.force, [10.0, -10.0, 0.0], atol=1e-9)
 
 
+@pytest.mark.solo  # a real browser rendering in software
 def test_live_page_follows_and_tunes_the_one_process_loop(browser, tmp_path):
     """hic view live on the one-process loop (hic_robot, realtime): the page draws the arm moving under the
     paper's push from the loop's ~/status_view, and its tuning panel sets the loop's own parameter.
