@@ -163,17 +163,18 @@ def test_check_is_zero_on_an_untouched_bag_and_flags_a_changed_stiffness(recorde
     assert r.returncode == 1 and "at t = " in r.stdout and "joint" in r.stdout, r.stdout
 
 
-def test_check_follows_a_live_parameter_change(tmp_path):
-    bag = tmp_path / "live"
-    cfg = tmp_path / "live.yaml"
-    cfg.write_text(CONFIG.read_text())
-    # long enough (sim time) that the change lands mid-run however fast the loop runs here
-    run = subprocess.Popen([*HIC, "run", str(cfg), "--duration", "8.0", "--quiet", "--bag",
-                            str(bag), "--logdir", str(tmp_path / "logs")], stdout=subprocess.PIPE,
+@pytest.fixture(scope="module")
+def ten_seconds_live(tmp_path_factory) -> pathlib.Path:
+    """The paper's scenario for 10 s of sim time with its bag, ``ee_stiffness`` set live to [250, 250] once 3000
+    messages are in (mid-run however fast the loop runs here): the bag both tests below read."""
+    import yaml
+
+    tmp = tmp_path_factory.mktemp("ten_live")
+    bag = tmp / "ten"
+    run = subprocess.Popen([*HIC, "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
+                            str(bag), "--logdir", str(tmp / "logs")], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
     try:
-        import yaml
-
         def recorded_steps():
             meta = bag / "metadata.yaml"
             if not meta.exists():
@@ -185,13 +186,18 @@ def test_check_follows_a_live_parameter_change(tmp_path):
         r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness",
                             "[250, 250]"], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
-        out, _ = run.communicate(timeout=180)
+        out, _ = run.communicate(timeout=900)
         assert run.returncode == 0, out
     finally:
         if run.poll() is None:
             run.kill()
+    return bag
+
+
+def test_check_follows_a_live_parameter_change(ten_seconds_live):
     from hic_common.bag import read_messages
 
+    bag = ten_seconds_live
     revisions = {m.parameter_revision for _t, _ty, _lt, m in read_messages(bag, ["/hic_controller/status"])}
     assert revisions == {0, 1}  # the change happened mid-run
     r = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=120)
@@ -234,13 +240,11 @@ def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn
     node.destroy_node()
 
 
-def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
+def test_ten_seconds_at_1khz_lose_nothing(ten_seconds_live):
+    """10 s at 1 kHz (with a live gain change at ~1 s: the parameter service beside the loop costs no sample)."""
     from rosbags.highlevel import AnyReader
 
-    bag = tmp_path / "ten"
-    r = subprocess.run([*HIC, "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
-                        str(bag), "--logdir", str(tmp_path / "logs")], capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stdout + r.stderr
+    bag = ten_seconds_live
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     n = 10001  # states 0 .. 10 s at 1 kHz

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import pathlib
 import shutil
 import signal
 import subprocess
@@ -211,20 +212,32 @@ def _table(path):
         return list(csv.DictReader(f))
 
 
-def test_sweep_on_ray_same_table_with_one_and_two_workers_and_a_map(tmp_path, ray_tmp):
-    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory) -> pathlib.Path:
+    """The 3 x 3 sweep on two Ray workers, once: its table is the one to compare against (written anew by the
+    sweep itself, whatever ran before)."""
+    d = tempfile.mkdtemp(prefix="hicray", dir="/tmp")
+    try:
+        two = tmp_path_factory.mktemp("sweep") / "two.csv"
+        r2 = _sweep(d, two, 2)
+        assert r2.returncode == 0, r2.stderr
+        return two
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def test_sweep_on_ray_same_table_with_one_and_two_workers_and_a_map(tmp_path, ray_tmp, two_workers):
+    one = tmp_path / "one.csv"
     r1 = _sweep(ray_tmp, one, 1)
     assert r1.returncode == 0, r1.stderr
-    r2 = _sweep(ray_tmp, two, 2)
-    assert r2.returncode == 0, r2.stderr
-    t1, t2 = _table(one), _table(two)
+    t1, t2 = _table(one), _table(two_workers)
     assert len(t1) == 9 and t1 == t2
     assert {row["stable"] for row in t1} == {"True", "False"}  # the map has both
     assert (tmp_path / "one.png").stat().st_size > 10_000
     assert "9 points" in r1.stdout
 
 
-def test_a_killed_sweep_resumes_where_it_stopped(tmp_path, ray_tmp):
+def test_a_killed_sweep_resumes_where_it_stopped(tmp_path, ray_tmp, two_workers):
     out = tmp_path / "killed.csv"
     p = subprocess.Popen([*HIC, "sweep", str(CONFIG), "--grid", "hic_sim.initial_positions[1]=-1.5:1.5:3", "--grid",
                           "hic_sim.initial_positions[3]=-1.5:1.5:3", "-p", OFF, "--out", str(out), "--workers", "1",
@@ -240,9 +253,7 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path, ray_tmp):
     r = _sweep(ray_tmp, out, 2)
     assert r.returncode == 0, r.stderr
     assert f"{n_before} already in" in r.stderr and "resuming" in r.stderr
-    full = _sweep(ray_tmp, tmp_path / "full.csv", 2)
-    assert full.returncode == 0
-    assert _table(out) == _table(tmp_path / "full.csv")
+    assert _table(out) == _table(two_workers)  # the whole sweep's, run without a stop
 
 
 def test_the_nonlinear_verdict_says_when_the_passivity_tank_acted():
