@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hic_tools.bags.check import check_bag
+
 from ros_rig import CONFIG, hic_cli, stamp
 
 POSTURE_C = [np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2]  # docs/equations.md: the paper's W runs away here
@@ -41,5 +43,5 @@ def test_the_tank_brings_a_runaway_posture_to_rest_and_the_status_shows_it(tmp_p
     # before the sub-task may return)
     assert status[-1].tank_subtask_scale < 0.01 and status[-1].tank_subtask_energy < 5.0
     assert np.isfinite(status[-1].tank_energy) and status[-1].tank_energy > 0.0
-    check = hic_cli("check", str(bag), timeout=300)
-    assert check.returncode == 0 and "= 0 N·m" in check.stdout, check.stdout + check.stderr
+    check = check_bag(bag)  # what `hic check` computes, in this process (test_bags runs the command)
+    assert check.cycles > 0 and check.max_diff == 0.0, check

@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from hic_common.testing import PYTHON
+from hic_tools.bags.check import check_bag
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
@@ -62,8 +63,8 @@ def test_elbow_point_over_ros_equals_the_offline_loop(tmp_path, source, hand):
     if not hand:
         assert max(np.abs(s.ee_error).max() for s in status) <= 1e-4  # the hand holds: within 0.1 mm
     assert max(s.nullspace_leak for s in status) <= 1e-9
-    chk = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=300)
-    assert chk.returncode == 0 and "= 0 N·m" in chk.stdout, chk.stdout + chk.stderr
+    chk = check_bag(bag)  # what `hic check` computes, in this process (test_bags runs the command)
+    assert chk.cycles > 0 and chk.max_diff == 0.0, chk
     # hic plot: the point against its own target impedance (the closed form from the bag's parameters)
     from hic_tools.bags.plot import load_run, plot_runs, point_analytic
 
@@ -126,6 +127,5 @@ def test_two_arms_a_point_on_one_reads_its_own_namespaced_sensor(tmp_path, sourc
     assert list(status[-1].point_names) == ["elbow"]
     np.testing.assert_allclose(status[-1].point_force, [0.0, 5.0, 0.0], atol=1e-6)
     assert max(np.abs(s.ee_error).max() for s in status if len(s.ee_error)) <= 1e-4  # the left hand holds
-    chk = subprocess.run([*HIC, "check", str(bag), "--controller", "left_arm/hic_controller"], capture_output=True,
-                         text=True, timeout=300)
-    assert chk.returncode == 0 and "= 0 N·m" in chk.stdout, chk.stdout + chk.stderr
+    chk = check_bag(bag, controller="left_arm/hic_controller")
+    assert chk.cycles > 0 and chk.max_diff == 0.0, chk

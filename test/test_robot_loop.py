@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hic_common.testing import PYTHON, wait_for
+from hic_tools.bags.check import check_bag
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
@@ -85,8 +86,8 @@ def test_the_loops_bag_holds_every_cycle_checks_to_zero_and_plots(tmp_path):
     assert "every cycle written (1001)" in log, log  # the writer's count against the loop's own
     q, tau = bag_series(bag)
     assert len(q) == len(tau) == 1001
-    chk = hic("check", str(bag))
-    assert chk.returncode == 0 and "checked 1001 cycles" in chk.stdout and "= 0 N·m" in chk.stdout, chk.stdout
+    chk = check_bag(bag, controller="hic_robot")  # what `hic check` computes, here (test_bags runs the command)
+    assert chk.cycles == 1001 and chk.max_diff == 0.0, chk
     from hic_tools.bags.plot import load_run, plot_runs
 
     run = load_run(bag, "hic_robot")
@@ -115,8 +116,8 @@ def test_hic_param_set_on_the_loops_node_is_taken_ramped_and_moves_the_complianc
     assert status[0].parameter_revision == 0 and status[-1].parameter_revision == 1
     assert any(s.gain_ramp_active for s in status)
     assert np.abs(np.abs(status[-1].ee_error) - 0.075).max() < 2e-3, list(status[-1].ee_error)
-    chk = hic("check", str(bag))  # the change replayed where the loop applied it
-    assert chk.returncode == 0 and "checked 6001 cycles" in chk.stdout, chk.stdout + chk.stderr
+    chk = check_bag(bag, controller="hic_robot")  # the change replayed where the loop applied it
+    assert chk.cycles == 6001 and chk.max_diff <= 1e-9, chk
 
 
 @pytest.mark.solo  # a realtime run of the loop
