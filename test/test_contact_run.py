@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hic_common.testing import PYTHON
+from hic_common.testing import PYTHON, domain_env
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HIC = [PYTHON, "-m", "hic_tools.cli"]
@@ -58,7 +58,7 @@ def table_demo(tmp_path_factory) -> tuple[pathlib.Path, subprocess.CompletedProc
     deterministic step for step, so these are the runs each test would start on its own."""
     out = tmp_path_factory.mktemp("table_demo")
     r = subprocess.run([*HIC, "demo", "--contact", "--out", str(out)], capture_output=True, text=True, timeout=900,
-                       cwd=ROOT)
+                       cwd=ROOT, env=domain_env())
     return out, r
 
 

@@ -14,8 +14,8 @@ from typing import TypeVar
 
 import pytest
 
-__all__ = ["wait_for", "spawn", "rclpy_context", "own_domain", "worker_domains", "PYTHON", "share",
-           "small_arm_urdf"]
+__all__ = ["wait_for", "spawn", "rclpy_context", "own_domain", "pick_domain", "domain_env", "worker_domains", "PYTHON",
+           "share", "small_arm_urdf"]
 
 T = TypeVar("T")
 PYTHON = sys.executable
@@ -82,16 +82,30 @@ def worker_domains(worker: str | None = None, count: int | None = None) -> tuple
     return first + i * size, first + (i + 1) * size - 1
 
 
+def pick_domain() -> int:
+    """A ROS_DOMAIN_ID for one test or shared run: ``HIC_TEST_DOMAIN_ID`` when set, else one no process on this
+    machine uses, from this xdist worker's part of :data:`TEST_DOMAINS`."""
+    from hic_common.domain import free_domain
+
+    pinned = os.environ.get("HIC_TEST_DOMAIN_ID")
+    return int(pinned) if pinned else free_domain(*worker_domains())
+
+
+def domain_env() -> dict[str, str]:
+    """This process's environment with a ROS_DOMAIN_ID of its own (:func:`pick_domain`), for the processes a
+    module- or session-scoped fixture starts: such a fixture is set up before the test's :func:`own_domain`, so
+    without it a shared run would take the whole pytest run's domain, the one another worker's shared run takes
+    too (``hic run`` then refuses: another hic system is running there)."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(pick_domain()))
+
+
 @pytest.fixture(autouse=True)
 def own_domain(monkeypatch) -> int:
     """Every test on a ROS_DOMAIN_ID of its own, one no process on this machine uses when it starts
     (autouse: set before any node or rclpy context of the test): nodes another test killed, whose
     participants other DDS caches keep for their lease, and other runs on the machine cannot talk
     into it. ``HIC_TEST_DOMAIN_ID`` pins one domain for every test instead."""
-    from hic_common.domain import free_domain
-
-    pinned = os.environ.get("HIC_TEST_DOMAIN_ID")
-    domain = int(pinned) if pinned else free_domain(*worker_domains())
+    domain = pick_domain()
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     return domain
 

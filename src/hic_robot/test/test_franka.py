@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from hic_common.testing import PYTHON, TEST_DOMAINS, share, wait_for
+from hic_common.testing import PYTHON, domain_env, share, wait_for
 
 pytestmark = pytest.mark.solo  # the FR3 against franky-sim: a 1 kHz robot clock that misses periods under load
 
@@ -61,12 +61,10 @@ def joint_positions(bag: pathlib.Path) -> np.ndarray:
 def step_runs(tmp_path_factory) -> dict[str, pathlib.Path]:
     """config/fr3.yaml's step in hic and in impedance mode, 5 s each, without the simulated joint friction, with
     the paper's compensation (task)."""
-    from hic_common.domain import free_domain
-
     out = {}
     for mode in ("hic", "impedance"):
         d = tmp_path_factory.mktemp(mode)
-        env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(*TEST_DOMAINS))}
+        env = domain_env()
         r = hic("run", str(CONFIG), "--quiet", "--bag", str(d / "bag"), "--logdir", str(d / "logs"),
                 "-p", f"hic_robot.mode:={mode}", "-p", "hic_robot.compensation:=task", *NO_FRICTION, env=env)
         assert r.returncode == 0 and "result                ok" in r.stdout, r.stdout + r.stderr

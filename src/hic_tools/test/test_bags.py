@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hic_common.msgutil import seconds
-from hic_common.testing import PYTHON, share, wait_for
+from hic_common.testing import PYTHON, domain_env, share, wait_for
 
 CONFIG = share("hic_tools") / "config" / "paper_4link.yaml"  # installed with the package
 PAPER_Q0 = np.array([np.pi / 2, -np.pi / 4, -np.pi / 4, -np.pi / 4])
@@ -34,7 +34,7 @@ def recorded(tmp_path_factory) -> pathlib.Path:
     bag = tmp_path_factory.mktemp("bags") / "paper_hic"
     r = subprocess.run([*HIC, "run", str(CONFIG), "--duration", str(DURATION), "--quiet",
                         "--bag", str(bag), "--logdir", str(bag.parent / "logs")], capture_output=True, text=True,
-                       timeout=300)
+                       timeout=300, env=domain_env())
     assert r.returncode == 0, r.stdout + r.stderr
     return bag
 
@@ -171,9 +171,10 @@ def ten_seconds_live(tmp_path_factory) -> pathlib.Path:
 
     tmp = tmp_path_factory.mktemp("ten_live")
     bag = tmp / "ten"
+    env = domain_env()
     run = subprocess.Popen([*HIC, "run", str(CONFIG), "--duration", "10", "--quiet", "--bag",
                             str(bag), "--logdir", str(tmp / "logs")], stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True)
+                           stderr=subprocess.STDOUT, text=True, env=env)
     try:
         def recorded_steps():
             meta = bag / "metadata.yaml"
@@ -184,7 +185,7 @@ def ten_seconds_live(tmp_path_factory) -> pathlib.Path:
 
         wait_for(lambda: recorded_steps() > 3000, timeout=120, what="the run to be under way")
         r = subprocess.run([*HIC, "param", "set", "hic_controller", "ee_stiffness",
-                            "[250, 250]"], capture_output=True, text=True, timeout=60)
+                            "[250, 250]"], capture_output=True, text=True, timeout=60, env=env)
         assert r.returncode == 0, r.stderr
         out, _ = run.communicate(timeout=900)
         assert run.returncode == 0, out

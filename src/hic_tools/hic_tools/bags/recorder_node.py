@@ -17,12 +17,12 @@ import time
 from typing import Any
 
 import rclpy
-import rclpy.executors
 import rclpy.signals
 from rclpy.node import Node
 
 from hic_common.bag import BagFull, BagWriter, get_message, starts_with_stamp
 from hic_common.errors import ConfigError, HicError
+from hic_common.executor import LeanExecutor
 from hic_common.qos import RECORDER, RECORDER_LATCHED
 from hic_common.ros_params import NodeParameters
 from hic_tools.topics import HIC_TOPICS, RECORDER_LOST_EXIT, RECORDER_SCHEMA, optional, topic_type
@@ -238,8 +238,8 @@ def main(args: list[str] | None = None) -> None:
         print(f"hic_recorder: {exc}", flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
+    # one long-lived wait set: at 1 kHz a stock executor's rebuild per message cost as much CPU as the controller
+    executor = LeanExecutor(node)
     try:
         while not stop["now"] and rclpy.ok() and not node.full:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
