@@ -1,7 +1,7 @@
 """ROS domains on this machine: which ROS_DOMAIN_ID no DDS participant uses.
 
 A DDS participant of domain d binds UDP ports in 7400 + 250 d ... 7400 + 250 d + 249 (the RTPS
-port mapping, PB = 7400, DG = 250): a domain none of whose ports is bound has nobody on it here.
+port mapping, PB = 7400, DG = 250: :func:`rtps_ports`): a domain none of whose ports is bound has nobody on it here.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import random
 
 from .errors import HicError
 
-__all__ = ["bound_udp_ports", "domain_in_use", "local_participants", "free_domain", "NoFreeDomain"]
+__all__ = ["bound_udp_ports", "rtps_ports", "domain_in_use", "local_participants", "free_domain", "NoFreeDomain"]
 
 
 class NoFreeDomain(HicError):
@@ -31,18 +31,24 @@ def bound_udp_ports() -> set[int]:
     return bound
 
 
+def rtps_ports(domain: int) -> range:
+    """``domain``'s UDP ports by the RTPS port mapping: PB + DG d ... PB + DG (d + 1) - 1 (PB = 7400, DG = 250)."""
+    return range(7400 + 250 * domain, 7400 + 250 * (domain + 1))
+
+
 def domain_in_use(domain: int, bound: set[int] | None = None) -> bool:
     """Whether any process binds a port of ``domain``'s RTPS range."""
     bound = bound_udp_ports() if bound is None else bound
-    return any(7400 + 250 * domain <= port < 7400 + 250 * (domain + 1) for port in bound)
+    ports = rtps_ports(domain)
+    return any(port in ports for port in bound)
 
 
 def local_participants(domain: int, bound: set[int] | None = None) -> int:
     """How many DDS participants of this machine are on ``domain``: each binds its metatraffic unicast port
-    7400 + 250 d + 10 + 2 i (participant index i, the RTPS port mapping's d1 = 10, PG = 2)."""
+    PB + DG d + 10 + 2 i (participant index i, the RTPS port mapping's d1 = 10, PG = 2)."""
     bound = bound_udp_ports() if bound is None else bound
-    base = 7400 + 250 * domain + 10
-    return sum(1 for port in bound if base <= port < 7400 + 250 * (domain + 1) and (port - base) % 2 == 0)
+    metatraffic = rtps_ports(domain)[10::2]
+    return sum(1 for port in bound if port in metatraffic)
 
 
 def free_domain(first: int = 1, last: int = 101) -> int:

@@ -636,16 +636,19 @@ def sensor_topics(cfg: dict) -> list[str]:
     return topics
 
 
+RUN_OUTPUTS = ("/clock", "/joint_states")  # the simulator's, published from step 0
+ARM_OUTPUTS = ("effort_controller/commands", "ft_sensor/wrench", "hic_controller/status")  # each arm's, from step 0
+ARM_INPUTS = ("hic_controller/target_pose", "hic_controller/target_twist", "hic_controller/joint_targets",
+              "hic_controller/wrench_feedforward")  # each arm's, whenever someone sends them
+
+
 def recorder_topics(ctrls: list[str], disturbances: list[str], extra: list[str] = ()) -> str:
     """The recorder's ``topics`` for a run with these controllers and disturbances (every arm's topics)."""
-    topics = ["/clock", "/joint_states", "/parameter_events", "/robot_description", *extra]
+    topics = [*RUN_OUTPUTS, "/parameter_events", "/robot_description", *extra]
     for key in (*ctrls, *disturbances):
         pre = prefix(key)
         if key in ctrls:
-            topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench",
-                       f"{pre}/hic_controller/status", f"{pre}/hic_controller/target_pose",
-                       f"{pre}/hic_controller/target_twist", f"{pre}/hic_controller/joint_targets",
-                       f"{pre}/hic_controller/wrench_feedforward"]
+            topics += [f"{pre}/{t}" for t in (*ARM_OUTPUTS, *ARM_INPUTS)]
         else:
             topics.append(f"{pre}/external_wrench")
     return "topics:=" + repr(list(dict.fromkeys(topics)))
@@ -655,11 +658,7 @@ def first_sample_topics(ctrls: list[str]) -> list[str]:
     """The topics of a lockstep run that nobody publishes before the simulator's step 0 (which waits for the
     recorder): the simulator's clock and state, each arm's measured wrench, commands and status. (A disturbance
     on the wall clock publishes before step 0: not one of them.)"""
-    topics = ["/clock", "/joint_states"]
-    for key in ctrls:
-        pre = prefix(key)
-        topics += [f"{pre}/effort_controller/commands", f"{pre}/ft_sensor/wrench", f"{pre}/hic_controller/status"]
-    return list(dict.fromkeys(topics))
+    return list(dict.fromkeys([*RUN_OUTPUTS, *(f"{prefix(key)}/{t}" for key in ctrls for t in ARM_OUTPUTS)]))
 
 
 def print_summary(s: RunSummary, code: int) -> None:
