@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -10,6 +11,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -192,12 +194,21 @@ def test_largest_stable_scale_brackets_the_boundary():
     assert stable(s) and not stable(s + 1.0 / 32)
 
 
+@contextlib.contextmanager
+def ray_dir() -> Iterator[str]:
+    """A folder for Ray's session: short (its AF_UNIX socket paths must stay under 108 bytes), removed after."""
+    d = tempfile.mkdtemp(prefix="hicray", dir="/tmp")
+    try:
+        yield d
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
 @pytest.fixture
 def ray_tmp():
-    """Ray's session folder: short (its AF_UNIX socket paths must stay under 108 bytes), this test's own."""
-    d = tempfile.mkdtemp(prefix="hicray", dir="/tmp")
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
+    """Ray's session folder, this test's own."""
+    with ray_dir() as d:
+        yield d
 
 
 def _sweep(ray_tmp, out, workers, *extra):
@@ -216,14 +227,11 @@ def _table(path):
 def two_workers(tmp_path_factory) -> pathlib.Path:
     """The 3 x 3 sweep on two Ray workers, once: its table is the one to compare against (written anew by the
     sweep itself, whatever ran before)."""
-    d = tempfile.mkdtemp(prefix="hicray", dir="/tmp")
-    try:
-        two = tmp_path_factory.mktemp("sweep") / "two.csv"
+    two = tmp_path_factory.mktemp("sweep") / "two.csv"
+    with ray_dir() as d:
         r2 = _sweep(d, two, 2)
-        assert r2.returncode == 0, r2.stderr
-        return two
-    finally:
-        shutil.rmtree(d, ignore_errors=True)
+    assert r2.returncode == 0, r2.stderr
+    return two
 
 
 def test_sweep_on_ray_same_table_with_one_and_two_workers_and_a_map(tmp_path, ray_tmp, two_workers):
