@@ -424,9 +424,11 @@ def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str]) ->
     """Take what is still in flight from the simulator's last step (longer while discovery has not matched a
     controller's status yet)."""
     end = time.monotonic() + DRAIN
-    if any(s.get_publisher_count() == 0 for s in status_subs):
-        end = time.monotonic() + DRAIN_UNMATCHED
     unseen = [k for k in ctrls if summary.controllers[k].cycles == 0]
+    # a status never seen whose publisher is not matched: discovery may still deliver it. One seen and now
+    # unmatched is a controller that has exited (a one-process hic_robot ends the run so): nothing more comes.
+    if unseen and any(s.get_publisher_count() == 0 for s in status_subs):
+        end = time.monotonic() + DRAIN_UNMATCHED
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
         if unseen and all(summary.controllers[k].cycles > 0 for k in unseen):
