@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import yaml
@@ -420,14 +421,18 @@ def watch(procs: list[Proc], summary: RunSummary, executor, timeout: float | Non
             print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
 
 
-def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str]) -> None:
-    """Take what is still in flight from the simulator's last step (longer while discovery has not matched a
-    controller's status yet)."""
+def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str], procs: Sequence[Proc] = (),
+          completed: bool = True) -> None:
+    """Take what is still in flight from the simulator's last step (longer while discovery has not matched the
+    status of a controller that ran: the run ``completed``, its controller still running)."""
     end = time.monotonic() + DRAIN
+    running = {p.name for p in procs if p.popen.poll() is None}
     unseen = [k for k in ctrls if summary.controllers[k].cycles == 0]
-    # a status never seen whose publisher is not matched: discovery may still deliver it. One seen and now
-    # unmatched is a controller that has exited (a one-process hic_robot ends the run so): nothing more comes.
-    if unseen and any(s.get_publisher_count() == 0 for s in status_subs):
+    # a status never seen whose publisher is not matched, from a controller still running after a run that went
+    # to its end: discovery may still deliver it. A status seen and now unmatched, a controller that has exited (a
+    # one-process hic_robot ends the run so, or refused to start), or a run whose simulator failed (at its start:
+    # the controller had nothing to run on) sends nothing that waiting would bring.
+    if completed and any(k in running for k in unseen) and any(s.get_publisher_count() == 0 for s in status_subs):
         end = time.monotonic() + DRAIN_UNMATCHED
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
@@ -490,7 +495,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
             signal.signal(sig, signal.SIG_IGN)
     finally:
         if not interrupted:
-            drain(executor, status_subs, summary, ctrls)
+            drain(executor, status_subs, summary, ctrls, procs, completed=code == 0)
         leave_domain(node)
         stop_all(procs)
         for sig, handler in previous.items():
