@@ -46,22 +46,28 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
         raise GainError(name, f"not numeric ({exc})") from None
     if a.ndim == 0:
         raise GainError(name, f"expected {n} diagonal values or an {n}x{n} matrix, got a scalar")
-    if a.ndim == 1 and a.size == n:
-        a = np.diag(a)
+    diagonal = a.ndim == 1 and a.size == n
+    if diagonal:
+        pass
     elif a.ndim == 1 and a.size == n * n:
         a = a.reshape(n, n)
     elif a.shape != (n, n):
         raise GainError(name, f"expected {n} diagonal values or {n * n} row-major entries, got {a.size}")
     if not np.isfinite(a).all():
         raise GainError(name, "contains NaN or inf")
-    if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
-        raise GainError(name, "not symmetric")
-    a = 0.5 * a + 0.5 * a.T  # (not 0.5 (a + aᵀ): a finite 1e308 would overflow to inf there)
-    w = np.linalg.eigvalsh(a)
-    if definite and w.min() <= 0.0:
-        raise GainError(name, f"not positive definite (smallest eigenvalue {w.min():.3g})")
-    if not definite and w.min() < -1e-12 * max(1.0, abs(w.max())):
-        raise GainError(name, f"not positive semi-definite (smallest eigenvalue {w.min():.3g})")
+    if diagonal:  # a diagonal's eigenvalues are its entries
+        w = a
+        a = np.diag(a)
+    else:
+        if not np.allclose(a, a.T, rtol=1e-9, atol=1e-12):
+            raise GainError(name, "not symmetric")
+        a = 0.5 * a + 0.5 * a.T  # (not 0.5 (a + aᵀ): a finite 1e308 would overflow to inf there)
+        w = np.linalg.eigvalsh(a)
+    low, high = float(w.min()), float(w.max())
+    if definite and low <= 0.0:
+        raise GainError(name, f"not positive definite (smallest eigenvalue {low:.3g})")
+    if not definite and low < -1e-12 * max(1.0, abs(high)):
+        raise GainError(name, f"not positive semi-definite (smallest eigenvalue {low:.3g})")
     return a
 
 
