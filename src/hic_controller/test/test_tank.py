@@ -9,7 +9,7 @@ import pytest
 
 from hic_common.errors import ConfigError
 from hic_common.model import load_robot
-from hic_controller.parameters import build_controller, build_law, build_safety
+from hic_controller.parameters import SCHEMA, build_controller, build_law, build_safety, default_gains, sizes_of
 from hic_sim.offline import run_closed_loop
 
 DT = 1e-3
@@ -224,11 +224,12 @@ def _pumped(mode: str, duration: float, disturbance, extra=None, frame_wrenches=
     robot = load_robot("planar4")
     values = {"robot": "planar4", "ee_damping": [2.0, 2.0], "max_effort_rate": [], "stability_guard": False,
               "passivity": mode, "tank_initial_energy": 0.5, "tank_subtask_energy": 0.5, **(extra or {})}
-    ctrl = build_controller(robot, values)
+    checked = SCHEMA.validate(values, sizes_of(robot), default_gains(robot.name, robot.dim, robot.nv))
+    ctrl = build_controller(robot, checked)
 
-    def pump(t, c):
+    def pump(t, c):  # a node's accepted set: the checked values with the one changed, law and protections rebuilt
         k = 100.0 * (1.0 + 0.8 * np.sin(20.0 * t))
-        vals = dict(values, ee_stiffness=[k, k])
+        vals = checked.replace(ee_stiffness=(k, k))
         c.reconfigure(build_law(robot, vals), build_safety(robot, vals))
     return ctrl, run_closed_loop(ctrl, load_robot("planar4"), np.array(PAPER_Q), duration, DT, disturbance,
                                  on_cycle=pump, frame_wrenches=frame_wrenches)
