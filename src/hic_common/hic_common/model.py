@@ -8,6 +8,10 @@ a head and grippers. The end-effector frame is any frame of the URDF (``ee_frame
 empty, the one tip of a serial chain, or an error listing the candidates), the task is expressed
 in ``base_frame`` (a frame fixed to the world; default the model root).
 
+A joint's drive (rotor inertia, friction: :mod:`hic_common.joint_dynamics`) comes from the URDF's
+``<dynamics>``, an MJCF or per-joint values (``joint_dynamics``, ``armature``, ``coulomb``, ``viscous``):
+the armature is in M(θ), the friction is the model's for a compensation to use, never in h.
+
 Joint coordinates are one number per joint everywhere in hic: θ [rad] for revolute and
 continuous joints (a ``JointState`` position), [m] for prismatic ones. A continuous joint is
 Pinocchio's (cos θ, sin θ) pair inside the model (nq ≠ nv): :meth:`RobotModel.configuration`
@@ -42,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, ModelError
+from .joint_dynamics import JointDynamics
 
 __all__ = ["Task", "Kinematics", "RobotModel", "RobotDescription", "build_robot", "load_urdf", "load_robot",
            "describe_builtin", "ROBOTS", "planar4_model", "GRAVITY", "ROOT_FRAME", "builtin_urdf_path",
@@ -296,6 +301,21 @@ class RobotModel:
             return data.M, data.nle, J6, a6, p, R
         return data.M, data.nle, J6, self._acc.vector, oMf.translation, oMf.rotation
 
+    @property
+    def armature(self) -> np.ndarray:
+        """Each joint's rotor inertia [kg·m²] (in M's diagonal: Pinocchio's CRBA and ABA add it)."""
+        return np.array(self.model.armature, dtype=float)
+
+    @property
+    def friction_coulomb(self) -> np.ndarray:
+        """Each joint's Coulomb friction f_c [N·m] (:mod:`hic_common.joint_dynamics`; not in h)."""
+        return np.array(self.model.friction, dtype=float)
+
+    @property
+    def friction_viscous(self) -> np.ndarray:
+        """Each joint's viscous friction f_v [N·m·s/rad] (not in h)."""
+        return np.array(self.model.damping, dtype=float)
+
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """g(θ) [N·m]: the joint torque that holds the arm against gravity at θ [rad] (its own Pinocchio data:
         the per-cycle terms in :attr:`data` are left as they are)."""
@@ -474,6 +494,10 @@ class RobotDescription:
     task: str = ""  # '' = Task.default_for(nv)
     gravity: tuple[float, float, float] = GRAVITY
     default_q: tuple[float, ...] | None = None  # default posture in `joints` order (None: zeros)
+    joint_dynamics: Mapping[str, JointDynamics] = field(default_factory=dict)  # by joint name: replaces the URDF's
+    armature: tuple[float, ...] = ()  # [kg·m²] per moving joint, in `joints` order; () = joint_dynamics' (else 0)
+    coulomb: tuple[float, ...] = ()  # [N·m] ... Coulomb friction; () = joint_dynamics', else the URDF's friction
+    viscous: tuple[float, ...] = ()  # [N·m·s/rad] ... viscous friction; () = joint_dynamics', else its damping
 
 
 def build_robot(desc: RobotDescription) -> RobotModel:
@@ -521,6 +545,20 @@ def build_robot(desc: RobotDescription) -> RobotModel:
                 else:
                     q_ref[jm.idx_q] = value
         model = pin.buildReducedModel(full, ids, q_ref)
+    for name, jd in desc.joint_dynamics.items():  # the drive of each joint the source names
+        if name in joints:
+            j = model.joints[model.getJointId(name)]
+            model.armature[j.idx_v], model.friction[j.idx_v], model.damping[j.idx_v] = (
+                jd.armature, jd.coulomb, jd.viscous)
+    for values, what, target in ((desc.armature, "joint_armature", model.armature),
+                                 (desc.coulomb, "joint_friction_coulomb", model.friction),
+                                 (desc.viscous, "joint_friction_viscous", model.damping)):
+        if values:
+            v = np.asarray(values, dtype=float)
+            if v.shape != (model.nv,) or not np.isfinite(v).all() or (v < 0).any():
+                raise ModelError(f"robot '{desc.name}': {what} must be {model.nv} finite values >= 0, one per "
+                                 f"joint {joints}, got {list(values)}")
+            target[:] = v
     g = np.asarray(desc.gravity, dtype=float)
     if g.shape != (3,) or not np.isfinite(g).all():
         raise ModelError(f"robot '{desc.name}': gravity must be 3 finite values [m/s²], got {desc.gravity}")

@@ -11,7 +11,8 @@ robot_state_publisher users expect):
 4. ``robot`` — a built-in name (``planar4``, ``panda``, ``ur5``, ``xarm7``), a shortcut for its URDF.
 
 ``joints``, ``locked_positions``, ``ee_frame``, ``base_frame``, ``task`` and ``gravity`` then cut
-and use it (see :mod:`hic_common.model`). Pure, except :func:`resolve_robot` (rclpy, for the topic).
+and use it (see :mod:`hic_common.model`); ``joint_dynamics_file``, ``joint_armature`` and
+``joint_friction_*`` give its joints' drives (:mod:`hic_common.joint_dynamics`). Pure, except :func:`resolve_robot` (rclpy, for the topic).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from hic_common.model import (
 )
 
 from .errors import ModelError
+from .joint_dynamics import JointDynamics, mjcf_joint_dynamics
 from .schema import Param, ParamValues, PType, Schema
 
 __all__ = ["ROBOT_PARAMS", "ROBOT_SCHEMA", "description_of", "needs_topic", "node_description", "resolve_robot",
@@ -60,6 +62,15 @@ ROBOT_PARAMS: tuple[Param, ...] = (
     Param("task", PType.STRING, "", "", "Task space", choices=("", "planar", "position", "pose"), read_only=True,
           default_doc="'' = per robot: built-ins theirs, else pose for 7+ joints, position for 3-6"),
     Param("gravity", PType.DOUBLE_ARRAY, GRAVITY, "m/s²", "Gravity, world frame", size="3", read_only=True),
+    Param("joint_dynamics_file", PType.STRING, "", "", "An MJCF (a path or package://) whose joints, by name, give "
+          "each joint's armature, Coulomb friction (frictionloss) and viscous friction (damping): a simulator's "
+          "plant", read_only=True, default_doc="'' = the URDF's <dynamics friction damping>, no armature"),
+    Param("joint_armature", PType.DOUBLE_ARRAY, (), "kg·m²", "Each joint's rotor inertia, added to M's diagonal, "
+          "in joints order", read_only=True, default_doc="[] = joint_dynamics_file's, else 0"),
+    Param("joint_friction_coulomb", PType.DOUBLE_ARRAY, (), "N·m", "Each joint's Coulomb friction, in joints order",
+          read_only=True, default_doc="[] = joint_dynamics_file's, else the URDF's friction"),
+    Param("joint_friction_viscous", PType.DOUBLE_ARRAY, (), "N·m·s/rad", "Each joint's viscous friction, in joints "
+          "order", read_only=True, default_doc="[] = joint_dynamics_file's, else the URDF's damping"),
 )
 """The robot parameters of every node that holds a model (the simulator, the controller)."""
 
@@ -75,7 +86,9 @@ def needs_topic(values: ParamValues) -> bool:
 def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> RobotDescription:
     """The robot description the parameters name (see the module docstring for the precedence)."""
     overrides = dict(locked=dict(values.locked_positions), base_frame=values.base_frame,
-                     gravity=tuple(values.gravity))
+                     gravity=tuple(values.gravity), joint_dynamics=joint_dynamics_of(values),
+                     armature=tuple(values.joint_armature), coulomb=tuple(values.joint_friction_coulomb),
+                     viscous=tuple(values.joint_friction_viscous))
     if values.joints:
         overrides["joints"] = tuple(values.joints)
     if values.robot_description or values.robot_description_file or needs_topic(values):
@@ -99,6 +112,25 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
         return RobotDescription(urdf=urdf, name=name or urdf_robot_name(urdf), ee_frame=values.ee_frame,
                                 task=values.task, **overrides)
     return describe_builtin(values.robot, values.ee_frame or None, values.task or None, **overrides)
+
+
+def joint_dynamics_of(values: ParamValues) -> dict[str, JointDynamics]:
+    """The joints' drives ``joint_dynamics_file`` names, by joint ({} when it is empty)."""
+    if not values.joint_dynamics_file:
+        return {}
+    path = resolve_uri(values.joint_dynamics_file)
+    try:
+        with open(path) as f:
+            text = f.read()
+    except OSError as exc:
+        raise ModelError(f"joint_dynamics_file '{values.joint_dynamics_file}': cannot read {path} "
+                         f"({exc.strerror})") from None
+    found = mjcf_joint_dynamics(text, f"joint_dynamics_file '{values.joint_dynamics_file}'")
+    moving = [j for j in values.joints if j not in found]
+    if moving:
+        raise ModelError(f"joint_dynamics_file '{values.joint_dynamics_file}' has no joint {moving} (its joints: "
+                         f"{sorted(found)})")
+    return found
 
 
 def absolute_resources(urdf: str, folder: str) -> str:
