@@ -13,6 +13,8 @@ Per cycle at t [s] (dt = t − t_previous)::
     τ          ← τ − g(θ)   (gravity_by_robot: the robot adds g(θ) to every command itself, a Franka)
     τ          ← τ_p + α_s τ_shape + α_a τ_sub   (passivity tank: the last command's work paid from the tank, the
                  sub-task then the shaping scaled so the tank stays above its floor; :mod:`hic_controller.tank`)
+    τ          ← τ + f_c ⊙ tanh(θ̇/v_s) + f_v ⊙ θ̇, within the effort limits (friction_compensation: the model's joint
+                 friction given back, :mod:`hic_controller.friction`; outside the tank's account)
     τ          ← |τ − τ_prev| ≤ max_effort_rate·dt   (:meth:`HicController.command`, after every other term)
     guard      ← after the command is out (:meth:`HicController.watch`): one probe of the law's frozen closed
                  loop (:class:`~hic_controller.stability.StabilityGuard`); the next cycles' sub-task gains
@@ -32,6 +34,7 @@ import numpy as np
 
 from hic_common.model import RobotModel, Task
 
+from .friction import FrictionCompensation
 from .law import HicLaw, HicResult, Mode, Reference
 from .points import PointGains, point_forces_from_wrenches
 from .safety import (
@@ -76,6 +79,7 @@ class SafetyOptions:
     passivity: str = "none"  # none, or tank: the energy tank makes the command passive (hic_controller.tank)
     tank: TankOptions = field(default_factory=TankOptions)
     wrench: WrenchConditioner = field(default_factory=WrenchConditioner)
+    friction: FrictionCompensation | None = None  # the model's joint friction given back (hic_controller.friction)
 
 
 def _capped(x: np.ndarray, bound: float) -> np.ndarray:
@@ -364,13 +368,19 @@ class HicController:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
+        g = None
         if o.gravity_by_robot and not r.runaway:  # the robot adds g(θ) itself (a Franka): the command is the rest
-            tau = tau - self.robot.gravity_torque(q)
+            g = self.robot.gravity_torque(q)
+            tau = tau - g
         tank = self.tank
         if tank is not None and not r.runaway:  # the last command's work paid; what the tank cannot pay, scaled down
             g = self.law.gains
             tau = tank.scale(q, v, self.tau_prev, tau, r.tau_add, r.tau_comp, r.dX, ref.xd_dot, dt, g.Ke, g.Be,
                              g.Bj if self.law.options.mode is Mode.HIC else None, self.law.torque_limits, r.qdd)
+        fc = o.friction
+        if fc is not None and not r.runaway:  # what the joints' friction takes, given back; the limits on the total
+            lim = self.law.torque_limits
+            tau = np.clip(tau + fc.torque(v), -lim, lim) if g is None else np.clip(tau + g + fc.torque(v), -lim, lim) - g
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
                        if sg is not None and not r.runaway else None)

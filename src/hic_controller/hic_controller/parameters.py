@@ -20,6 +20,7 @@ from hic_common.schema import Param, ParamValues, PType, Schema
 from .brake import SAFE_STOPS
 from .controller import HicController, SafetyOptions
 from .cycle import STALE_ACTIONS
+from .friction import FrictionCompensation
 from .gain_matrix import GAINS
 from .law import PAPER_GAINS, HicGains, HicLaw, HicOptions, Reference
 from .points import ImpedancePoint, point_task
@@ -106,6 +107,13 @@ SAFETY_PARAMS = (
     Param("gain_ramp_time", PType.DOUBLE, 0.0, "s", "An accepted change of any gain blends from the old to the "
           "new matrices over this time (SPD all the way; HicStatus.gain_ramp_active); 0 = at once (max_effort_rate "
           "still bounds the torque step)", min=0.0, max=60.0),
+    Param("friction_compensation", PType.BOOL, False, "", "Add the model's joint friction to the command, from the "
+          "measured velocity: f_c tanh(theta_dot/v_s) + f_v theta_dot per joint (f_c, f_v: joint_friction_coulomb, "
+          "joint_friction_viscous or joint_dynamics_file; docs/friction.md). It gives nothing at rest: dry "
+          "friction still holds the arm in a band around the target"),
+    Param("friction_velocity", PType.DOUBLE, 0.01, "rad/s", "friction_compensation's v_s: the joint speed at which "
+          "the Coulomb part reaches 76 % of f_c (its slope f_c/v_s at rest is a negative damping)", min=1e-5,
+          max=10.0),
     Param("joint_limit_margin", PType.DOUBLE, 0.1, "rad", "Inside this distance of a position limit a repulsion "
           "acts in the sub-task (never on the end-effector), and inside half of it a hard clamp; 0 = off "
           "(HIC mode only for the repulsion)", min=0.0, max=10.0),
@@ -391,6 +399,8 @@ def build_safety(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> 
                          v.tank_restore_time, v.tank_subtask_energy),
         joint_limits=JointLimitGuard(lower, upper, v.joint_limit_margin, v.joint_limit_stiffness,
                                      v.joint_limit_damping) if v.joint_limit_margin > 0.0 else None,
+        friction=FrictionCompensation(robot.friction_coulomb, robot.friction_viscous, v.friction_velocity)
+        if v.friction_compensation else None,
         wrench=WrenchConditioner(cutoff=v.ft_filter_cutoff, dead_band=tuple(band), payload_mass=v.payload_mass,
                                  payload_com=tuple(v.payload_com), max_force=v.max_wrench[0],
                                  max_torque=v.max_wrench[1], gravity=tuple(robot.gravity_in_base())),
