@@ -179,6 +179,32 @@ def test_stability_json_and_summary_from_the_command():
     assert bad.returncode == 2 and "did you mean 'ee_stiffness'" in bad.stderr
 
 
+def test_a_one_process_config_is_analysed_on_its_own_arm_its_posture_and_its_push():
+    """config/fr3.yaml has no hic_controller: its hic_robot section is the controller, its plant the FR3 with the
+    armature of joint_dynamics_file; the push is its hic_disturbance's step. Offline the hand moves F/K."""
+    scn = Scenario.from_config(share("hic_tools") / "config" / "fr3.yaml")
+    robot = scn.robot()
+    assert (robot.name, robot.nv, scn.controller_key) == ("fr3", 7, "hic_robot")
+    np.testing.assert_allclose(scn.q0, [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785])
+    np.testing.assert_allclose(scn.disturbance(2.0), [20.0, 0.0, -25.0, 0.0, 0.0, 0.0])
+    assert robot.armature[0] > 0.1  # the plant franky-sim simulates, not the URDF's bare links
+    assert scn.controller_values["gravity_by_robot"] is False  # the robot's g(θ) is the model's: offline, the law's
+    v = S.nonlinear(scn)
+    assert v.stable, v.runaway_reason
+    r = v.result
+    before = r.dX[np.searchsorted(r.t, 1.0) - 1, :3]
+    np.testing.assert_allclose(r.dX[-1, :3] - before, [0.020, 0.0, -0.025], atol=0.02 * 0.025)
+
+
+def test_a_config_without_a_controller_is_refused_naming_why(tmp_path):
+    cfg = tmp_path / "push_only.yaml"
+    cfg.write_text("hic_disturbance:\n  ros__parameters:\n    profile: step\n")
+    with pytest.raises(Exception, match="configures no controller"):
+        Scenario.from_config(cfg)
+    r = subprocess.run([*HIC, "stability", str(cfg)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "configures no controller" in r.stderr, r.stderr
+
+
 def test_largest_stable_scale_brackets_the_boundary():
     """At posture A the given W is unstable and I (W^0) stable: the largest stable power s of W^s found by
     bisection is stable itself and s + its resolution is not."""

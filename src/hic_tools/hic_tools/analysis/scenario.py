@@ -114,6 +114,32 @@ def _frame_disturbances(cfg: Mapping[str, Any], overrides: Mapping[str, Any], ro
     return tuple(out)
 
 
+CONTROLLERS = ("hic_controller", "hic_robot")  # the nodes that run the law: a run's controllers
+
+
+def _loop_sections(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], tuple[Disturbance, str] | None]:
+    """A hic_robot section as the controller's, the simulator's (its plant: initial posture, dt, integrator) and
+    its in-process disturbance (``wrench_source: config``: ``disturbance_*``, the node's defaults filling in; None
+    when the push comes from a disturbance node: ``topic``, or a Franka's own estimate). A robot that adds
+    gravity itself (``gravity_by_robot``, a Franka) adds its model's g(θ), the URDF's: offline the law adds the
+    same g(θ) to the same plant."""
+    from hic_robot.parameters import DISTURBANCE_PARAMS, PLANT_PARAMS
+    from hic_robot.parameters import SCHEMA as LOOP_SCHEMA
+
+    ctrl = {k: v for k, v in values.items() if k in CONTROLLER_SCHEMA.by_name}
+    ctrl["gravity_by_robot"] = False
+    sim = {k: v for k, v in values.items() if k in PLANT_PARAMS and k in SIM_SCHEMA.by_name}
+    default = {p: LOOP_SCHEMA.by_name[p].default for p in ("interface", "wrench_source")}
+    if values.get("interface", default["interface"]) == "franka" or \
+            values.get("wrench_source", default["wrench_source"]) != "config":
+        return ctrl, sim, None
+    d = DISTURBANCE_SCHEMA.validate({k: values[f"disturbance_{k}"] for k in DISTURBANCE_PARAMS
+                                     if f"disturbance_{k}" in values})
+    frame = "" if d.apply_frame in ("", "world") else d.apply_frame
+    return ctrl, sim, (Disturbance(d.profile, d.force, d.torque, d.start_time, d.duration, d.frequency,
+                                   d.impulse_width), frame)
+
+
 @dataclasses.dataclass
 class Scenario:
     """One configured arm's closed loop (see the module)."""
@@ -138,24 +164,32 @@ class Scenario:
         cfg = load_config(path)
         check_config(cfg, path)
         overrides = parse_params(params)
-        ctrls = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] == "hic_controller"]
-        ctrls += [k for k in overrides if split_key(k)[1] == "hic_controller" and k not in ctrls]
+        ctrls = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] in CONTROLLERS]
+        ctrls += [k for k in overrides if split_key(k)[1] in CONTROLLERS and k not in ctrls]
+        if not ctrls:
+            raise ConfigError("", f"{path} configures no controller (a hic_controller or a hic_robot section): "
+                                  "nothing to analyse")
         if arm is not None:
             key = arm.strip("/")
-            key = key if key.endswith("hic_controller") else f"{key}/hic_controller"
+            if split_key(key)[1] not in CONTROLLERS:
+                key = next((k for k in (f"{key}/hic_controller", f"{key}/hic_robot") if k in ctrls),
+                           f"{key}/hic_controller")
             if key not in ctrls:
                 raise ConfigError("--arm", f"no controller '{key}' in {path} (controllers: {ctrls})")
         elif len(ctrls) > 1:
             raise ConfigError("--arm", f"{path} configures {len(ctrls)} controllers {ctrls}: say which with --arm NS")
         else:
-            key = ctrls[0] if ctrls else "hic_controller"
+            key = ctrls[0]
         ns = split_key(key)[0]
         sim_key = "hic_sim"
         dist_key = f"{ns}/hic_disturbance" if ns else "hic_disturbance"
         ctrl_v = {**_section(cfg, key), **_unflatten(overrides.get(key, {}))}
         sim_v = {**_section(cfg, sim_key), **_unflatten(overrides.get(sim_key, {}))}
-        sim = SIM_SCHEMA.validate(_known(SIM_SCHEMA, sim_v))
         found = _disturbance(cfg, overrides, dist_key)
+        if split_key(key)[1] == "hic_robot":  # the one-process loop: its own plant, maybe its own disturbance
+            ctrl_v, sim_v, own = _loop_sections(ctrl_v)
+            found = found if found is not None else own
+        sim = SIM_SCHEMA.validate(_known(SIM_SCHEMA, sim_v))
         dist, main_frame = found if found is not None else (Disturbance("none"), "")
         robot_v = ROBOT_SCHEMA.validate(_known(ROBOT_SCHEMA, ctrl_v))
         if needs_topic(robot_v):  # the controller takes the simulator's /robot_description
