@@ -8,6 +8,12 @@ hic_robot:
     interface: franka
     robot_ip: sim
     robot_description_file: package://franky_sim/assets/fr3.urdf
+    # the joints' drives, armature (rotor inertia) and friction, from franky-sim's MJCF: the plant it simulates.
+    # The URDF has no armature, and on the FR3's wrist it is most of the inertia (docs/friction.md). On a real arm
+    # these are its own (identified, or the vendor's), not the simulator's.
+    joint_dynamics_file: package://franky_sim/assets/fr3.xml
+    friction_compensation: true     # the joints' friction of joint_dynamics_file given back while they move; on a
+                                    # real arm: false until the values are that arm's (too much drives the arm)
     joints: [fr3_joint1, fr3_joint2, fr3_joint3, fr3_joint4, fr3_joint5, fr3_joint6, fr3_joint7]
     ee_frame: fr3_hand_tcp
     task: pose
