@@ -192,6 +192,10 @@ class HicRobotNode(ParameterizedNode, Node):
             raise ConfigError("collision_torque_thresholds", str(exc)) from None
         if v.robot_ip != "sim":
             return v.robot_ip
+        if not v.sim_joint_friction and v.friction_compensation:
+            self.get_logger().warning("sim_joint_friction false with friction_compensation true: the compensation "
+                                      "gives back a friction the simulated arm does not have, and that drives the "
+                                      "arm (set friction_compensation:=false)")
         address = free_loopback()
         q0 = v.initial_positions or FR3_HOME
         offset = self._hand_offset(v.disturbance_apply_frame or robot.ee_frame, np.array(q0, dtype=float))

@@ -24,7 +24,8 @@ HIC = [PYTHON, "-m", "hic_tools.cli"]
 K = np.array([1000.0, 1000.0, 1000.0])  # config/fr3.yaml's translational ee_stiffness [N/m]
 F = np.array([20.0, 0.0, -25.0])  # its step at the hand [N], from t = 1 s
 STEP_AT = 1.0  # [s]
-NO_FRICTION = ("-p", "hic_robot.sim_joint_friction:=false")  # the law apart from the joints' Coulomb friction
+NO_FRICTION = ("-p", "hic_robot.sim_joint_friction:=false",  # the law apart from the joints' friction: none in the
+               "-p", "hic_robot.friction_compensation:=false")  # simulator, none given back
 
 
 def hic(*args: str, env: dict | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
@@ -57,19 +58,61 @@ def joint_positions(bag: pathlib.Path) -> np.ndarray:
     return np.array([m.position for _t, _ty, _lt, m in read_messages(bag, ["/joint_states"])])
 
 
+def gains(Me: float, Ke: float) -> tuple[str, ...]:
+    """The hand's translational impedance Me [kg], Ke [N/m], critically damped (the rotation's as configured)."""
+    Be = 2.0 * float(np.sqrt(Me * Ke))
+    return ("-p", f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
+            "-p", f"hic_robot.ee_damping:=[{Be}, {Be}, {Be}, 16.0, 16.0, 16.0]",
+            "-p", f"hic_robot.ee_stiffness:=[{Ke}, {Ke}, {Ke}, 300.0, 300.0, 300.0]")
+
+
+GAIN_SETS = {"config": (2.0, 1000.0), "soft_heavy": (4.0, 300.0), "stiff_heavy": (4.0, 1500.0)}  # (Me, Ke)
+# config/fr3.yaml's step, 5 s each: without the simulated joint friction in hic and in impedance mode with the
+# paper's compensation (task); with it at three gain sets, compensated (the config's friction_compensation);
+# with it and without its compensation
+STEP_RUNS = {
+    "hic": ("-p", "hic_robot.mode:=hic", "-p", "hic_robot.compensation:=task", *NO_FRICTION),
+    "impedance": ("-p", "hic_robot.mode:=impedance", "-p", "hic_robot.compensation:=task", *NO_FRICTION),
+    **{f"friction_{name}": gains(*g) for name, g in GAIN_SETS.items()},
+    "friction_uncompensated": ("-p", "hic_robot.friction_compensation:=false"),
+}
+AT_ONCE = 2  # FR3 runs side by side: each simulator and its loop take about one core (0 periods missed measured)
+
+
 @pytest.fixture(scope="module")
 def step_runs(tmp_path_factory) -> dict[str, pathlib.Path]:
-    """config/fr3.yaml's step in hic and in impedance mode, 5 s each, without the simulated joint friction, with
-    the paper's compensation (task)."""
-    out = {}
-    for mode in ("hic", "impedance"):
-        d = tmp_path_factory.mktemp(mode)
-        env = domain_env()
-        r = hic("run", str(CONFIG), "--quiet", "--bag", str(d / "bag"), "--logdir", str(d / "logs"),
-                "-p", f"hic_robot.mode:={mode}", "-p", "hic_robot.compensation:=task", *NO_FRICTION, env=env)
-        assert r.returncode == 0 and "result                ok" in r.stdout, r.stdout + r.stderr
-        out[mode] = d
+    """Every run of STEP_RUNS (each ``hic run config/fr3.yaml`` on a domain and a loopback address of its own),
+    AT_ONCE at a time."""
+    out, names = {}, list(STEP_RUNS)
+    for i in range(0, len(names), AT_ONCE):
+        started = []
+        for name in names[i:i + AT_ONCE]:
+            d = tmp_path_factory.mktemp(name)
+            env = domain_env()
+            taken = {e["ROS_DOMAIN_ID"] for _n, _d, _p, e in started}
+            while env["ROS_DOMAIN_ID"] in taken:  # the other run has not joined its domain yet
+                env = domain_env()
+            p = subprocess.Popen([*HIC, "run", str(CONFIG), "--quiet", "--bag", str(d / "bag"), "--logdir",
+                                  str(d / "logs"), *STEP_RUNS[name]], stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, text=True, env=env)
+            started.append((name, d, p, env))
+        for name, d, p, _env in started:
+            text = p.communicate(timeout=180)[0]
+            assert p.returncode == 0 and "result                ok" in text, f"{name}: {text}"
+            out[name] = d
     return out
+
+
+def step_of(d: pathlib.Path, Me: float, Ke: float):
+    """The run's step against the target impedance's analytic response (hic_tools.analysis.step_response), and
+    the hand's largest turn after 1.3 s [rad] (a force at the TCP has no moment there)."""
+    from hic_tools.analysis.step_response import step_deviation
+
+    t, err, _ = statuses(d / "bag")
+    x = err - err[np.searchsorted(t, STEP_AT) - 1]
+    Be = 2.0 * np.sqrt(Me * Ke)
+    dev = step_deviation(t, x[:, :3], STEP_AT, [Me] * 3, [Be] * 3, [Ke] * 3, F)
+    return dev, float(np.abs(x[t > STEP_AT + 0.3, 3:]).max())
 
 
 def test_the_fr3_connects_and_holds_its_hand_within_2_mm_and_10_mrad(tmp_path):
@@ -105,6 +148,30 @@ def test_a_step_at_the_hand_moves_it_by_f_over_k_within_5_percent_per_axis(step_
     tol = 0.05 * np.abs(expected).max()
     assert np.all(np.abs(moved - expected) <= np.maximum(0.05 * np.abs(expected), tol * (expected == 0))), (
         f"moved {moved * 1e3} mm, F/K {expected * 1e3} mm")
+
+
+@pytest.mark.parametrize("name", ["hic", *(f"friction_{g}" for g in GAIN_SETS)])
+def test_the_hand_follows_the_target_impedances_step_response_within_5_percent(step_runs, name):
+    """Not only the end: from 0.3 s after the step to the end, the hand's displacement stays within 5 % of |F/K| of
+    Me ẍ + Be ẋ + Ke x = F, at the config's gains and two more, the simulated joints' friction on and compensated
+    (and off: the law alone); it hardly creeps (under 0.2 mm/s over the last 3 s of 5; uncompensated, the soft
+    gains crept twice that over a 10 s run's last 3: ``scripts/bench robot`` measures 10 s) nor turns (< 1 mrad)."""
+    Me, Ke = GAIN_SETS[name.removeprefix("friction_")] if name != "hic" else GAIN_SETS["config"]
+    dev, turn = step_of(step_runs[name], Me, Ke)
+    assert dev.error < 0.05, f"{name}: {dev.error * 100:.1f} % of |F/K| off the target's response (axis {dev.axis})"
+    assert dev.drift < 2e-4, f"{name}: still moving {dev.drift * 1e3:.3f} mm/s"
+    assert turn < 1e-3, f"{name}: the hand turned {turn * 1e3:.2f} mrad"
+    np.testing.assert_allclose(dev.final, F / Ke, rtol=0, atol=0.02 * np.abs(F / Ke).max())
+
+
+def test_without_its_compensation_the_joints_friction_holds_the_hand_off_its_response(step_runs):
+    """The same step, friction not compensated: dry friction holds the hand off the target's response (the band
+    where the impedance's force is below the friction's) by several times more than with the compensation."""
+    Me, Ke = GAIN_SETS["config"]
+    off, turn_off = step_of(step_runs["friction_uncompensated"], Me, Ke)
+    on, turn_on = step_of(step_runs["friction_config"], Me, Ke)
+    assert off.error > 3.0 * on.error and off.error > 0.02, (off.error, on.error)
+    assert turn_off > 3.0 * turn_on, (turn_off, turn_on)  # the stuck joints turn the hand under a pure force
 
 
 def null_space_motion(q: np.ndarray) -> float:
