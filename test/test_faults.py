@@ -46,6 +46,16 @@ def test_a_bad_config_is_refused_before_anything_starts(tmp_path, edit, message)
     assert not (tmp_path / "logs" / "hic_sim.log").exists()  # nothing was started
 
 
+def test_a_one_process_loop_beside_a_simulator_in_its_namespace_is_refused_before_anything_starts(tmp_path):
+    """A -p hic_robot.* override on a DDS config starts a hic_robot too: both would publish /joint_states and the
+    simulator, refusing the loop's commands, waited for ever."""
+    r = hic("run", str(ROOT / "config" / "panda.yaml"), "--duration", "0.3", "-p", "hic_robot.duration:=0.3",
+            "--logdir", str(tmp_path / "logs"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "'hic_robot' runs its controller and its robot in one process; ['hic_sim', 'hic_controller']" in r.stderr
+    assert not (tmp_path / "logs" / "hic_sim.log").exists()  # refused before any node started
+
+
 def test_a_typo_in_a_p_override_is_refused():
     r = hic("run", str(CONFIG), "-p", "hic_controller.ee_stifness:=[1.0, 1.0]")
     assert r.returncode == 2

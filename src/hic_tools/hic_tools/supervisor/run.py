@@ -147,6 +147,23 @@ def configured_nodes(cfg: dict, overrides: dict[str, list[str]], extra_nodes: tu
 ENDS_THE_RUN = ("hic_sim", "hic_robot")  # the node whose end (its duration) ends the run
 
 
+def check_one_loop_alone(keys: list[str]) -> None:
+    """ConfigError when a one-process hic_robot shares its namespace with a hic_sim or a hic_controller: it runs
+    the controller and its plant itself, and the other would publish the same joint states or commands (the
+    run then waited for ever on commands the simulator refused)."""
+    for key in keys:
+        ns, name = split_key(key)
+        if name != "hic_robot":
+            continue
+        beside = [k for k in keys if k != key and split_key(k)[0] == ns and split_key(k)[1] in ("hic_sim",
+                                                                                           "hic_controller")]
+        if beside:
+            where = f"namespace '/{ns}'" if ns else "the root namespace"
+            raise ConfigError("", f"'{key}' runs its controller and its robot in one process; {beside} in {where} "
+                                  "would publish the same joint states and commands: run one or the other (a -p "
+                                  f"{key}.PARAM override starts a {key} too)")
+
+
 def controllers(keys: list[str]) -> list[str]:
     """The nodes that run a controller and publish its status: the controller nodes, the one-process loop."""
     return [k for k in keys if split_key(k)[1] in ("hic_controller", "hic_robot")]
@@ -453,6 +470,7 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     keys = configured_nodes(cfg, overrides, extra_nodes)
     if not any(split_key(k)[1] in ENDS_THE_RUN for k in keys):
         raise ConfigError("", f"{config} configures no hic_sim node (nor a one-process hic_robot)")
+    check_one_loop_alone(keys)
     ctrls = controllers(keys)
     if "hic_sim" in keys:
         overrides = start_order(cfg, keys, overrides)
