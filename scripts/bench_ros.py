@@ -697,3 +697,52 @@ def bench_robot(duration: float = 10.0, runs: int = 5) -> None:
     print(f"robot-cycles: {(h['elapsed'] - h['missed']) / h['elapsed'] * 100.0:.2f} %  (--bag: {h['elapsed']} "
           f"periods, {h['missed']} missed{', every cycle in the bag' if h['written'] else ', CYCLES LOST'}; "
           f"read -> write p99 {h['p99']} us)")
+    bench_robot_step(duration)
+
+
+STEP_GAINS = {"Me 2 kg, Ke 1000 N/m (the config's)": (2.0, 1000.0), "Me 4 kg, Ke 300 N/m": (4.0, 300.0),
+              "Me 4 kg, Ke 1500 N/m": (4.0, 1500.0)}  # each critically damped
+STEP_FRICTION = {"friction off": ("hic_robot.sim_joint_friction:=false", "hic_robot.friction_compensation:=false"),
+                 "friction on, compensated": ("hic_robot.friction_compensation:=true",),
+                 "friction on, not compensated": ("hic_robot.friction_compensation:=false",)}
+
+
+def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
+    """config/fr3.yaml's step (20, 0, -25 N at the TCP from 1 s) at Me, Ke (critically damped), ``duration`` s
+    against franky-sim: its step_deviation (hic_tools.analysis.step_response) from the bag's status."""
+    from hic_common.bag import read_messages
+    from hic_tools.analysis.step_response import step_deviation
+
+    Be = 2.0 * math.sqrt(Me * Ke)
+    gains = (f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
+             f"hic_robot.ee_damping:=[{Be}, {Be}, {Be}, 16.0, 16.0, 16.0]",
+             f"hic_robot.ee_stiffness:=[{Ke}, {Ke}, {Ke}, 300.0, 300.0, 300.0]")
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/fr3.yaml"), "--quiet", "--duration",
+               str(duration), "--logdir", tmp, "--bag", str(pathlib.Path(tmp) / "bag")]
+        for p in (*gains, *params):
+            cmd += ["-p", p]
+        run = subprocess.run(cmd, check=False, capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"the FR3 step run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
+        msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
+    err = np.array([m.ee_error for m in msgs])
+    x = err - err[np.searchsorted(t, 1.0) - 1]
+    dev = step_deviation(t, x[:, :3], 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
+    return dev, float(np.abs(x[t > 1.3, 3:]).max())
+
+
+def bench_robot_step(duration: float = 10.0) -> None:
+    """The impedance the user set against the one the FR3's hand shows (franky-sim): the step at three gain sets,
+    the simulated joint friction off, on and compensated, on and not; one run each, every run reported."""
+    print(f"== robot step: the FR3's hand against the target impedance's step response (franky-sim, {duration:g} s "
+          f"each; error from 0.3 s after the step, over |F/K|; drift over the last 3 s) ==")
+    for gname, (Me, Ke) in STEP_GAINS.items():
+        for fname, params in STEP_FRICTION.items():
+            dev, turn = robot_step(duration, Me, Ke, *params)
+            print(f"robot-step-error: {dev.error * 100:.2f} %  ({gname}, {fname}; largest on axis "
+                  f"{'xyz'[dev.axis]}; the hand's turn {turn * 1e3:.2f} mrad; target <= 5 %)")
+            print(f"robot-step-drift: {dev.drift * 1e3:.4f} mm/s  ({gname}, {fname}; final "
+                  f"{np.round(dev.final * 1e3, 2).tolist()} mm, F/K {np.round(dev.expected * 1e3, 2).tolist()} mm; "
+                  f"target <= 0.05 mm/s)")

@@ -1,7 +1,8 @@
 # Franka FR3 through libfranka: the controller inside the robot's own 1 kHz loop (hic_robot, interface franka).
 # robot_ip sim (the default) starts the simulated FR3 -- franky-sim, a MuJoCo FR3 that speaks libfranka's
 # network protocol on loopback -- in a process of its own; the disturbance node's step pushes its hand.
-# On a real arm: -p hic_robot.robot_ip:=<the robot's FCI address> (read docs/franka.md first).
+# On a real arm: -p hic_robot.robot_ip:=<the robot's FCI address> (read docs/franka.md first). An FR3 only: a Panda
+# (Franka Emika Robot) needs libfranka < 0.10, and hic's pylibfranka is 0.21.3.
 # The URDF is franky-sim's FR3 (7 arm joints; the fingers locked); the robot adds gravity itself.
 hic_robot:
   ros__parameters:
