@@ -12,7 +12,8 @@ robot_state_publisher users expect):
 
 ``joints``, ``locked_positions``, ``ee_frame``, ``base_frame``, ``task`` and ``gravity`` then cut
 and use it (see :mod:`hic_common.model`); ``joint_dynamics_file``, ``joint_armature`` and
-``joint_friction_*`` give its joints' drives (:mod:`hic_common.joint_dynamics`). Pure, except :func:`resolve_robot` (rclpy, for the topic).
+``joint_friction_*`` give its joints' drives (:mod:`hic_common.joint_dynamics`). Pure, except
+:func:`resolve_robot` (rclpy, for the topic).
 """
 
 from __future__ import annotations

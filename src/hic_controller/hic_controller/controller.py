@@ -380,7 +380,8 @@ class HicController:
         fc = o.friction
         if fc is not None and not r.runaway:  # what the joints' friction takes, given back; the limits on the total
             lim = self.law.torque_limits
-            tau = np.clip(tau + fc.torque(v), -lim, lim) if g is None else np.clip(tau + g + fc.torque(v), -lim, lim) - g
+            g0 = 0.0 if g is None else g  # with gravity_by_robot the joints get τ + g: the limits act on that
+            tau = np.clip(tau + g0 + fc.torque(v), -lim, lim) - g0
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
                        if sg is not None and not r.runaway else None)

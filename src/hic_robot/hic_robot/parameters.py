@@ -44,8 +44,8 @@ LOOP_PARAMS = (
           "matched this many external_wrench publishers (hic run sets it from the config's disturbances)", min=0,
           max=100, read_only=True),
     Param("sim_joint_friction", PType.BOOL, True, "", "robot_ip sim: the simulated FR3's joint friction (MuJoCo "
-          "frictionloss, up to 1.1 N·m per joint, as a real arm has); false = none (then friction_compensation false too: "
-          "compensating a friction the arm lacks drives it)", read_only=True),
+          "frictionloss, up to 1.1 N·m per joint, as a real arm has); false = none (then friction_compensation "
+          "false too: compensating a friction the arm lacks drives it)", read_only=True),
     Param("realtime_config", PType.STRING, "auto", "", "franka: libfranka's RealtimeConfig. enforce = refuse to "
           "run without a realtime kernel (what a real arm wants); ignore = run anyway; auto = enforce for an arm, "
           "ignore for robot_ip sim", choices=("auto", "enforce", "ignore"), read_only=True),
