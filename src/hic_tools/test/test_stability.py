@@ -189,6 +189,8 @@ def test_a_one_process_config_is_analysed_on_its_own_arm_its_posture_and_its_pus
     np.testing.assert_allclose(scn.disturbance(2.0), [20.0, 0.0, -25.0, 0.0, 0.0, 0.0])
     assert robot.armature[0] > 0.1  # the plant franky-sim simulates, not the URDF's bare links
     assert scn.controller_values["gravity_by_robot"] is False  # the robot's g(θ) is the model's: offline, the law's
+    # the offline plant has no joint friction: compensating one would drive it, and the summary says it is off
+    assert scn.controller_values["friction_compensation"] is False and "friction_compensation off" in scn.notes[0]
     v = S.nonlinear(scn)
     assert v.stable, v.runaway_reason
     r = v.result

@@ -154,6 +154,7 @@ class Scenario:
     # pushes elsewhere than the hand: (robot frame, F(t) [N, N·m] world), as the simulator applies them (the
     # disturbance's apply_frame; more disturbances on the simulator's wrench_topics)
     frame_disturbances: tuple[tuple[str, Disturbance], ...] = ()
+    notes: tuple[str, ...] = ()  # where the offline scenario differs from the configured run, and why
 
     @classmethod
     def from_config(cls, config: str | pathlib.Path, params: list[str] | None = None,
@@ -208,6 +209,9 @@ class Scenario:
                                   f"'{joint}' is not a joint (joints: {robot.joint_names})")
             q0[robot.joint_names.index(joint)] = value
         scn.q0 = q0
+        if scn.controller_values.get("friction_compensation"):  # it would drive a plant without friction
+            scn.controller_values["friction_compensation"] = False
+            scn.notes += ("friction_compensation off: the offline plant has no joint friction to compensate",)
         scn.controller()  # every controller parameter checked now (ConfigError naming it)
         return scn
 

@@ -22,7 +22,7 @@ def summary(v, scn) -> str:
     n, lo = v.nonlinear, v.local
     c0 = v.initial_law_condition
     lines = [f"hic stability: {scn.config.name} ({scn.controller_key}, {v.mode} mode, dt {scn.dt:g} s, "
-             f"{scn.sim.integrator}, theta(0) = {_shape(scn.q0)} rad)", ""]
+             f"{scn.sim.integrator}, theta(0) = {_shape(scn.q0)} rad)", *(f"  ({note})" for note in scn.notes), ""]
     lines.append("well-posedness (along the run; at theta(0) in brackets):")
     lines.append(f"  cond(I + Gamma Mj M^-1), the exact theta-ddot loop's system: max "
                  f"{n.max_law_condition:.3g} [{c0[0]:.3g}]")
