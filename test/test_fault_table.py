@@ -534,8 +534,8 @@ def test_every_row_is_provoked():
 
 
 # rows that need the machine to themselves: realtime clocks, the FR3 against franky-sim, wall-clock timeouts
-SOLO = {"stale_input", "data_lost", "runaway_realtime", "runaway_robot_loop", "runaway_fr3", "robot_unreachable",
-        "robot_lost", "robot_late", "ros_side_stalled", "loop_lost"}
+SOLO = {"stale_input", "data_lost", "runaway_realtime", "runaway_robot_loop", "runaway_fr3", "robot_lost",
+        "robot_late", "ros_side_stalled", "loop_lost"}  # (robot_unreachable: nothing runs, nothing to time)
 
 
 def test_every_solo_row_is_a_row():

@@ -438,7 +438,10 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the ROS side stops the loop
     rx, out = Receiver(int(argv[0])), Sender(int(argv[1]))
     try:
-        _start, start = rx.get()
+        first = rx.get()
+        if first[0] == "stop":  # the ROS side gave up before the start (its simulated robot did not come up)
+            return _closed(out, 0)
+        start = first[1]
         try:
             side = LoopSide(start, out)
         except RobotUnavailable as exc:

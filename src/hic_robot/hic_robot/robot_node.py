@@ -205,8 +205,7 @@ class HicRobotNode(ParameterizedNode, Node):
                                         v.sim_wrench_publishers)
         self.get_logger().info(f"robot_ip sim: the simulated FR3 (franky-sim) at {address}, pid "
                                f"{self.simulator.pid}, log {logfile}")
-        self.simulator.wait_ready()
-        return address
+        return address  # ready when the loop's process is told to connect (_start_loop_process)
 
     def _hand_offset(self, frame: str, q: np.ndarray) -> np.ndarray:
         """Where the simulated robot is pushed: ``frame``'s origin in the hand's frame [m] (the FR3's fr3_hand)."""
@@ -232,6 +231,8 @@ class HicRobotNode(ParameterizedNode, Node):
         self.get_logger().info(f"the loop's process: pid {self.loop_proc.pid} (no DDS participant: "
                                "docs/robot_loop.md)")
         self.rx = Receiver(out_r)
+        if self.simulator is not None:  # the simulated robot starting meanwhile, beside the loop's imports
+            self.simulator.wait_ready()
         send_blocking(self._cmd, ("start", dict(
             values=plain(v), robot_values=plain(robot_values), urdf=urdf, sizes=sizes_of(self.robot),
             address=address, wrench_fd=self.shared.fd if self.shared is not None else None, bag=bool(v.bag))))
