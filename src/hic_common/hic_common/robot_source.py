@@ -96,13 +96,7 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
         if values.robot_description:
             urdf, name = values.robot_description, ""
         elif values.robot_description_file:
-            path = resolve_uri(values.robot_description_file)
-            try:
-                with open(path) as f:
-                    urdf = f.read()
-            except OSError as exc:
-                raise ModelError(f"robot_description_file '{values.robot_description_file}': cannot read {path} "
-                                 f"({exc.strerror})") from None
+            path, urdf = read_uri("robot_description_file", values.robot_description_file)
             urdf = absolute_resources(urdf, os.path.dirname(os.path.abspath(path)))
             name = ""
         else:
@@ -115,17 +109,21 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
     return describe_builtin(values.robot, values.ee_frame or None, values.task or None, **overrides)
 
 
+def read_uri(param: str, uri: str) -> tuple[str, str]:
+    """(the file's path, its text) of a parameter's path or package:// URI; ModelError naming the parameter."""
+    path = resolve_uri(uri)
+    try:
+        with open(path) as f:
+            return path, f.read()
+    except OSError as exc:
+        raise ModelError(f"{param} '{uri}': cannot read {path} ({exc.strerror})") from None
+
+
 def joint_dynamics_of(values: ParamValues) -> dict[str, JointDynamics]:
     """The joints' drives ``joint_dynamics_file`` names, by joint ({} when it is empty)."""
     if not values.joint_dynamics_file:
         return {}
-    path = resolve_uri(values.joint_dynamics_file)
-    try:
-        with open(path) as f:
-            text = f.read()
-    except OSError as exc:
-        raise ModelError(f"joint_dynamics_file '{values.joint_dynamics_file}': cannot read {path} "
-                         f"({exc.strerror})") from None
+    _path, text = read_uri("joint_dynamics_file", values.joint_dynamics_file)
     found = mjcf_joint_dynamics(text, f"joint_dynamics_file '{values.joint_dynamics_file}'")
     moving = [j for j in values.joints if j not in found]
     if moving:
