@@ -368,10 +368,10 @@ class HicController:
             near = (q - guard.lower < 0.5 * guard.margin) | (guard.upper - q < 0.5 * guard.margin)
             if near.any():
                 tau, clamped = guard.clamp(tau, q, v, r.qdd, self.robot.inertia_diagonal(), max(dt, 1e-6))
-        g = None
+        g_robot = 0.0  # what the robot adds to the command itself
         if o.gravity_by_robot and not r.runaway:  # the robot adds g(θ) itself (a Franka): the command is the rest
-            g = self.robot.gravity_torque(q)
-            tau = tau - g
+            g_robot = self.robot.gravity_torque(q)
+            tau = tau - g_robot
         tank = self.tank
         if tank is not None and not r.runaway:  # the last command's work paid; what the tank cannot pay, scaled down
             g = self.law.gains
@@ -380,8 +380,7 @@ class HicController:
         fc = o.friction
         if fc is not None and not r.runaway:  # what the joints' friction takes, given back; the limits on the total
             lim = self.law.torque_limits
-            g0 = 0.0 if g is None else g  # with gravity_by_robot the joints get τ + g: the limits act on that
-            tau = np.clip(tau + g0 + fc.torque(v), -lim, lim) - g0
+            tau = np.clip(tau + g_robot + fc.torque(v), -lim, lim) - g_robot  # the joints get τ + g_robot
         # the guard's probe runs after the command is out (:meth:`watch`): not the robot's latency
         self._watch = ((t, dt, q, v, f_task, ref, None if r.points is None else r.points.force)
                        if sg is not None and not r.runaway else None)

@@ -58,3 +58,14 @@ def test_the_sum_stays_within_the_effort_limits():
     tau = command(v, friction_compensation=True, joint_friction_coulomb=[200.0] * 7)
     total = tau + fr3().gravity_torque(Q)  # the robot adds g(θ): the limits bound what the joints get
     np.testing.assert_allclose(np.abs(total), limits)  # each joint at its limit, none beyond
+
+
+def test_with_the_tank_on_the_compensation_is_added_after_it():
+    """passivity tank and friction compensation together (the tank's account is the law's torque; the friction
+    term comes after it): the command differs by exactly τ_f while the tank pays the law in full."""
+    v = np.array([0.05, -0.02, 0.0, 0.01, -0.1, 0.003, 0.2])
+    robot = fr3()
+    expected = robot.friction_coulomb * np.tanh(v / 0.01) + robot.friction_viscous * v
+    tank = {"passivity": "tank", "tank_initial_energy": 10.0}
+    np.testing.assert_allclose(command(v, friction_compensation=True, **tank) - command(v, **tank), expected,
+                               rtol=0, atol=1e-9)
