@@ -711,7 +711,7 @@ def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
     """config/fr3.yaml's step (20, 0, -25 N at the TCP from 1 s) at Me, Ke (critically damped), ``duration`` s
     against franky-sim: its step_deviation (hic_tools.analysis.step_response) from the bag's status."""
     from hic_common.bag import read_messages
-    from hic_tools.analysis.step_response import step_deviation
+    from hic_tools.analysis.step_response import hand_step
 
     Be = 2.0 * math.sqrt(Me * Ke)
     gains = (f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
@@ -727,10 +727,7 @@ def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
             raise RuntimeError(f"the FR3 step run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
         msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
     t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
-    err = np.array([m.ee_error for m in msgs])
-    x = err - err[np.searchsorted(t, 1.0) - 1]
-    dev = step_deviation(t, x[:, :3], 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
-    return dev, float(np.abs(x[t > 1.3, 3:]).max())
+    return hand_step(t, np.array([m.ee_error for m in msgs]), 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
 
 
 def bench_robot_step(duration: float = 10.0) -> None:

@@ -106,13 +106,11 @@ def step_runs(tmp_path_factory) -> dict[str, pathlib.Path]:
 def step_of(d: pathlib.Path, Me: float, Ke: float):
     """The run's step against the target impedance's analytic response (hic_tools.analysis.step_response), and
     the hand's largest turn after 1.3 s [rad] (a force at the TCP has no moment there)."""
-    from hic_tools.analysis.step_response import step_deviation
+    from hic_tools.analysis.step_response import hand_step
 
     t, err, _ = statuses(d / "bag")
-    x = err - err[np.searchsorted(t, STEP_AT) - 1]
     Be = 2.0 * np.sqrt(Me * Ke)
-    dev = step_deviation(t, x[:, :3], STEP_AT, [Me] * 3, [Be] * 3, [Ke] * 3, F)
-    return dev, float(np.abs(x[t > STEP_AT + 0.3, 3:]).max())
+    return hand_step(t, err, STEP_AT, [Me] * 3, [Be] * 3, [Ke] * 3, F)
 
 
 def test_the_fr3_connects_and_holds_its_hand_within_2_mm_and_10_mrad(tmp_path):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StepDeviation", "impedance_step", "step_deviation"]
+__all__ = ["StepDeviation", "hand_step", "impedance_step", "step_deviation"]
 
 
 def impedance_step(Me: np.ndarray, Be: np.ndarray, Ke: np.ndarray, F: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -65,3 +65,15 @@ def step_deviation(t: np.ndarray, x: np.ndarray, t0: float, Me, Be, Ke, F, settl
     slopes = [np.polyfit(t[last], x[last, i], 1)[0] for i in range(x.shape[1])] if last.sum() >= 2 else [0.0]
     return StepDeviation(float(dev.max()) / scale, int(worst[1]), float(np.abs(slopes).max()), x[-1].copy(),
                          np.asarray(F, dtype=float) / np.asarray(Ke, dtype=float))
+
+
+def hand_step(t: np.ndarray, ee_error: np.ndarray, t0: float, Me, Be, Ke, F,
+              settle: float = 0.3) -> tuple[StepDeviation, float]:
+    """A pose task's step from its recorded error dX per cycle (``ee_error`` (len(t), 6) [m, rad], the target
+    held): the hand's translation from where it was at the last sample before ``t0`` against the target's response
+    (:func:`step_deviation`), and the largest |rotation| from ``settle`` after the step on [rad] (a force at the TCP
+    has no moment there: its target is 0)."""
+    t, err = np.asarray(t, dtype=float), np.asarray(ee_error, dtype=float)
+    x = err - err[np.searchsorted(t, t0) - 1]
+    dev = step_deviation(t, x[:, :3], t0, Me, Be, Ke, F, settle=settle)
+    return dev, float(np.abs(x[t > t0 + settle, 3:]).max())
