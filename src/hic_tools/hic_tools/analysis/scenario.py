@@ -27,6 +27,7 @@ from hic_sim.disturbance import Disturbance
 from hic_sim.offline import ClosedLoopResult, run_closed_loop
 from hic_sim.parameters import DISTURBANCE_SCHEMA, SIM_SCHEMA
 from hic_tools.supervisor.config_check import check_config, check_overrides, load_config
+from hic_tools.supervisor.run import CONTROLLER_NODES
 from hic_tools.topics import split_key
 
 __all__ = ["Scenario", "parse_params"]
@@ -114,9 +115,6 @@ def _frame_disturbances(cfg: Mapping[str, Any], overrides: Mapping[str, Any], ro
     return tuple(out)
 
 
-CONTROLLERS = ("hic_controller", "hic_robot")  # the nodes that run the law: a run's controllers
-
-
 def _loop_sections(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], tuple[Disturbance, str] | None]:
     """A hic_robot section as the controller's, the simulator's (its plant: initial posture, dt, integrator) and
     its in-process disturbance (``wrench_source: config``: ``disturbance_*``, the node's defaults filling in; None
@@ -165,14 +163,14 @@ class Scenario:
         cfg = load_config(path)
         check_config(cfg, path)
         overrides = parse_params(params)
-        ctrls = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] in CONTROLLERS]
-        ctrls += [k for k in overrides if split_key(k)[1] in CONTROLLERS and k not in ctrls]
+        ctrls = [k.strip("/") for k in cfg if isinstance(k, str) and split_key(k)[1] in CONTROLLER_NODES]
+        ctrls += [k for k in overrides if split_key(k)[1] in CONTROLLER_NODES and k not in ctrls]
         if not ctrls:
             raise ConfigError("", f"{path} configures no controller (a hic_controller or a hic_robot section): "
                                   "nothing to analyse")
         if arm is not None:
             key = arm.strip("/")
-            if split_key(key)[1] not in CONTROLLERS:
+            if split_key(key)[1] not in CONTROLLER_NODES:
                 key = next((k for k in (f"{key}/hic_controller", f"{key}/hic_robot") if k in ctrls),
                            f"{key}/hic_controller")
             if key not in ctrls:

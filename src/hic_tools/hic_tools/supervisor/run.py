@@ -145,6 +145,7 @@ def configured_nodes(cfg: dict, overrides: dict[str, list[str]], extra_nodes: tu
 
 
 ENDS_THE_RUN = ("hic_sim", "hic_robot")  # the node whose end (its duration) ends the run
+CONTROLLER_NODES = ("hic_controller", "hic_robot")  # the nodes that run the law and publish its status
 
 
 def check_one_loop_alone(keys: list[str]) -> None:
@@ -166,7 +167,7 @@ def check_one_loop_alone(keys: list[str]) -> None:
 
 def controllers(keys: list[str]) -> list[str]:
     """The nodes that run a controller and publish its status: the controller nodes, the one-process loop."""
-    return [k for k in keys if split_key(k)[1] in ("hic_controller", "hic_robot")]
+    return [k for k in keys if split_key(k)[1] in CONTROLLER_NODES]
 
 
 def start_nodes(keys: list[str], config: pathlib.Path, overrides: dict[str, list[str]],
