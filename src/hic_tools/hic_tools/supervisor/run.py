@@ -439,8 +439,8 @@ def watch(procs: list[Proc], summary: RunSummary, executor, timeout: float | Non
             print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
 
 
-def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str], procs: Sequence[Proc] = (),
-          completed: bool = True) -> None:
+def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str], procs: Sequence[Proc],
+          completed: bool) -> None:
     """Take what is still in flight from the simulator's last step (longer while discovery has not matched the
     status of a controller that ran: the run ``completed``, its controller still running)."""
     end = time.monotonic() + DRAIN
