@@ -47,11 +47,9 @@ def as_gain_matrix(name: str, value: object, n: int, definite: bool = True) -> n
     if a.ndim == 0:
         raise GainError(name, f"expected {n} diagonal values or an {n}x{n} matrix, got a scalar")
     diagonal = a.ndim == 1 and a.size == n
-    if diagonal:
-        pass
-    elif a.ndim == 1 and a.size == n * n:
+    if a.ndim == 1 and a.size == n * n and not diagonal:
         a = a.reshape(n, n)
-    elif a.shape != (n, n):
+    elif not diagonal and a.shape != (n, n):
         raise GainError(name, f"expected {n} diagonal values or {n * n} row-major entries, got {a.size}")
     if not np.isfinite(a).all():
         raise GainError(name, "contains NaN or inf")
