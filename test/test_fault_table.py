@@ -378,8 +378,14 @@ def data_lost(tmp, spawn) -> Outcome:
 
     from hic_common.bag import read_messages, read_metadata
 
-    out = Rig(tmp, spawn).start("--duration", "3", "-p", "hic_sim.clock_mode:=realtime",
-                                "-p", "hic_sim.dt:=0.0002").finish()
+    # a recorder that stalls (descheduled, a disk that blocks its writes) for 2 s while the realtime loop runs at
+    # 1 kHz: the writers keep DEEP_DEPTH (1000) samples for it, the other ~1000 of each topic are gone
+    rig = Rig(tmp, spawn).start("--duration", "4", "-p", "hic_sim.clock_mode:=realtime").stepping()
+    recorder = rig.pid("hic_recorder")
+    os.kill(recorder, signal.SIGSTOP)
+    time.sleep(2.0)  # the stall itself (not a wait for anything)
+    os.kill(recorder, signal.SIGCONT)
+    out = rig.finish()
     lost = json.loads(read_metadata(out.bag)["hic_recording"]["lost"])
     assert lost.get("/joint_states", 0) > 0, lost
     got = sum(1 for _ in read_messages(out.bag, ["/joint_states"], decode=False))

@@ -22,7 +22,10 @@ class LeanExecutor:
     (QoS event callbacks run then too). Plain-function callbacks only (no coroutines).
     """
 
-    def __init__(self, node) -> None:
+    def __init__(self, node, take_all: bool = False) -> None:
+        """``take_all``: at each wake-up take every message waiting on the ready subscriptions, not one each, and
+        hand them on in the order they were published (their source timestamps): a node that need not answer
+        each message at once (the recorder) wakes less often and keeps their order across topics."""
         import rclpy.executors
         from rclpy.impl.implementation_singleton import rclpy_implementation
         from rclpy.signals import SignalHandlerGuardCondition
@@ -30,6 +33,7 @@ class LeanExecutor:
         self._rclpy = rclpy_implementation
         self.node = node
         self.context = node.context
+        self.take_all = take_all
         self.fallback = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.fallback.add_node(node)
         self._sigint = SignalHandlerGuardCondition(self.context)
@@ -82,6 +86,33 @@ class LeanExecutor:
             ws.add_guard_condition(guard.handle)
         return ws
 
+    def _take_all(self, ws, prof) -> None:
+        """Every waiting message of the ready subscriptions, to their callbacks in publication order."""
+        batch = []
+        for ptr in ws.get_ready_entities("subscription"):
+            sub = self._by_ptr.get(ptr)
+            if sub is None:
+                continue
+            while True:
+                if prof is not None:
+                    ta, ca = now(), cpu()
+                info = sub.handle.take_message(sub.msg_type, sub.raw)
+                if prof is not None:
+                    prof.add(f"take {sub.topic_name}", now() - ta, cpu() - ca)
+                if info is None:
+                    break
+                batch.append((info[1].get("source_timestamp", 0), len(batch), sub, ptr, info))
+        batch.sort(key=lambda b: b[:2])
+        for _ts, _i, sub, ptr, info in batch:
+            if prof is not None:
+                tb, cb = now(), cpu()
+            if self._message_only[ptr]:
+                sub.callback(info[0])
+            else:
+                sub.callback(*info)
+            if prof is not None:
+                prof.add(f"callback {sub.topic_name}", now() - tb, cpu() - cb)
+
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready. Under ``HIC_PROFILE`` the time
         of each part goes to the process's profile: ``executor`` (the wait set's rebuild and the bookkeeping),
@@ -101,7 +132,9 @@ class LeanExecutor:
             prof.add("wait", t2 - t1, c2 - c1)
         if not self.context.ok():
             raise self._shutdown_exc()
-        for ptr in ws.get_ready_entities("subscription"):
+        if self.take_all:
+            self._take_all(ws, prof)
+        for ptr in () if self.take_all else ws.get_ready_entities("subscription"):
             sub = self._by_ptr.get(ptr)
             if sub is None:
                 continue

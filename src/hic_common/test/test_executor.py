@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import rclpy.duration
 import rclpy.executors
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
@@ -50,3 +51,27 @@ def test_lean_executor_delivers_messages_runs_timers_and_answers_services(rclpy_
     future = client.call_async(GetParameters.Request(names=["gain"]))
     wait_for(future.done, spin=spin, what="the parameter service to answer")
     assert future.result().values[0].double_value == 2.5
+
+
+def test_take_all_hands_every_waiting_message_on_in_publication_order_across_topics(rclpy_context):
+    """take_all (the recorder's): messages interleaved on two topics while the node does not spin come out of one
+    wake-up all together, in the order they were published, not topic by topic."""
+    node = Node("lean_take_all", context=rclpy_context)
+    got = []
+    for topic in ("a", "b"):
+        node.create_subscription(Float64MultiArray, f"/lean_all/{topic}",
+                                 lambda m, topic=topic: got.append((topic, m.data[0])), 100)
+    lean = LeanExecutor(node, take_all=True)
+    peer = Node("lean_all_peer", context=rclpy_context)
+    pubs = {t: peer.create_publisher(Float64MultiArray, f"/lean_all/{t}", 100) for t in ("a", "b")}
+    wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), spin=lambda: lean.spin_once(0.01),
+             what="both subscriptions to match")
+    sent = [("a" if i % 3 else "b", float(i)) for i in range(30)]
+    for topic, x in sent:
+        pubs[topic].publish(Float64MultiArray(data=[x]))
+    assert got == []  # nothing taken before a spin
+    # every sample has reached the node's readers (reliable, on one host) once the writers see them acknowledged
+    wait_for(lambda: all(p.wait_for_all_acked(rclpy.duration.Duration(seconds=0.01)) for p in pubs.values()),
+             what="the samples to arrive")
+    lean.spin_once(0.5)
+    assert got == sent  # all 30 in one wake-up, publication order kept across the two topics

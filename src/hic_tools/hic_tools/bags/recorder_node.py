@@ -35,6 +35,8 @@ DISCOVERY_PERIOD = 0.1  # [s] how often topics typed by discovery and snapshots 
 SNAPSHOT_RETRY = 1.0  # [s] a parameter request unanswered this long is sent again (a lost response)
 GATE_TIMEOUT = 10.0  # [s] open the gate anyway after this long (at least snapshot_timeout)
 SPIN_TIMEOUT = 0.05  # [s]
+NAP = 0.002  # [s] between wake-ups: the samples of a few 1 kHz cycles are then taken in one (each wake-up costs
+#              about as much CPU as two messages; the readers keep every sample meanwhile: KEEP_ALL)
 DRAIN_QUIET = 0.2  # [s] at the end: drain until nothing new came for this long (the writers wait for this reader's
 #                   acknowledgement of their last samples before they exit) ...
 DRAIN_MAX = 3.0  # [s] ... but at most this long (a topic that keeps flowing must not hold the bag open
@@ -239,10 +241,11 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     # one long-lived wait set: at 1 kHz a stock executor's rebuild per message cost as much CPU as the controller
-    executor = LeanExecutor(node)
+    executor = LeanExecutor(node, take_all=True)
     try:
         while not stop["now"] and rclpy.ok() and not node.full:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            time.sleep(NAP)
         # drain what is already queued: until nothing new came for DRAIN_QUIET (at most DRAIN_MAX)
         quiet_since, deadline = time.monotonic(), time.monotonic() + DRAIN_MAX
         count = node.message_count()

@@ -141,8 +141,8 @@ FAULTS: tuple[Fault, ...] = (
           "one), the bag sealed at its last complete chunk (rosbags, mcap and hic read it), no `.tmp` left; the "
           "recorder exits 1 and hic run stops the others, naming it",
           "recording stopped: ", "hic run", 1),
-    Fault("data_lost", "the recorder cannot keep up (provoked with the simulator at 5 kHz on the wall clock; the "
-          "paper at 1 kHz realtime loses samples on a loaded two-core machine too)",
+    Fault("data_lost", "the recorder falls more than the writers' 1000 samples behind (provoked by stopping it for "
+          "2 s in a 1 kHz realtime run; a recorder starved of CPU or blocked on its disk does the same)",
           "every sample it never got is counted per topic against the publisher's own sequence numbers, said in one "
           "`DATA LOST` line and in the bag's metadata (`hic_recording`); the recorder exits 4, hic run's summary "
           "says `recording DATA LOST` and the run fails",
