@@ -4,11 +4,17 @@
 refused parameter, prints ``prog: reason`` and exits 2), spins it on :class:`LeanExecutor`,
 paces a wall-clock node by its ``next_deadline()``/``on_deadline()``, and on the way out
 waits for reliable readers to acknowledge what was published (bounded by ``FLUSH_TIMEOUT``).
+
+A node that ``hic run`` started (``HIC_SUPERVISOR_PID`` in its environment) ends, as on Ctrl-C, when that
+process is gone however it ended (SIGKILL, a crash): the nodes run in sessions of their own, so nothing else
+would stop them, and a system left behind keeps stepping on its domain (the next run there is refused).
 """
 
 from __future__ import annotations
 
 import gc
+import os
+import sys
 import time
 from collections.abc import Callable
 
@@ -17,6 +23,33 @@ from .executor import LeanExecutor
 
 SPIN_TIMEOUT = 0.1  # [s] longest wait of one spin, so that shutdown and `until` are seen
 FLUSH_TIMEOUT = 3.0  # [s] longest wait at exit for readers to acknowledge the last samples
+SUPERVISOR_ENV = "HIC_SUPERVISOR_PID"  # set by hic run for the nodes it starts: the pid of their supervisor
+SUPERVISOR_CHECK = 0.5  # [s] between two looks whether the supervisor still lives
+
+
+class Supervisor:
+    """Whether the ``hic run`` that started this process still lives (:data:`SUPERVISOR_ENV`; a process started
+    otherwise has none and never sees it gone). Looked at most every :data:`SUPERVISOR_CHECK` s (a parent that
+    dies re-parents its children: ``getppid()`` then differs)."""
+
+    def __init__(self) -> None:
+        text = os.environ.get(SUPERVISOR_ENV, "")
+        self.pid = int(text) if text.isdigit() else None
+        self._next = 0.0
+
+    def gone(self, prog: str) -> bool:
+        if self.pid is None:
+            return False
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + SUPERVISOR_CHECK
+        if os.getppid() == self.pid:
+            return False
+        print(f"{prog}: hic run (pid {self.pid}) that started this node is gone: ending as on Ctrl-C", flush=True,
+              file=sys.stderr)
+        self.pid = None
+        return True
 
 
 def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = None,
@@ -50,8 +83,9 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
     gc.freeze()
     next_deadline = getattr(node, "next_deadline", None)  # a node paced on the wall clock (hic_sim realtime)
     code = 0
+    supervisor = Supervisor()
     try:
-        while rclpy.ok():
+        while rclpy.ok() and not supervisor.gone(prog):
             timeout = SPIN_TIMEOUT
             due = next_deadline() if next_deadline is not None else None
             if due is not None:

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from hic_common.bag import BagFull, BagWriter, get_message, starts_with_stamp
 from hic_common.errors import ConfigError, HicError
 from hic_common.executor import LeanExecutor
+from hic_common.node import Supervisor
 from hic_common.qos import RECORDER, RECORDER_LATCHED
 from hic_common.ros_params import NodeParameters
 from hic_tools.topics import HIC_TOPICS, RECORDER_LOST_EXIT, RECORDER_SCHEMA, optional, topic_type
@@ -242,8 +243,9 @@ def main(args: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     # one long-lived wait set: at 1 kHz a stock executor's rebuild per message cost as much CPU as the controller
     executor = LeanExecutor(node, take_all=True)
+    supervisor = Supervisor()
     try:
-        while not stop["now"] and rclpy.ok() and not node.full:
+        while not stop["now"] and rclpy.ok() and not node.full and not supervisor.gone("hic_recorder"):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
             time.sleep(NAP)
         # drain what is already queued: until nothing new came for DRAIN_QUIET (at most DRAIN_MAX)

@@ -23,6 +23,7 @@ import yaml
 from hic_common.domain import free_domain, local_participants
 from hic_common.errors import ConfigError, HicError
 from hic_common.msgutil import seconds
+from hic_common.node import SUPERVISOR_ENV
 from hic_tools.supervisor.config_check import check_config, check_overrides, config_file, load_config, normalised
 from hic_tools.topics import RECORDER_LOST_EXIT, point_input_topics, prefix, split_key, status_topic
 
@@ -175,6 +176,7 @@ def start_nodes(keys: list[str], config: pathlib.Path, overrides: dict[str, list
     """Each node of ``keys`` as its own process, given ``config`` and its overrides, as ros2 run starts it."""
     logdir.mkdir(parents=True, exist_ok=True)
     procs = []
+    env = {**os.environ, SUPERVISOR_ENV: str(os.getpid())}  # each node ends when this process is gone
     for key in keys:
         ns, _name = split_key(key)
         args = [str(executable(key)), "--ros-args", "--params-file", str(config)]
@@ -183,7 +185,8 @@ def start_nodes(keys: list[str], config: pathlib.Path, overrides: dict[str, list
         for ov in overrides.get(key, []):
             args += ["-p", ov]
         log = logdir / f"{key.replace('/', '.')}.log"
-        popen = subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+        popen = subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True,
+                                 env=env)
         procs.append(Proc(key, popen, log))
     return procs
 
