@@ -104,14 +104,18 @@ class LeanExecutor:
                 batch.append((info[1].get("source_timestamp", 0), len(batch), sub, ptr, info))
         batch.sort(key=lambda b: b[:2])
         for _ts, _i, sub, ptr, info in batch:
-            if prof is not None:
-                tb, cb = now(), cpu()
-            if self._message_only[ptr]:
-                sub.callback(info[0])
-            else:
-                sub.callback(*info)
-            if prof is not None:
-                prof.add(f"callback {sub.topic_name}", now() - tb, cpu() - cb)
+            self._deliver(sub, ptr, info, prof)
+
+    def _deliver(self, sub, ptr, info, prof) -> None:
+        """A taken message (with its info) to its subscription's callback."""
+        if prof is not None:
+            tb, cb = now(), cpu()
+        if self._message_only[ptr]:
+            sub.callback(info[0])
+        else:
+            sub.callback(*info)
+        if prof is not None:
+            prof.add(f"callback {sub.topic_name}", now() - tb, cpu() - cb)
 
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` [s] for work and do all of it that is ready. Under ``HIC_PROFILE`` the time
@@ -142,15 +146,9 @@ class LeanExecutor:
                 ta, ca = now(), cpu()
             info = sub.handle.take_message(sub.msg_type, sub.raw)
             if prof is not None:
-                tb, cb = now(), cpu()
-                prof.add(f"take {sub.topic_name}", tb - ta, cb - ca)
+                prof.add(f"take {sub.topic_name}", now() - ta, cpu() - ca)
             if info is not None:
-                if self._message_only[ptr]:
-                    sub.callback(info[0])
-                else:
-                    sub.callback(*info)
-                if prof is not None:
-                    prof.add(f"callback {sub.topic_name}", now() - tb, cpu() - cb)
+                self._deliver(sub, ptr, info, prof)
         ran_timer = False
         for ptr in ws.get_ready_entities("timer"):
             tmr = self._timer_by_ptr.get(ptr)
