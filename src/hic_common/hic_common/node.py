@@ -33,8 +33,9 @@ class Supervisor:
     dies re-parents its children: ``getppid()`` then differs)."""
 
     def __init__(self) -> None:
-        text = os.environ.get(SUPERVISOR_ENV, "")
-        self.pid = int(text) if text.isdigit() else None
+        text = os.environ.pop(SUPERVISOR_ENV, "")  # this process's alone: not for the processes it starts
+        pid = int(text) if text.isdigit() else None
+        self.pid = pid if pid == os.getppid() else None  # (inherited from further up: not this one's parent)
         self._next = 0.0
 
     def gone(self, prog: str) -> bool:
@@ -61,6 +62,7 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
     import rclpy
     import rclpy.executors
 
+    supervisor = Supervisor()  # first: the processes the node starts do not inherit it
     try:
         rclpy.init(args=args)
     except Exception as exc:  # noqa: BLE001 - rcl's own parse errors of arguments and parameter files
@@ -83,7 +85,6 @@ def run_node(prog: str, factory: Callable[[], object], args: list[str] | None = 
     gc.freeze()
     next_deadline = getattr(node, "next_deadline", None)  # a node paced on the wall clock (hic_sim realtime)
     code = 0
-    supervisor = Supervisor()
     try:
         while rclpy.ok() and not supervisor.gone(prog):
             timeout = SPIN_TIMEOUT

@@ -227,6 +227,7 @@ class HicRecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    supervisor = Supervisor()
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = {"now": False}
 
@@ -243,7 +244,6 @@ def main(args: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     # one long-lived wait set: at 1 kHz a stock executor's rebuild per message cost as much CPU as the controller
     executor = LeanExecutor(node, take_all=True)
-    supervisor = Supervisor()
     try:
         while not stop["now"] and rclpy.ok() and not node.full and not supervisor.gone("hic_recorder"):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
