@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 
@@ -86,7 +87,9 @@ def test_a_participant_made_so_opens_no_shared_memory_port_and_meets_a_default_l
         pub = subprocess.Popen([PYTHON, "-c", PUBLISHER, str(tmp_path)], stdout=po, stderr=subprocess.STDOUT, env=env)
         try:
             wait_for(lambda: "got" in sub_out.read_text(), timeout=30, what="the LOCALHOST node got the data")
-            wait_for(lambda: "shm ports" in pub_out.read_text(), timeout=30, what="the UDP side's shared-memory count")
+            # the whole line (unbuffered, print writes its parts one by one: "shm ports" can be read before its count)
+            wait_for(lambda: re.search(r"shm ports \d+\n", pub_out.read_text()), timeout=30,
+                     what="the UDP side's shared-memory count")
         finally:
             for p in (pub, sub):
                 p.kill()
