@@ -16,31 +16,38 @@ from __future__ import annotations
 
 import importlib.util
 
+from ._kernel_codes import (
+    ACCEL_MEASURED,
+    ACCEL_MODEL,
+    ACCEL_NONE,
+    BAD_INPUT,
+    FOPT_MAX_ERR,
+    FOPT_SINGULAR,
+    N_FOPT,
+    N_IOPT,
+    NOT_FINITE,
+    OK,
+    OPT_ACCEL,
+    OPT_HIC,
+    OPT_TASK,
+    OPT_TASK_COMP,
+    TASK_DIM,
+    TASK_PLANAR,
+    TASK_POSE,
+    TASK_POSITION,
+    TOO_FAR,
+    TOO_FAST,
+)
+
 AVAILABLE = importlib.util.find_spec("numba") is not None  # numba is in requirements.lock
-
-__all__ = ["AVAILABLE", "COMPILED", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST", "TOO_FAR", "TASK_PLANAR",
-           "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED", "ACCEL_NONE", "OPT_HIC",
-           "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR", "FOPT_MAX_ERR", "N_FOPT"]
-# and, loaded on first use, each function of COMPILED
-
-# The integer codes shared by the kernel and its caller (hic_controller.law), in one place.
-# status of a cycle (the Python side turns them into exceptions or runaway reasons)
-OK, BAD_INPUT, NOT_FINITE, TOO_FAST, TOO_FAR = 0, 1, 2, 3, 4
-# task kind (hic_common.model.Task) and its dimension l
-TASK_PLANAR, TASK_POSITION, TASK_POSE = 0, 1, 2
-TASK_DIM = (2, 3, 6)
-# θ̈ in the Mj term (hic_controller.law.AccelSource)
-ACCEL_MODEL, ACCEL_MEASURED, ACCEL_NONE = 0, 1, 2
-# positions in the integer options array iopt
-OPT_HIC, OPT_TASK_COMP, OPT_ACCEL, OPT_TASK = 0, 1, 2, 3
-N_IOPT = 4
-# positions in the float options array fopt
-FOPT_SINGULAR, FOPT_MAX_ERR = 0, 1
-N_FOPT = 2
 
 # the compiled functions (hic_controller._kernel_jit), imported on the first use of one of them
 COMPILED = ("cycle", "log3", "eigh", "eigh_from", "task_error", "task_inertia", "projector", "subtask_torque",
             "clip_effort", "tank_step", "tank_split", "tank_books", "tank_damper_share")
+# and, loaded on their first use (__getattr__), each function of COMPILED
+__all__ = ["AVAILABLE", "COMPILED", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST", "TOO_FAR", "TASK_PLANAR",
+           "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED", "ACCEL_NONE", "OPT_HIC",
+           "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR", "FOPT_MAX_ERR", "N_FOPT"]
 
 
 def __getattr__(name: str):

@@ -9,7 +9,7 @@ import math
 import numba
 import numpy as np
 
-from ._kernel import (
+from ._kernel_codes import (
     ACCEL_MEASURED,
     ACCEL_MODEL,
     BAD_INPUT,
