@@ -16,28 +16,8 @@ from __future__ import annotations
 
 import importlib.util
 
-from ._kernel_codes import (
-    ACCEL_MEASURED,
-    ACCEL_MODEL,
-    ACCEL_NONE,
-    BAD_INPUT,
-    FOPT_MAX_ERR,
-    FOPT_SINGULAR,
-    N_FOPT,
-    N_IOPT,
-    NOT_FINITE,
-    OK,
-    OPT_ACCEL,
-    OPT_HIC,
-    OPT_TASK,
-    OPT_TASK_COMP,
-    TASK_DIM,
-    TASK_PLANAR,
-    TASK_POSE,
-    TASK_POSITION,
-    TOO_FAR,
-    TOO_FAST,
-)
+from . import _kernel_codes
+from ._kernel_codes import *  # noqa: F403 - the codes, read as _kernel.OK etc.
 
 AVAILABLE = importlib.util.find_spec("numba") is not None  # numba is in requirements.lock
 
@@ -45,9 +25,8 @@ AVAILABLE = importlib.util.find_spec("numba") is not None  # numba is in require
 COMPILED = ("cycle", "log3", "eigh", "eigh_from", "task_error", "task_inertia", "projector", "subtask_torque",
             "clip_effort", "tank_step", "tank_split", "tank_books", "tank_damper_share")
 # and, loaded on their first use (__getattr__), each function of COMPILED
-__all__ = ["AVAILABLE", "COMPILED", "OK", "BAD_INPUT", "NOT_FINITE", "TOO_FAST", "TOO_FAR", "TASK_PLANAR",
-           "TASK_POSITION", "TASK_POSE", "TASK_DIM", "ACCEL_MODEL", "ACCEL_MEASURED", "ACCEL_NONE", "OPT_HIC",
-           "OPT_TASK_COMP", "OPT_ACCEL", "OPT_TASK", "N_IOPT", "FOPT_SINGULAR", "FOPT_MAX_ERR", "N_FOPT"]
+__all__ = ["AVAILABLE", "COMPILED"]
+__all__ += _kernel_codes.__all__
 
 
 def __getattr__(name: str):
