@@ -212,7 +212,7 @@ def kill(node: str):
         os.kill(pid, signal.SIGKILL)
         out = rig.finish()
         left = subprocess.run(["pgrep", "-f", str(rig.cfg)], capture_output=True, text=True).stdout.split()
-        assert not left, f"processes left running: {left}"
+        assert not left, f"processes left running: {left}; hic run ({out.code}) said: {out.texts['hic run']}"
         return out
     return provoke
 
@@ -232,7 +232,7 @@ def second_system(tmp, spawn) -> Outcome:
     finally:
         first.run.send_signal(signal.SIGTERM)
         ended = first.finish()
-    assert ended.code == 130  # ended by the signal, every node with it
+    assert ended.code == 130, ended.texts["hic run"]  # ended by the signal, every node with it
     assert "publisher(s) on /clock" in out.texts["hic run"] or "node /hic_" in out.texts["hic run"], out.texts
     assert "--domain auto" in out.texts["hic run"]
     return out
