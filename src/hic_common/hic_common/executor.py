@@ -106,6 +106,20 @@ class LeanExecutor:
         for _ts, _i, sub, ptr, info in batch:
             self._deliver(sub, ptr, info, prof)
 
+    def _take_each(self, ws, prof) -> None:
+        """One message of each ready subscription, to its callback."""
+        for ptr in ws.get_ready_entities("subscription"):
+            sub = self._by_ptr.get(ptr)
+            if sub is None:
+                continue
+            if prof is not None:
+                ta, ca = now(), cpu()
+            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if prof is not None:
+                prof.add(f"take {sub.topic_name}", now() - ta, cpu() - ca)
+            if info is not None:
+                self._deliver(sub, ptr, info, prof)
+
     def _deliver(self, sub, ptr, info, prof) -> None:
         """A taken message (with its info) to its subscription's callback."""
         if prof is not None:
@@ -138,17 +152,8 @@ class LeanExecutor:
             raise self._shutdown_exc()
         if self.take_all:
             self._take_all(ws, prof)
-        for ptr in () if self.take_all else ws.get_ready_entities("subscription"):
-            sub = self._by_ptr.get(ptr)
-            if sub is None:
-                continue
-            if prof is not None:
-                ta, ca = now(), cpu()
-            info = sub.handle.take_message(sub.msg_type, sub.raw)
-            if prof is not None:
-                prof.add(f"take {sub.topic_name}", now() - ta, cpu() - ca)
-            if info is not None:
-                self._deliver(sub, ptr, info, prof)
+        else:
+            self._take_each(ws, prof)
         ran_timer = False
         for ptr in ws.get_ready_entities("timer"):
             tmr = self._timer_by_ptr.get(ptr)
