@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 
 import yaml
 
-__all__ = ["message_definition", "type_hash", "starts_with_stamp", "get_message", "BagWriter", "BagFull",
+__all__ = ["message_definition", "type_hash", "starts_with_stamp", "stamp_kind", "get_message",
+           "BagWriter", "BagFull",
            "read_messages", "read_metadata", "repair", "DEFAULT_QOS"]
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -151,13 +152,24 @@ def type_hash(type_name: str) -> str:
     raise KeyError(f"no type hash for {type_name}")
 
 
-def starts_with_stamp(type_name: str) -> bool:
-    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
+def stamp_kind(type_name: str) -> str:
+    """What the type's first field stamps: ``'clock'`` (rosgraph_msgs/Clock: the time base itself),
+    ``'header'`` (a std_msgs/Header: the time of the data), ``'time'`` (another builtin_interfaces/Time first,
+    such as a ParameterEvent's, which its node may take from another clock than the data's), ``''`` (none)."""
+    if type_name.replace("/msg/", "/") == "rosgraph_msgs/Clock":
+        return "clock"
     for raw in message_definition(type_name).splitlines():
         parts = raw.split("#", 1)[0].split()
         if len(parts) >= 2:
-            return parts[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
-    return False
+            if parts[0] in ("std_msgs/Header", "Header"):
+                return "header"
+            return "time" if parts[0] == "builtin_interfaces/Time" else ""
+    return ""
+
+
+def starts_with_stamp(type_name: str) -> bool:
+    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
+    return stamp_kind(type_name) != ""
 
 
 def get_message(type_name: str):

@@ -35,7 +35,8 @@ RECORDER_SCHEMA = Schema("hic_recorder", (
     Param("compression", PType.STRING, "zstd", "", "Chunk compression", choices=("zstd", "lz4", "none"),
           read_only=True),
     Param("log_time", PType.STRING, "header", "", "Log time of a message: header = its header stamp (or, for types "
-          "without one, the latest stamp seen), i.e. sim time; receipt = the node clock on arrival",
+          "without one, the latest /clock seen, or the latest header stamp where no /clock is recorded), i.e. sim "
+          "time; receipt = the node clock on arrival",
           choices=("header", "receipt"), read_only=True),
     Param("snapshot_nodes", PType.STRING_ARRAY, ["hic_controller"], "", "Nodes whose parameters are stored in the bag "
           "(MCAP metadata 'ros_parameters/<node>') before recording starts; live changes come from "

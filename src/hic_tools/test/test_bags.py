@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 
 from hic_common.msgutil import seconds
 from hic_common.testing import PYTHON, domain_env, share, wait_for
@@ -203,6 +204,66 @@ def test_check_follows_a_live_parameter_change(ten_seconds_live):
     assert revisions == {0, 1}  # the change happened mid-run
     r = subprocess.run([*HIC, "check", str(bag)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "= 0 N·m" in r.stdout, r.stdout + r.stderr
+
+
+def test_every_message_of_a_sim_time_bag_is_logged_on_the_sims_clock(ten_seconds_live):
+    """One time base in a bag: every message's log time lies within the run's 10 s of sim time (the
+    disturbance's wrenches 2 ms ahead: its preview), and each effort command, which has no header, is logged at
+    the latest ``/clock`` the recorder had: the state's it answers, or a period off where the command and a
+    clock passed each other on their way to the recorder (never more: the lockstep sim publishes the next clock
+    only once it has the command)."""
+    from hic_common.bag import read_messages
+
+    times: dict[str, list[int]] = {}
+    for topic, _ty, log_time, _m in read_messages(ten_seconds_live):
+        times.setdefault(topic, []).append(log_time)
+    assert times.get("/parameter_events"), sorted(times)  # the live change is in it
+    for topic, ts in times.items():
+        assert 0 <= min(ts) and max(ts) <= 10_002_000_000, (topic, min(ts) * 1e-9, max(ts) * 1e-9)
+    commands = np.array(times["/effort_controller/commands"][:10001])
+    behind = np.arange(len(commands)) * 1_000_000 - commands  # [ns] the state's time minus the log time
+    assert np.abs(behind).max() <= 1_000_000, (behind.min(), behind.max())
+
+
+def test_a_wall_stamped_event_does_not_move_the_log_time_of_unstamped_messages(tmp_path, spawn, rclpy_context):
+    """A node stamps its parameter events on the wall clock before its sim clock runs (ROS 2 does at start):
+    in a bag on sim time the recorder logs such a message, and every unstamped one after it, at the latest
+    ``/clock`` (k ms here), not at the wall time of the event (56 years later on the bag's time axis)."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+
+    from hic_common.bag import read_messages
+
+    bag = tmp_path / "bases"
+    rec = spawn([executable("hic_tools", "hic_recorder"), "--ros-args", "-p", f"output:={bag}",
+                 "-p", "chunk_size:=1024", "-p", "topics:=['/clock', '/events', '/commands']"])
+    node = Node("two_clocks", context=rclpy_context)
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    clock, events, commands = (node.create_publisher(ty, name, qos) for ty, name in
+                               ((Clock, "/clock"), (ParameterEvent, "/events"), (Float64MultiArray, "/commands")))
+    wait_for(lambda: all(p.get_subscription_count() > 0 for p in (clock, events, commands)), timeout=30,
+             what="the recorder's three subscriptions")
+    wall = time.time_ns()
+    for k in range(1, 21):
+        clock.publish(Clock(clock=Time(nanosec=k * 1_000_000)))
+        if k == 5:
+            events.publish(ParameterEvent(stamp=Time(sec=wall // 1_000_000_000, nanosec=wall % 1_000_000_000),
+                                          node="/starting"))
+        commands.publish(Float64MultiArray(data=[float(k)]))
+        time.sleep(0.01)  # one clock period at a time: each reaches the recorder before the next
+    for p in (clock, events, commands):
+        assert p.wait_for_all_acked(Duration(seconds=30))
+    rec.send_signal(signal.SIGINT)
+    out, _ = rec.communicate(timeout=60)
+    assert rec.returncode == 0, out
+    logged = {(topic, log_time) for topic, _ty, log_time, _m in read_messages(bag)}
+    got = {(t, k * 1_000_000) for t in ("/clock", "/commands") for k in range(1, 21)} | {("/events", 5_000_000)}
+    assert logged == got, sorted(logged ^ got)
+    node.destroy_node()
 
 
 def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn):

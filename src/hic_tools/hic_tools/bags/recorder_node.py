@@ -2,7 +2,9 @@
 
 Subscriptions are raw (serialized CDR): no decode/encode per message. Log time (``log_time``):
 ``header`` (default) is the message's header stamp, read from the CDR bytes, so sim time whatever
-the recorder's clock (unstamped types take the latest stamp seen); ``receipt`` is the node clock
+the recorder's clock; every other type (unstamped, or stamped otherwise: a ParameterEvent, which a
+node stamps on the wall clock before its sim clock runs) takes the latest ``/clock`` seen, or where
+none is recorded the latest header stamp: one time base in the bag. ``receipt`` is the node clock
 on arrival. The publish time is always the receipt time. SIGINT/SIGTERM finalise the file
 (summary, footer, metadata.yaml); after a SIGKILL every completed chunk is readable (see
 :mod:`hic_common.bag`).
@@ -20,7 +22,7 @@ import rclpy
 import rclpy.signals
 from rclpy.node import Node
 
-from hic_common.bag import BagFull, BagWriter, get_message, starts_with_stamp
+from hic_common.bag import BagFull, BagWriter, get_message, stamp_kind
 from hic_common.errors import ConfigError, HicError
 from hic_common.executor import LeanExecutor
 from hic_common.node import Supervisor
@@ -63,9 +65,10 @@ class HicRecorderNode(Node):
         self.qos = RECORDER
         self.subscribed: set[str] = set()
         self.subs: dict[str, Any] = {}
-        self.stamped: dict[str, bool] = {}
+        self.stamped: dict[str, str] = {}  # topic -> its type's stamp_kind
         self.by_header = v.log_time == "header"
-        self.latest_stamp = 0
+        self.latest_stamp = 0  # [ns] the log time of messages without a header: the latest /clock (or header)
+        self.clocked = False  # a /clock message came: only clocks advance latest_stamp from here
         self._recent: dict[str, dict[bytes, None]] = {}  # newest samples of each stamped topic: exact re-sends
         self.duplicates = 0
         self.started = time.monotonic()
@@ -96,7 +99,7 @@ class HicRecorderNode(Node):
             if type_name is None:
                 continue
             self.bag.add_topic(topic, type_name)
-            self.stamped[topic] = starts_with_stamp(type_name)
+            self.stamped[topic] = stamp_kind(type_name)
             if topic in MANY_PUBLISHERS:
                 self.mixed.add(topic)
             self.subs[topic] = self.create_subscription(
@@ -175,10 +178,13 @@ class HicRecorderNode(Node):
         now = self.get_clock().now().nanoseconds
         log_time = now
         if self.by_header:
-            if self.stamped[topic] and len(data) >= 12 and data[1] == 1:  # CDR little-endian
+            kind = self.stamped[topic]
+            if kind in ("clock", "header") and len(data) >= 12 and data[1] == 1:  # CDR little-endian
                 sec, nsec = struct.unpack_from("<iI", data, 4)
-                self.latest_stamp = max(self.latest_stamp, sec * 1_000_000_000 + nsec)
                 log_time = sec * 1_000_000_000 + nsec
+                if kind == "clock" or not self.clocked:
+                    self.clocked = self.clocked or kind == "clock"
+                    self.latest_stamp = max(self.latest_stamp, log_time)
             else:
                 log_time = self.latest_stamp
         if self.full:
