@@ -17,7 +17,7 @@ from hic_common.model import RobotModel, Task
 from hic_common.robot_source import ROBOT_PARAMS
 from hic_common.schema import Param, ParamValues, PType, Schema
 
-from .brake import SAFE_STOPS
+from .brake import SAFE_STOPS, LoopLag, SafeStopBrake
 from .controller import HicController, SafetyOptions
 from .cycle import STALE_ACTIONS
 from .friction import FrictionCompensation
@@ -278,12 +278,22 @@ def sizes_of(robot: RobotModel) -> dict[str, int]:
 def warm_up(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> None:
     """Run the law these values build once, at the robot's default posture: the compiled kernel (numba, cached
     per machine) is loaded or compiled now, not in a loop's first cycle. On a law of its own: the law in use
-    keeps no trace of it (its warm-started eigenvectors stay the first cycle's)."""
+    keeps no trace of it (its warm-started eigenvectors stay the first cycle's). The safe stop's first cycle too:
+    a lag estimated and a brake started and run, on objects of their own. The first call of some of numpy's and
+    Pinocchio's functions loads code; a stop that waited for it would leave the law's last command acting that
+    much longer (over DDS in realtime: the arm speeding on before the brake's first command)."""
     q = robot.default_q
     law = build_law(robot, values)
-    law.compute(q, np.zeros(robot.nv), np.zeros(robot.dim), Reference.hold(robot, q))
+    zero = np.zeros(robot.nv)
+    law.compute(q, zero, np.zeros(robot.dim), Reference.hold(robot, q))
     if law.options.backend == "numba":  # the passivity tank's split too: passivity may be switched on live
         compile_split(robot.nv, robot.dim)
+    lag = LoopLag()
+    lag.observe(1e-3)
+    brake = SafeStopBrake(robot, torque_limits=law.torque_limits, torque_rate=np.ones(robot.nv))
+    brake.start(0.0, q, lag.estimate(), zero)
+    for k in (1, 2):
+        brake.torque(k * 1e-3, q, zero)
 
 
 def build_law(robot: RobotModel, values: ParamValues | Mapping[str, Any]) -> HicLaw:
