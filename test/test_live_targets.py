@@ -114,10 +114,14 @@ def test_joint_targets_move_theta_d_by_name_through_their_limiter(controller):
     speed = np.abs(np.diff(qd[:, 1])) / np.diff(t)
     wmax = controller.ctl.values.max_joint_target_velocity
     assert speed.max() <= wmax * (1 + 1e-9), speed.max()  # never faster than the bound, whatever the step
-    # and not much slower than the bound allows: this move's ideal trapezoid averages 0.62 wmax (a machine stall
-    # between two states makes the limiter take one long step at up to wmax, so a per-step peak need not come)
-    average = (qd[-1, 1] - qd[0, 1]) / (t[-1] - t[0])
-    assert average >= 0.5 * wmax, (average, speed)
+    # and not much slower than the bounds allow: the ideal trapezoid takes d/wmax + wmax/amax (0.65 s here). The
+    # states come on the wall clock, and a machine stall between two of them is one long step for the limiter,
+    # which then brakes for that step's length (it never passes the goal): each stall may cost up to its length
+    # twice, so the move ends within the trapezoid's time plus twice the longest interval between states
+    amax = controller.ctl.values.max_joint_target_acceleration
+    ideal = 0.2 / wmax + wmax / amax
+    gap = float(np.diff(t).max())
+    assert t[-1] - t[0] <= ideal + 2.0 * gap, (t[-1] - t[0], ideal, gap, speed)
     # the efforts are the law's with that theta_d (the same law, so to rounding)
     law = controller.ctl.law
     ref = Reference(x_d=controller.ctl.ref.x_d.copy(), q_d=expected)
