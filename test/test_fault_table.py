@@ -108,6 +108,12 @@ class Rig:
         assert self.run.poll() is None, self.finish().texts
         return self
 
+    def nodes_started(self) -> Rig:
+        log = self.logs / "hic_sim.log"
+        wait_for(lambda: log.exists() or self.run.poll() is not None, timeout=90, what="hic run to start its nodes")
+        assert self.run.poll() is None, self.finish().texts
+        return self
+
     def pid(self, node: str) -> int:
         """The process of ``node`` this run started (its executable's path ends in /<node>)."""
         def find():
@@ -146,9 +152,14 @@ def refused(tmp, spawn, edit=None, cfg_text=None) -> Outcome:
     return Rig(tmp, spawn, edit, cfg_text).start().finish()
 
 
-def bad_messages(kind: str):
+def bad_messages(kind: str, duration: float = 2.0):
+    """A 2 s run with the stray publisher of ``kind`` started as soon as hic run has started its nodes (its look
+    for another system on the domain is over: a stray publisher on /joint_states then would be one), so that
+    it publishes from the run's first steps; the intruder (on the commands too) only once the sim steps, 4 s:
+    its commands would otherwise count as the controller's for the sim's start."""
     def provoke(tmp, spawn) -> Outcome:
-        rig = Rig(tmp, spawn, lambda c: c["hic_sim"]["ros__parameters"].update(duration=4.0)).start().stepping()
+        rig = Rig(tmp, spawn, lambda c: c["hic_sim"]["ros__parameters"].update(duration=duration)).start()
+        rig.stepping() if kind == "intruder" else rig.nodes_started()
         stray = rig.stray(kind)
         out = rig.finish()
         stray.terminate()
@@ -240,7 +251,7 @@ def second_system(tmp, spawn) -> Outcome:
 
 def intruder(tmp, spawn) -> Outcome:
     """Beyond the row: the sim stepped on none of the intruder's efforts, the run is the offline loop's."""
-    out = bad_messages("intruder")(tmp, spawn)
+    out = bad_messages("intruder", 4.0)(tmp, spawn)
     assert "not stepped on" in out.texts["hic_sim"] and "intruder" in out.texts["hic run"]
     from hic_common.bag import read_messages
     from hic_common.model import load_robot
