@@ -698,6 +698,7 @@ def bench_robot(duration: float = 10.0, runs: int = 5) -> None:
           f"periods, {h['missed']} missed{', every cycle in the bag' if h['written'] else ', CYCLES LOST'}; "
           f"read -> write p99 {h['p99']} us)")
     bench_robot_step(duration)
+    bench_robot_band()
 
 
 STEP_GAINS = {"Me 2 kg, Ke 1000 N/m (the config's)": (2.0, 1000.0), "Me 4 kg, Ke 300 N/m": (4.0, 300.0),
@@ -728,6 +729,58 @@ def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
         msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
     t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
     return hand_step(t, np.array([m.ee_error for m in msgs]), 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
+
+
+BAND_MOVE = 0.005  # [m] the target's move along x, each way
+BAND_GAINS = {"Me 2 kg, Ke 1000 N/m (the config's)": (2.0, 1000.0), "Me 4 kg, Ke 300 N/m": (4.0, 300.0)}
+
+
+def robot_band(Me: float, Ke: float, *params: str) -> tuple[list[float], list[float]]:
+    """Where the FR3's hand comes to rest when nothing pushes it: the target moved +BAND_MOVE along x at 0.5 s,
+    then to -BAND_MOVE at 3 s (the spring pulling the other way), 5.5 s against franky-sim. For each of the two
+    rests: the error along x [m] (hand - target, the mean over the 0.25 s before the next move or the end) and how
+    far the hand still moved over that window [m]. Dry friction stops the hand where the spring's force, K e,
+    falls below what the joints' friction holds at the hand: a band |e| <= F_friction / K, not a point."""
+    from hic_common.bag import read_messages
+
+    Be = 2.0 * math.sqrt(Me * Ke)
+    sched = f"['{{t: 0.5, offset: [{BAND_MOVE}, 0.0, 0.0]}}', '{{t: 3.0, offset: [{-BAND_MOVE}, 0.0, 0.0]}}']"
+    args = (f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
+            f"hic_robot.ee_damping:=[{Be}, {Be}, {Be}, 16.0, 16.0, 16.0]",
+            f"hic_robot.ee_stiffness:=[{Ke}, {Ke}, {Ke}, 300.0, 300.0, 300.0]",
+            f"hic_robot.target_schedule:={sched}", "hic_disturbance.profile:=none", *params)
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/fr3.yaml"), "--quiet", "--duration",
+               "5.5", "--logdir", tmp, "--bag", str(pathlib.Path(tmp) / "bag")]
+        for p in args:
+            cmd += ["-p", p]
+        run = subprocess.run(cmd, check=False, capture_output=True, text=True)
+        if run.returncode != 0:
+            raise RuntimeError(f"the FR3 rest-band run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
+        msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
+    ex = np.array([m.ee_error[0] for m in msgs])
+    rest, moved = [], []
+    for end in (3.0, 5.5):
+        w = (t >= end - 0.25) & (t < end - 0.005)
+        rest.append(float(ex[w].mean()))
+        moved.append(float(np.ptp(ex[w])))
+    return rest, moved
+
+
+def bench_robot_band() -> None:
+    """The band the FR3's hand rests in (franky-sim): joint friction off, on and compensated, on and not; one run
+    each, every run reported. The compensation, f_c tanh(θ̇/v_s), acts while the joints move and fades at rest:
+    it brings the hand nearer before it sticks; it cannot hold it off the band's edge once stopped."""
+    print(f"== robot rest band: where the FR3's hand stops after the target moves {BAND_MOVE * 1e3:g} mm each way "
+          f"(franky-sim, no push, 5.5 s each) ==")
+    for gname, (Me, Ke) in BAND_GAINS.items():
+        for fname, params in STEP_FRICTION.items():
+            rest, moved = robot_band(Me, Ke, *params)
+            print(f"robot-rest-band: {max(abs(e) for e in rest) * 1e3:.3f} mm  ({gname}, {fname}; rest errors "
+                  f"{', '.join(f'{e * 1e3:+.3f}' for e in rest)} mm after +/-{BAND_MOVE * 1e3:g} mm, K e = "
+                  f"{', '.join(f'{Ke * e:+.2f}' for e in rest)} N; moved {max(moved) * 1e3:.4f} mm over the "
+                  f"last 0.25 s)")
 
 
 def bench_robot_step(duration: float = 10.0) -> None:
