@@ -207,3 +207,24 @@ def test_every_cli_command_is_registered():
                          check=True).stdout
     for command in ("run", "param", "docs", "plot", "demo", "check", "replay"):
         assert command in out, out
+
+
+def test_a_named_command_loads_only_its_own_module():
+    """``hic param`` (a call a user makes often, and every `hic param` of the tests) imports the parameter
+    command and what it needs, not the analysis' or the bag tools' modules nor Pinocchio; every command is
+    still reachable by name, with its own help."""
+    import subprocess
+    import sys
+
+    from hic_tools.cli import COMMANDS
+
+    probe = ("import sys\nfrom hic_tools.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n"
+             "    pass\nprint(sorted(m for m in sys.modules if m.startswith(('hic_tools.', 'pinocchio'))))")
+    loaded = subprocess.run([sys.executable, "-c", probe, "param", "--help"], capture_output=True, text=True,
+                            check=True).stdout.splitlines()[-1]
+    assert "hic_tools.cli.param" in loaded, loaded
+    for heavy in ("hic_tools.analysis", "hic_tools.bags", "hic_tools.supervisor.run", "hic_tools.view", "pinocchio"):
+        assert heavy not in loaded, (heavy, loaded)
+    for name in COMMANDS:
+        r = subprocess.run([sys.executable, "-m", "hic_tools.cli", name, "--help"], capture_output=True, text=True)
+        assert r.returncode == 0 and r.stdout.startswith(f"usage: hic {name}"), (name, r.stdout, r.stderr)
