@@ -209,9 +209,10 @@ def test_check_follows_a_live_parameter_change(ten_seconds_live):
 def test_every_message_of_a_sim_time_bag_is_logged_on_the_sims_clock(ten_seconds_live):
     """One time base in a bag: every message's log time lies within the run's 10 s of sim time (the
     disturbance's wrenches 2 ms ahead: its preview), and each effort command, which has no header, is logged at
-    the latest ``/clock`` the recorder had: the state's it answers, or a period off where the command and a
-    clock passed each other on their way to the recorder (never more: the lockstep sim publishes the next clock
-    only once it has the command)."""
+    the latest ``/clock`` the recorder had: the state's it answers, or a few periods off where the command and
+    the clocks passed each other on their way to the recorder (one period ahead at most in lockstep, where the
+    sim publishes the next clock only once it has the command; behind by however late the recorder took the
+    clocks: 2 ms seen in a full suite run), never the seconds or decades a foreign time base would put there."""
     from hic_common.bag import read_messages
 
     times: dict[str, list[int]] = {}
@@ -222,7 +223,8 @@ def test_every_message_of_a_sim_time_bag_is_logged_on_the_sims_clock(ten_seconds
         assert 0 <= min(ts) and max(ts) <= 10_002_000_000, (topic, min(ts) * 1e-9, max(ts) * 1e-9)
     commands = np.array(times["/effort_controller/commands"][:10001])
     behind = np.arange(len(commands)) * 1_000_000 - commands  # [ns] the state's time minus the log time
-    assert np.abs(behind).max() <= 1_000_000, (behind.min(), behind.max())
+    assert behind.min() >= -1_000_000 and behind.max() <= 10_000_000, (behind.min(), behind.max())
+    assert np.median(behind) == 0, np.median(behind)  # mostly the state's own clock
 
 
 def test_a_wall_stamped_event_does_not_move_the_log_time_of_unstamped_messages(tmp_path, spawn, rclpy_context):
