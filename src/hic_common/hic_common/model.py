@@ -498,6 +498,9 @@ class RobotDescription:
     armature: tuple[float, ...] = ()  # [kg·m²] per moving joint, in `joints` order; () = joint_dynamics' (else 0)
     coulomb: tuple[float, ...] = ()  # [N·m] ... Coulomb friction; () = joint_dynamics', else the URDF's friction
     viscous: tuple[float, ...] = ()  # [N·m·s/rad] ... viscous friction; () = joint_dynamics', else its damping
+    load_mass: float = 0.0  # [kg] a load at the end-effector, on its frame's parent link (0: none)
+    load_com: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] its centre of mass in the ee frame
+    load_inertia: tuple[float, ...] = (0.0,) * 6  # [kg·m²] Ixx Iyy Izz Ixy Ixz Iyz about the CoM, ee axes
 
 
 def build_robot(desc: RobotDescription) -> RobotModel:
@@ -559,6 +562,8 @@ def build_robot(desc: RobotDescription) -> RobotModel:
                 raise ModelError(f"robot '{desc.name}': {what} must be {model.nv} finite values >= 0, one per "
                                  f"joint {joints}, got {list(values)}")
             target[:] = v
+    if desc.load_mass > 0.0 or any(desc.load_inertia):
+        _add_load(model, desc)
     g = np.asarray(desc.gravity, dtype=float)
     if g.shape != (3,) or not np.isfinite(g).all():
         raise ModelError(f"robot '{desc.name}': gravity must be 3 finite values [m/s²], got {desc.gravity}")
@@ -568,6 +573,28 @@ def build_robot(desc: RobotDescription) -> RobotModel:
     return RobotModel(model, desc.ee_frame or None, desc.task or None, name=desc.name,
                       default_q=None if desc.default_q is None else np.asarray(desc.default_q, float),
                       base_frame=desc.base_frame)
+
+
+def _add_load(model: pin.Model, desc: RobotDescription) -> None:
+    """The load's rigid body (``load_*``) fixed to the end-effector frame's parent joint: Pinocchio's
+    ``appendBodyToJoint`` adds its spatial inertia, placed at the frame, to that link's; g(θ), M(θ), h(θ, θ̇) and
+    every cycle's dynamics then carry it. ModelError naming the value when it is not a body."""
+    m = float(desc.load_mass)
+    c, i6 = np.asarray(desc.load_com, dtype=float), np.asarray(desc.load_inertia, dtype=float)
+    if not (math.isfinite(m) and m > 0.0) or c.shape != (3,) or i6.shape != (6,) or not (
+            np.isfinite(c).all() and np.isfinite(i6).all()):
+        raise ModelError(f"robot '{desc.name}': a load needs load_mass > 0 [kg], load_com 3 values [m] and "
+                         f"load_inertia 6 [kg·m²], got {m}, {list(desc.load_com)}, {list(desc.load_inertia)}")
+    ixx, iyy, izz, ixy, ixz, iyz = i6
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if np.linalg.eigvalsh(inertia).min() < -1e-12:
+        raise ModelError(f"robot '{desc.name}': load_inertia {list(i6)} is not a body's inertia (not positive "
+                         "semi-definite)")
+    ee = desc.ee_frame or obvious_tip(model, desc.name)
+    if not model.existFrame(ee):
+        raise ModelError(f"robot '{desc.name}' has no frame '{ee}' for the load (frames: {frame_names(model)})")
+    frame = model.frames[model.getFrameId(ee)]
+    model.appendBodyToJoint(frame.parentJoint, pin.Inertia(m, c, inertia), frame.placement)
 
 
 def urdf_robot_name(urdf: str) -> str:

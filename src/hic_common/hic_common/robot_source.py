@@ -72,6 +72,15 @@ ROBOT_PARAMS: tuple[Param, ...] = (
           read_only=True, default_doc="[] = joint_dynamics_file's, else the URDF's friction"),
     Param("joint_friction_viscous", PType.DOUBLE_ARRAY, (), "N·m·s/rad", "Each joint's viscous friction, in joints "
           "order", read_only=True, default_doc="[] = joint_dynamics_file's, else the URDF's damping"),
+    Param("load_mass", PType.DOUBLE, 0.0, "kg", "The load the arm carries at its end-effector (a tool, a grasped "
+          "object; libfranka's set_load), in the model's dynamics: its weight in g(θ), its inertia in M(θ). "
+          "(payload_mass, on the controller, is the part beyond an F/T sensor, taken off the measured wrench.)",
+          min=0.0, max=1000.0, read_only=True),
+    Param("load_com", PType.DOUBLE_ARRAY, (0.0, 0.0, 0.0), "m", "The load's centre of mass in the end-effector "
+          "frame (ee_frame)", size="3", read_only=True),
+    Param("load_inertia", PType.DOUBLE_ARRAY, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "kg·m²", "The load's inertia "
+          "about its centre of mass, on the end-effector frame's axes: Ixx, Iyy, Izz, Ixy, Ixz, Iyz (0: a point "
+          "mass)", size="6", read_only=True),
 )
 """The robot parameters of every node that holds a model (the simulator, the controller)."""
 
@@ -89,7 +98,8 @@ def description_of(values: ParamValues, urdf_from_topic: str | None = None) -> R
     overrides = dict(locked=dict(values.locked_positions), base_frame=values.base_frame,
                      gravity=tuple(values.gravity), joint_dynamics=joint_dynamics_of(values),
                      armature=tuple(values.joint_armature), coulomb=tuple(values.joint_friction_coulomb),
-                     viscous=tuple(values.joint_friction_viscous))
+                     viscous=tuple(values.joint_friction_viscous), load_mass=values.load_mass,
+                     load_com=tuple(values.load_com), load_inertia=tuple(values.load_inertia))
     if values.joints:
         overrides["joints"] = tuple(values.joints)
     if values.robot_description or values.robot_description_file or needs_topic(values):

@@ -246,6 +246,20 @@ def test_nothing_at_robot_ip_is_one_line_naming_the_address_and_exit_2(tmp_path)
     print(f"refused in {took:.2f} s (node start included): {lines[0]}")
 
 
+def test_a_load_on_a_franka_is_refused_before_connecting_naming_set_load_and_exit_2():
+    """load_* would put the load in the law's model while libfranka's set_load (not wired in yet) leaves the
+    robot's own gravity without it: refused, before any connection (nothing answers at the address: a refusal
+    after connecting would say that instead)."""
+    from hic_robot.franka import free_loopback
+
+    node = share("hic_robot").parents[1] / "lib" / "hic_robot" / "hic_robot"
+    r = subprocess.run([str(node), "--ros-args", "--params-file", str(CONFIG), "-p", f"robot_ip:={free_loopback()}",
+                        "-p", "load_mass:=1.0"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.startswith("hic_robot:")]
+    assert len(lines) == 1 and "load_mass" in lines[0] and "set_load" in lines[0], r.stdout + r.stderr
+
+
 def test_the_simulated_robot_killed_mid_run_is_said_exits_non_zero_and_the_bag_reads(tmp_path, spawn):
     bag, logs = tmp_path / "bag", tmp_path / "logs"
     run = spawn([*HIC, "run", str(CONFIG), "--quiet", "--bag", str(bag), "--logdir", str(logs),
