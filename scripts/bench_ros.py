@@ -708,11 +708,11 @@ STEP_FRICTION = {"friction off": ("hic_robot.sim_joint_friction:=false", "hic_ro
                  "friction on, not compensated": ("hic_robot.friction_compensation:=false",)}
 
 
-def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
-    """config/fr3.yaml's step (20, 0, -25 N at the TCP from 1 s) at Me, Ke (critically damped), ``duration`` s
-    against franky-sim: its step_deviation (hic_tools.analysis.step_response) from the bag's status."""
+def fr3_status(what: str, duration: float, Me: float, Ke: float, *params: str) -> tuple[np.ndarray, np.ndarray]:
+    """``hic run config/fr3.yaml`` for ``duration`` s against franky-sim at Me, Ke (critically damped) with the
+    ``params``: the loop's status times [s] and end-effector errors from the bag; ``what`` names the run in an
+    error."""
     from hic_common.bag import read_messages
-    from hic_tools.analysis.step_response import hand_step
 
     Be = 2.0 * math.sqrt(Me * Ke)
     gains = (f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
@@ -725,10 +725,20 @@ def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
             cmd += ["-p", p]
         run = subprocess.run(cmd, check=False, capture_output=True, text=True)
         if run.returncode != 0:
-            raise RuntimeError(f"the FR3 step run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
+            raise RuntimeError(f"the FR3 {what} run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
         msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
-    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
-    return hand_step(t, np.array([m.ee_error for m in msgs]), 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
+    return (np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs]),
+            np.array([m.ee_error for m in msgs]))
+
+
+def robot_step(duration: float, Me: float, Ke: float, *params: str) -> tuple:
+    """config/fr3.yaml's step (20, 0, -25 N at the TCP from 1 s) at Me, Ke (critically damped), ``duration`` s
+    against franky-sim: its step_deviation (hic_tools.analysis.step_response) from the bag's status."""
+    from hic_tools.analysis.step_response import hand_step
+
+    t, err = fr3_status("step", duration, Me, Ke, *params)
+    Be = 2.0 * math.sqrt(Me * Ke)
+    return hand_step(t, err, 1.0, [Me] * 3, [Be] * 3, [Ke] * 3, [20.0, 0.0, -25.0])
 
 
 BAND_MOVE = 0.005  # [m] the target's move along x, each way
@@ -741,25 +751,10 @@ def robot_band(Me: float, Ke: float, *params: str) -> tuple[list[float], list[fl
     rests: the error along x [m] (hand - target, the mean over the 0.25 s before the next move or the end) and how
     far the hand still moved over that window [m]. Dry friction stops the hand where the spring's force, K e,
     falls below what the joints' friction holds at the hand: a band |e| <= F_friction / K, not a point."""
-    from hic_common.bag import read_messages
-
-    Be = 2.0 * math.sqrt(Me * Ke)
     sched = f"['{{t: 0.5, offset: [{BAND_MOVE}, 0.0, 0.0]}}', '{{t: 3.0, offset: [{-BAND_MOVE}, 0.0, 0.0]}}']"
-    args = (f"hic_robot.ee_inertia:=[{Me}, {Me}, {Me}, 0.2, 0.2, 0.2]",
-            f"hic_robot.ee_damping:=[{Be}, {Be}, {Be}, 16.0, 16.0, 16.0]",
-            f"hic_robot.ee_stiffness:=[{Ke}, {Ke}, {Ke}, 300.0, 300.0, 300.0]",
-            f"hic_robot.target_schedule:={sched}", "hic_disturbance.profile:=none", *params)
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "hic_tools.cli", "run", str(ROOT / "config/fr3.yaml"), "--quiet", "--duration",
-               "5.5", "--logdir", tmp, "--bag", str(pathlib.Path(tmp) / "bag")]
-        for p in args:
-            cmd += ["-p", p]
-        run = subprocess.run(cmd, check=False, capture_output=True, text=True)
-        if run.returncode != 0:
-            raise RuntimeError(f"the FR3 rest-band run failed (exit {run.returncode}):\n{run.stdout[-2000:]}")
-        msgs = [m for *_, m in read_messages(pathlib.Path(tmp) / "bag", ["/hic_robot/status"])]
-    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
-    ex = np.array([m.ee_error[0] for m in msgs])
+    t, err = fr3_status("rest-band", 5.5, Me, Ke, f"hic_robot.target_schedule:={sched}",
+                        "hic_disturbance.profile:=none", *params)
+    ex = err[:, 0]
     rest, moved = [], []
     for end in (3.0, 5.5):
         w = (t >= end - 0.25) & (t < end - 0.005)

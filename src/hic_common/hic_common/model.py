@@ -10,7 +10,9 @@ in ``base_frame`` (a frame fixed to the world; default the model root).
 
 A joint's drive (rotor inertia, friction: :mod:`hic_common.joint_dynamics`) comes from the URDF's
 ``<dynamics>``, an MJCF or per-joint values (``joint_dynamics``, ``armature``, ``coulomb``, ``viscous``):
-the armature is in M(θ), the friction is the model's for a compensation to use, never in h.
+the armature is in M(θ), the friction is the model's for a compensation to use, never in h. A load at the
+hand (``load_mass`` [kg], ``load_com`` [m], ``load_inertia`` [kg·m²]) is a rigid body on the end-effector
+frame's link: in g(θ), M(θ) and h like the links' own.
 
 Joint coordinates are one number per joint everywhere in hic: θ [rad] for revolute and
 continuous joints (a ``JointState`` position), [m] for prismatic ones. A continuous joint is
