@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import textwrap
@@ -398,8 +399,12 @@ def data_lost(tmp, spawn) -> Outcome:
     os.kill(recorder, signal.SIGCONT)
     out = rig.finish()
     lost = json.loads(read_metadata(out.bag)["hic_recording"]["lost"])
-    assert lost.get("/joint_states", 0) > 0, lost
     got = sum(1 for _ in read_messages(out.bag, ["/joint_states"], decode=False))
+    if not lost.get("/joint_states"):  # the recorder never received again after the stall: a tail, no gap
+        tail = re.search(r"/joint_states holds (\d+) samples, the controller cycled on (\d+)", out.texts["hic run"])
+        assert tail and int(tail.group(1)) == got < int(tail.group(2)), (got, lost, out.texts)
+        assert "recording             DATA LOST" in out.texts["hic run"], out.texts
+        return out
     said = f"/joint_states {lost['/joint_states']} of "
     assert said in out.texts["hic run"] and "recording             DATA LOST" in out.texts["hic run"], out.texts
     sent = int(out.texts["hic run"].split(said)[1].split(" ")[0])

@@ -268,6 +268,21 @@ def test_a_wall_stamped_event_does_not_move_the_log_time_of_unstamped_messages(t
     node.destroy_node()
 
 
+def test_a_bag_holding_fewer_states_than_the_controller_cycled_on_is_data_lost(recorded):
+    """A recorder that stops receiving leaves no gap in the sequence numbers it saw: hic run compares the bag's
+    /joint_states with the cycles its controller reported. The paper's 0.5 s bag holds its 501 states: nothing
+    said for 501 cycles; for 5000 it says what is missing, at least 4499."""
+    from hic_tools.supervisor.run import RunSummary, unrecorded_tail
+
+    summary = RunSummary()
+    summary.controllers = {"hic_controller": summary}
+    summary.cycles = 501
+    assert unrecorded_tail(recorded, summary) == ""
+    summary.cycles = 5000
+    said = unrecorded_tail(recorded, summary)
+    assert "/joint_states holds 501 samples, the controller cycled on 5000" in said and "at least 4499" in said, said
+
+
 def test_replay_republishes_every_message_on_time(recorded, rclpy_context, spawn):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node

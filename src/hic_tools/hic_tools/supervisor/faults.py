@@ -144,8 +144,10 @@ FAULTS: tuple[Fault, ...] = (
     Fault("data_lost", "the recorder falls more than the writers' 1000 samples behind (provoked by stopping it for "
           "2 s in a 1 kHz realtime run; a recorder starved of CPU or blocked on its disk does the same)",
           "every sample it never got is counted per topic against the publisher's own sequence numbers, said in one "
-          "`DATA LOST` line and in the bag's metadata (`hic_recording`); the recorder exits 4, hic run's summary "
-          "says `recording DATA LOST` and the run fails",
+          "`DATA LOST` line and in the bag's metadata (`hic_recording`), the recorder exits 4; a recorder that "
+          "stops receiving altogether after such a stall (seen: Fast DDS then never delivered to it again) leaves "
+          "no gap, only a missing tail: hic run finds the bag holding fewer `/joint_states` than the controller "
+          "cycled on and says so. Either way hic run's summary says `recording DATA LOST` and the run fails",
           "hic run: the recording lost data (", "hic run", 1),
 )
 """Every fault of the table, in the table's order."""

@@ -461,6 +461,39 @@ def drain(executor, status_subs: list, summary: RunSummary, ctrls: list[str], pr
             break  # the late match delivered the newest status
 
 
+TAIL_SLACK = 0.01  # a bag may hold this fraction fewer states than the controller cycled on (exact re-sends dropped)
+
+
+def recorder_output(overrides: dict[str, list[str]], key: str) -> pathlib.Path | None:
+    """The bag folder a recorder was given (its ``output:=`` override), None when it was not."""
+    out = [o.split(":=", 1)[1] for o in overrides.get(key, []) if o.startswith("output:=")]
+    return pathlib.Path(out[-1]) if out else None
+
+
+def unrecorded_tail(bag: pathlib.Path | None, summary: RunSummary) -> str:
+    """What the bag lacks that the run is known to have produced ('' nothing): every controller cycle took
+    one ``/joint_states`` sample, so the bag must hold about as many (TAIL_SLACK) as the controller that cycled
+    most. The recorder's own count, from the publishers' sequence numbers, sees only the gaps between samples it
+    received: a recorder that stopped receiving (a stall, a transport that dropped it) leaves no gap, only a
+    missing tail."""
+    import yaml
+
+    meta = bag / "metadata.yaml" if bag is not None else None
+    if meta is None or not meta.exists():
+        return ""
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in info["topics_with_message_count"]}
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return ""
+    cycles = max((c.cycles for c in summary.controllers.values()), default=0)
+    held = counts.get("/joint_states")
+    if held is None or held >= (1.0 - TAIL_SLACK) * cycles - 2:
+        return ""
+    return (f"/joint_states holds {held} samples, the controller cycled on {cycles}: the recorder stopped "
+            f"receiving (at least {cycles - held} missing, no gap in what it got; its log says when it last wrote)")
+
+
 def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pathlib.Path,
                extra_nodes: tuple[str, ...] = (), progress: bool = True,
                timeout: float | None = None, check_domain: bool = True) -> tuple[int, RunSummary]:
@@ -526,9 +559,14 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
             print()
     summary.wall = time.monotonic() - started  # type: ignore[attr-defined]
     for p in procs:  # the recording: a topic that lost samples fails the run, named
-        if split_key(p.name)[1] == "hic_recorder" and p.popen.returncode == RECORDER_LOST_EXIT:
+        if split_key(p.name)[1] != "hic_recorder":
+            continue
+        if p.popen.returncode == RECORDER_LOST_EXIT:
             lines = [ln for ln in p.log.read_text(errors="replace").splitlines() if "DATA LOST" in ln]
             summary.data_lost = lines[-1].split("DATA LOST: ", 1)[-1] if lines else "see its log"
+        elif code == 0 and p.popen.returncode == 0:  # a run and a recording that ended as complete: its tail
+            summary.data_lost = unrecorded_tail(recorder_output(overrides, p.name), summary)
+        if summary.data_lost:
             print(f"hic run: the recording lost data ({p.log}): {summary.data_lost}", file=sys.stderr)
             code = code or 1
     for key, c in summary.controllers.items():
