@@ -504,6 +504,11 @@ class RobotDescription:
     load_com: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] its centre of mass in the ee frame
     load_inertia: tuple[float, ...] = (0.0,) * 6  # [kg·m²] Ixx Iyy Izz Ixy Ixz Iyz about the CoM, ee axes
 
+    @property
+    def has_load(self) -> bool:
+        """Whether a load is given (a mass or an inertia: :func:`build_robot` refuses one without the other)."""
+        return self.load_mass > 0.0 or any(self.load_inertia)
+
 
 def build_robot(desc: RobotDescription) -> RobotModel:
     """The :class:`RobotModel` of a description; ModelError naming what is wrong and what exists."""
@@ -564,7 +569,7 @@ def build_robot(desc: RobotDescription) -> RobotModel:
                 raise ModelError(f"robot '{desc.name}': {what} must be {model.nv} finite values >= 0, one per "
                                  f"joint {joints}, got {list(values)}")
             target[:] = v
-    if desc.load_mass > 0.0 or any(desc.load_inertia):
+    if desc.has_load:
         _add_load(model, desc)
     g = np.asarray(desc.gravity, dtype=float)
     if g.shape != (3,) or not np.isfinite(g).all():

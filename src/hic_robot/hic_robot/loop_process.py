@@ -181,7 +181,7 @@ class LoopSide:
         return self._franka(v, start["address"])
 
     def _franka(self, v, address: str) -> FrankaInterface:
-        if v.load_mass > 0.0 or any(v.load_inertia):  # the law would carry a load the robot does not know of
+        if self.description.has_load:  # the law would carry a load the robot does not know of
             raise ConfigError("load_mass", "a load on a Franka needs libfranka's set_load as well as the model, "
                               "not wired in yet: with gravity_by_robot the arm would sag under it (docs/franka.md)")
         collision = collision_of(v.collision_torque_thresholds, v.collision_force_thresholds)  # (checked there)

@@ -403,7 +403,7 @@ def scene_plant(desc: RobotDescription, robot: RobotModel, values, q0: np.ndarra
     naming the objects and by how much."""
     from hic_common.robot_source import resolve_uri
 
-    if desc.load_mass > 0.0 or any(desc.load_inertia):
+    if desc.has_load:
         raise ConfigError("load_mass", "a load is in the Pinocchio model only: the MuJoCo engine builds its "
                           "arm from the URDF without it (engine: pinocchio)")
     plant = MujocoPlant(desc, robot, values.mujoco_integrator, parse_scene(values.scene_objects, values.dt),
