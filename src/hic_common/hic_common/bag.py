@@ -31,9 +31,8 @@ from dataclasses import dataclass, field
 
 import yaml
 
-__all__ = ["message_definition", "type_hash", "starts_with_stamp", "stamp_kind", "get_message",
-           "BagWriter", "BagFull",
-           "read_messages", "read_metadata", "repair", "DEFAULT_QOS"]
+__all__ = ["message_definition", "type_hash", "stamp_kind", "get_message", "BagWriter", "BagFull",
+           "read_messages", "read_metadata", "message_counts", "repair", "DEFAULT_QOS"]
 
 MAGIC = b"\x89MCAP0\r\n"
 # a DataEnd record (opcode 0x0F, no CRC) and a Footer (opcode 0x02) with no summary, then the closing magic
@@ -165,11 +164,6 @@ def stamp_kind(type_name: str) -> str:
                 return "header"
             return "time" if parts[0] == "builtin_interfaces/Time" else ""
     return ""
-
-
-def starts_with_stamp(type_name: str) -> bool:
-    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
-    return stamp_kind(type_name) != ""
 
 
 def get_message(type_name: str):
@@ -396,6 +390,17 @@ def repair(bag: pathlib.Path) -> tuple[int, int | None]:
                 f["message_count"] = b["message_count"]
             meta.write_text(yaml.safe_dump(info, sort_keys=False))
     return sum(counts.values()), cut
+
+
+def message_counts(bag: pathlib.Path) -> dict[str, int]:
+    """Each topic's message count as the bag's ``metadata.yaml`` gives it (rewritten at every completed chunk
+    and at the seal); {} without a readable one."""
+    meta = pathlib.Path(bag) / "metadata.yaml"
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        return {t["topic_metadata"]["name"]: int(t["message_count"]) for t in info["topics_with_message_count"]}
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return {}
 
 
 def read_metadata(bag: pathlib.Path) -> dict[str, dict[str, str]]:

@@ -182,8 +182,8 @@ class HicRecorderNode(Node):
             if kind in ("clock", "header") and len(data) >= 12 and data[1] == 1:  # CDR little-endian
                 sec, nsec = struct.unpack_from("<iI", data, 4)
                 log_time = sec * 1_000_000_000 + nsec
+                self.clocked |= kind == "clock"
                 if kind == "clock" or not self.clocked:
-                    self.clocked = self.clocked or kind == "clock"
                     self.latest_stamp = max(self.latest_stamp, log_time)
             else:
                 log_time = self.latest_stamp

@@ -476,18 +476,10 @@ def unrecorded_tail(bag: pathlib.Path | None, summary: RunSummary) -> str:
     most. The recorder's own count, from the publishers' sequence numbers, sees only the gaps between samples it
     received: a recorder that stopped receiving (a stall, a transport that dropped it) leaves no gap, only a
     missing tail."""
-    import yaml
+    from hic_common.bag import message_counts
 
-    meta = bag / "metadata.yaml" if bag is not None else None
-    if meta is None or not meta.exists():
-        return ""
-    try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in info["topics_with_message_count"]}
-    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
-        return ""
+    held = message_counts(bag).get("/joint_states") if bag is not None else None
     cycles = max((c.cycles for c in summary.controllers.values()), default=0)
-    held = counts.get("/joint_states")
     if held is None or held >= (1.0 - TAIL_SLACK) * cycles - 2:
         return ""
     return (f"/joint_states holds {held} samples, the controller cycled on {cycles}: the recorder stopped "
@@ -561,13 +553,15 @@ def run_system(config: pathlib.Path, overrides: dict[str, list[str]], logdir: pa
     for p in procs:  # the recording: a topic that lost samples fails the run, named
         if split_key(p.name)[1] != "hic_recorder":
             continue
+        lost = ""
         if p.popen.returncode == RECORDER_LOST_EXIT:
             lines = [ln for ln in p.log.read_text(errors="replace").splitlines() if "DATA LOST" in ln]
-            summary.data_lost = lines[-1].split("DATA LOST: ", 1)[-1] if lines else "see its log"
+            lost = lines[-1].split("DATA LOST: ", 1)[-1] if lines else "see its log"
         elif code == 0 and p.popen.returncode == 0:  # a run and a recording that ended as complete: its tail
-            summary.data_lost = unrecorded_tail(recorder_output(overrides, p.name), summary)
-        if summary.data_lost:
-            print(f"hic run: the recording lost data ({p.log}): {summary.data_lost}", file=sys.stderr)
+            lost = unrecorded_tail(recorder_output(overrides, p.name), summary)
+        if lost:
+            summary.data_lost = lost
+            print(f"hic run: the recording lost data ({p.log}): {lost}", file=sys.stderr)
             code = code or 1
     for key, c in summary.controllers.items():
         if code == 0 and "runaway stopped" in c.faults:
